@@ -1,0 +1,76 @@
+"""Typed configs: dataclasses as schemas, YAML presets under ``configs/``, ``key=value`` overrides.
+
+Every stage owns one dataclass (e.g. ``pc2d.sim.config.SimConfig``). ``load_config`` merges, in order, the
+dataclass defaults, any YAML presets (a path or a preset name such as ``demo``) and command-line overrides
+(``render.width=512``), and returns a validated instance of the dataclass. Unknown keys are an error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from pc2d.errors import ConfigError
+
+T = TypeVar("T")
+
+CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
+
+
+def preset_path(name_or_path: str | Path, group: str | None = None) -> Path:
+    """Resolve a preset: an existing file path, or ``configs/[<group>/]<name>.yaml``."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") and p.exists():
+        return p
+    candidates = [CONFIG_DIR / group / f"{p}.yaml"] if group else []
+    candidates.append(CONFIG_DIR / f"{p}.yaml")
+    for c in candidates:
+        if c.exists():
+            return c
+    known = sorted(q.stem for q in (CONFIG_DIR / group if group else CONFIG_DIR).glob("*.yaml"))
+    raise ConfigError(f"unknown preset {name_or_path!r}; known presets: {', '.join(known) or 'none'}")
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a YAML file into a plain dict (empty file -> {})."""
+    try:
+        data = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
+    except (OSError, OmegaConfBaseException) as e:
+        raise ConfigError(f"{path}: cannot read config: {e}") from e
+    return data or {}
+
+
+def load_config(
+    schema: type[T],
+    presets: Iterable[str | Path | Mapping[str, Any]] = (),
+    overrides: Iterable[str] = (),
+    group: str | None = None,
+    section: str | None = None,
+) -> T:
+    """Build a ``schema`` instance from defaults, presets (paths, names or dicts) and ``key=value`` overrides.
+
+    ``section`` picks one top-level key of each YAML preset (an experiment file holds one section per stage).
+    """
+    cfg = OmegaConf.structured(schema)
+    try:
+        for p in presets:
+            data = dict(p) if isinstance(p, Mapping) else load_yaml(preset_path(p, group))
+            if section is not None:
+                data = data.get(section, {}) or {}
+            cfg = OmegaConf.merge(cfg, data)
+        ov = list(overrides)
+        if ov:
+            cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(ov))
+        return OmegaConf.to_object(cfg)  # type: ignore[return-value]
+    except OmegaConfBaseException as e:
+        raise ConfigError(f"config for {schema.__name__}: {e.msg if hasattr(e, 'msg') else e}") from e
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    """A dataclass config as a plain dict (for meta.json, manifests and checkpoints)."""
+    return dataclasses.asdict(cfg)

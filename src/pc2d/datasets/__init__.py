@@ -1,0 +1,1 @@
+"""Readers and writers of native LiDAR dataset formats (SemanticKITTI, nuScenes, SynLiDAR)."""

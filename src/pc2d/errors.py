@@ -1,0 +1,26 @@
+"""Errors that reach the user: each names the file (or object) and the problem, never a numpy traceback."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class Pc2dError(Exception):
+    """Base of every error pc2d raises on purpose; the CLI prints it without a traceback."""
+
+
+class DataError(Pc2dError, ValueError):
+    """Bad input data: names the offending file and says what is wrong with it."""
+
+    def __init__(self, path: str | Path | None, problem: str):
+        self.path = None if path is None else Path(path)
+        self.problem = problem
+        super().__init__(f"{self.path}: {problem}" if self.path is not None else problem)
+
+
+class ConfigError(Pc2dError, ValueError):
+    """A configuration key or value that does not fit the schema."""
+
+
+class MissingDependencyError(Pc2dError, ImportError):
+    """An optional heavy backend (CUDA, MinkowskiEngine, ...) is needed for a feature but is not installed."""

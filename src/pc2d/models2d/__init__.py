@@ -1,0 +1,1 @@
+"""2D segmentation models (transformers SegFormer / Mask2Former), training, inference, ensembles."""

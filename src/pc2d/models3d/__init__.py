@@ -1,0 +1,1 @@
+"""3D MinkUNet on spconv: voxelisation, augmentation, training, inference."""

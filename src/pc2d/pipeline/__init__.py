@@ -1,0 +1,1 @@
+"""End-to-end experiments: demo, run, ablation, rare classes, views and reports."""

@@ -1,0 +1,1 @@
+"""Scene preparation: registration of scans into dense scenes, cropping, intensity equalisation, normals."""

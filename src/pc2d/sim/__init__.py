@@ -1,0 +1,1 @@
+"""Synthetic driving world: procedural streets, LiDAR and camera simulation, writers of the native formats."""

@@ -1,0 +1,1 @@
+"""Virtual cameras: pinhole model and the four pose families (car, conic, top, bottom)."""
