@@ -1,0 +1,107 @@
+"""Shared harness of the benchmarks: timing with median/min/max, peak memory, the table and the JSON record.
+
+Each benchmark script builds its cases and calls ``run_cases``; results go to ``benchmarks/results/<name>.json``
+with the machine, the parameters and, per case, median/min/max seconds and peak memory (CPU RSS growth measured
+with tracemalloc-free ``resource`` high-water mark, plus CUDA peak where a GPU runs the case).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+RESULTS = Path(__file__).resolve().parent / "results"
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+
+def parser(description: str) -> argparse.ArgumentParser:
+    """An argument parser with the flags every benchmark has (--quick, --device, --repeat, --out)."""
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--quick", action="store_true", help="a short run (fewer and smaller cases)")
+    p.add_argument("--device", default="cpu", help="cpu or cuda")
+    p.add_argument("--repeat", type=int, default=None, help="timed repetitions per case")
+    p.add_argument("--out", type=Path, default=None, help="result JSON (default benchmarks/results/<name>.json)")
+    return p
+
+
+def machine() -> dict[str, Any]:
+    """What ran the benchmark."""
+    import torch
+
+    info: dict[str, Any] = {
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "cpu_count": os.cpu_count(),
+        "torch": torch.__version__,
+        "torch_threads": torch.get_num_threads(),
+    }
+    if torch.cuda.is_available():
+        info["cuda_device"] = torch.cuda.get_device_name(0)
+    return info
+
+
+def _rss_peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def time_case(fn: Callable[[], Any], repeat: int, warmup: int = 1, device: str = "cpu") -> dict[str, float]:
+    """Time ``fn`` ``repeat`` times after ``warmup`` calls; seconds and peak memory in MB."""
+    import torch
+
+    cuda = device.startswith("cuda")
+    for _ in range(warmup):
+        fn()
+    if cuda:
+        torch.cuda.synchronize()
+        torch.cuda.reset_peak_memory_stats()
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        if cuda:
+            torch.cuda.synchronize()
+        times.append(time.perf_counter() - t0)
+    out = {
+        "median_s": statistics.median(times),
+        "min_s": min(times),
+        "max_s": max(times),
+        "repeat": repeat,
+        "peak_rss_mb": _rss_peak_mb(),
+    }
+    if cuda:
+        out["peak_cuda_mb"] = torch.cuda.max_memory_allocated() / 2**20
+    return out
+
+
+def report(name: str, params: dict[str, Any], cases: list[dict[str, Any]], out: Path | None = None) -> Path:
+    """Print the cases as a table and write the JSON record; returns its path."""
+    keys = list(dict.fromkeys(k for c in cases for k in c))
+    widths = {k: max(len(k), *(len(_fmt(c.get(k))) for c in cases)) for k in keys}
+    print(" | ".join(k.ljust(widths[k]) for k in keys))
+    print("-+-".join("-" * widths[k] for k in keys))
+    for c in cases:
+        print(" | ".join(_fmt(c.get(k)).ljust(widths[k]) for k in keys))
+    path = out or RESULTS / f"{name}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    record = {"benchmark": name, "date": time.strftime("%Y-%m-%d %H:%M:%S"), "machine": machine(),
+              "parameters": params, "cases": cases}
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(record, indent=2) + "\n")
+    os.replace(tmp, path)
+    print(f"wrote {path}")
+    return path
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return "" if v is None else str(v)
