@@ -1,11 +1,79 @@
-"""CLI of the scenes stage (placeholder until the stage is built)."""
+"""CLI of the scenes stage: ``pc2d prepare`` and ``pc2d scene {info,export-las}``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Optional
 
 import typer
 
 
 def register(app: typer.Typer) -> None:
     """Add this stage's commands to the main app."""
-    @app.command("prepare", help="(not built yet)")
-    def prepare() -> None:
-        raise typer.Exit(1)
+    app.command("prepare", help=(
+        "Register native LiDAR scans into prepared scene folders (crop, registration, intensity "
+        "equalisation, labels, normals, optional camera colour). Resumable: complete scenes are skipped."
+    ))(prepare)
+    scene_app = typer.Typer(help="Inspect and export prepared scene folders.", no_args_is_help=True)
+    scene_app.command("info", help="Print a scene's meta.json summary and per-point counts.")(info)
+    scene_app.command("export-las", help="Write a scene as LAS 1.2 (view it in CloudCompare).")(export_las)
+    app.add_typer(scene_app, name="scene")
 
+
+def prepare(
+    dataset: str = typer.Option(..., help="Native format of --root: semantickitti, nuscenes or synlidar."),
+    root: Path = typer.Option(..., help="Dataset root (SemanticKITTI/SynLiDAR: holds sequences/; nuScenes: dataroot)."),
+    out: Path = typer.Option(..., help="Output folder; one sub-folder per scene."),
+    split: str = typer.Option("all", help="Paper split to prepare: train, val, test or all."),
+    sequences: Optional[list[str]] = typer.Option(None, "--sequences", help="Sequences (nuScenes: scene names); repeatable, beats --split."),
+    preset: Optional[list[str]] = typer.Option(None, "--preset", help="Preset(s) of configs/scenes/ (tiny, demo, paper) or YAML paths."),
+    overrides: Optional[list[str]] = typer.Argument(None, help="key=value overrides of PrepareConfig, e.g. scans_per_scene=30."),
+    quiet: bool = typer.Option(False, help="No progress bar."),
+) -> None:
+    from pc2d.config import load_config
+    from pc2d.scenes.config import PrepareConfig
+    from pc2d.scenes.prepare import prepare_dataset
+
+    base = {"dataset": dataset, "root": str(root), "out": str(out), "split": split}
+    if sequences:
+        base["sequences"] = [s for item in sequences for s in item.split(",") if s]
+    cfg = load_config(PrepareConfig, [*(preset or []), base], overrides or [], group="scenes")
+    paths = prepare_dataset(cfg, progress=not quiet)
+    typer.echo(f"{len(paths)} scene(s) in {out}")
+
+
+def info(scene_dir: Path = typer.Argument(..., help="A prepared scene folder.")) -> None:
+    import numpy as np
+
+    from pc2d.scenes.scene import Scene
+
+    s = Scene.load(scene_dir)
+    meta = {k: v for k, v in s.meta.items() if k not in ("scans", "extension", "key_frame", "timestamps_us", "config")}
+    typer.echo(json.dumps(meta, indent=2))
+    src = np.bincount(np.asarray(s.label_source), minlength=3)
+    labels, counts = np.unique(np.asarray(s.labels), return_counts=True)
+    typer.echo(f"points {s.num_points}, scans {len(s.scans)}, annotated {src[1]}, propagated {src[2]}, none {src[0]}")
+    typer.echo("raw labels: " + ", ".join(f"{int(k)}:{int(c)}" for k, c in zip(labels, counts)))
+    typer.echo("arrays: " + ", ".join(sorted(p.stem for p in Path(scene_dir).glob("*.npy"))))
+
+
+def export_las(
+    scene_dir: Path = typer.Argument(..., help="A prepared scene folder."),
+    out: Path = typer.Argument(..., help="The LAS file to write."),
+    labels: Optional[Path] = typer.Option(None, help="A (N,) .npy of per-point labels to write instead of the raw ones."),
+) -> None:
+    import numpy as np
+
+    from pc2d.errors import DataError
+    from pc2d.scenes.las import export_las as write
+    from pc2d.scenes.scene import Scene
+
+    s = Scene.load(scene_dir)
+    lab = None
+    if labels is not None:
+        if not labels.exists():
+            raise DataError(labels, "not found")
+        lab = np.load(labels)
+    write(s, out, lab)
+    typer.echo(f"wrote {out} ({s.num_points} points)")

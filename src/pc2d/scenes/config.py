@@ -1,0 +1,51 @@
+"""The scene-preparation config: one dataclass, YAML presets under ``configs/scenes/``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+DATASETS = ("semantickitti", "nuscenes", "synlidar")
+
+# Per-dataset crop defaults of the authors' release (official-facts §2.2, §2.3): a near cube of half-size
+# radius_close (0 = none) and a far box [[xmin, xmax], [ymin, ymax], [zmin, zmax]], both in the sensor frame.
+CROP_DEFAULTS: dict[str, tuple[float, list[list[float]]]] = {
+    "semantickitti": (0.0, [[-1000.0, 1000.0], [-1000.0, 1000.0], [-2.2, 1000.0]]),
+    "synlidar": (0.0, [[-1000.0, 1000.0], [-1000.0, 1000.0], [-2.2, 1000.0]]),
+    "nuscenes": (2.0, [[-1000.0, 1000.0], [-1000.0, 1000.0], [-2.5, 1000.0]]),
+}
+
+
+@dataclass
+class PrepareConfig:
+    """How native scans become prepared scenes (``pc2d prepare``)."""
+
+    dataset: str = "semantickitti"  # semantickitti | nuscenes | synlidar
+    root: str = ""  # dataset root (SemanticKITTI/SynLiDAR: holds sequences/; nuScenes: the devkit dataroot)
+    out: str = ""  # output folder: one sub-folder per scene
+    split: str = "all"  # train | val | test | all (the paper's splits, pc2d.datasets.splits)
+    sequences: list[str] = field(default_factory=list)  # explicit sequences / nuScenes scene names (beat split)
+    nuscenes_version: str = "v1.0-mini"
+    scans_per_scene: int = 60  # N consecutive scans per SemanticKITTI/SynLiDAR scene (paper §4.2)
+    extension: int = 0  # E: extension scans looked for before and after the scene (0 = off)
+    extension_step: int = 2  # f: every f-th scan of the extension ranges
+    radius_close: Optional[float] = None  # None = the dataset's default (CROP_DEFAULTS)
+    box_far: Optional[list[list[float]]] = None  # None = the dataset's default (CROP_DEFAULTS)
+    equalise: bool = True  # histogram equalisation of intensities (official-facts §2.2)
+    normals: bool = True
+    normals_knn: int = 30  # neighbours of the Open3D normal estimate
+    normals_radius: Optional[float] = None  # set: hybrid KNN+radius search
+    normals_voxel: float = 0.05  # normals on one representative per voxel of this size (0 = every point)
+    propagate_k: int = 5  # nuScenes: K of the nearest-neighbour majority vote (paper §4.2)
+    colourise: bool = False  # camera RGB per point (SemanticKITTI image_2), for the rare-class experiment
+    colour_frame_margin: int = 80  # camera frames start-margin .. end+margin (official-facts §7.2)
+    colour_frame_step: int = 1  # use every k-th camera frame
+    colour_depth_margin: float = 0.5  # visible if depth <= depth map + margin
+    colour_max_depth: float = 50.0
+    colour_point_size: int = 3  # splat size (pixels) of the depth map
+
+    def crop(self) -> tuple[float, list[list[float]]]:
+        """The effective crop (radius_close, box_far) for this dataset."""
+        r, box = CROP_DEFAULTS[self.dataset]
+        return (r if self.radius_close is None else float(self.radius_close),
+                box if self.box_far is None else [list(map(float, b)) for b in self.box_far])

@@ -1,0 +1,260 @@
+"""Build prepared scenes from native datasets: crop, register, equalise, label, normals, colour; write atomically."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pc2d.config import to_dict
+from pc2d.errors import ConfigError, DataError
+from pc2d.scenes.chunks import SceneSpan, sequence_scenes
+from pc2d.scenes.config import DATASETS, PrepareConfig
+from pc2d.scenes.geometry import crop_mask, relative_poses, transform
+from pc2d.scenes.intensity import equalise_scans
+from pc2d.scenes.normals import scene_normals
+from pc2d.scenes.propagate import ANNOTATED, NONE, propagate_labels
+from pc2d.scenes.scene import is_complete, write_scene
+
+# A scan loader: index in the scene's frame list -> ((N, 4) float32 x, y, z, remission, raw labels or None).
+ScanLoader = Callable[[int], tuple[np.ndarray, "np.ndarray | None"]]
+
+
+@dataclass
+class Job:
+    """One scene to prepare: its name and how to build it."""
+
+    name: str
+    build: Callable[[], tuple[dict[str, np.ndarray], dict[str, Any]]]
+
+
+def assemble(load: ScanLoader, poses: np.ndarray, cfg: PrepareConfig, scene_pass: bool,
+             remission_scale: float, paths: Callable[[int], str]) -> dict[str, np.ndarray]:
+    """Crop each scan in its sensor frame, register it with ``poses`` (scan -> scene), equalise, stack.
+
+    ``paths(i)`` names scan i's label file for errors. Returns the per-point arrays of ``scene.py``.
+    """
+    radius, box = cfg.crop()
+    cols: dict[str, list[np.ndarray]] = {k: [] for k in ("points", "rem", "labels", "source", "point_index")}
+    sizes = np.zeros(len(poses), np.int64)
+    for i in range(len(poses)):
+        pts, lab = load(i)
+        if lab is not None and len(lab) != len(pts):
+            raise DataError(paths(i), f"has {len(lab)} labels for a scan of {len(pts)} points")
+        sizes[i] = len(pts)
+        keep = np.flatnonzero(crop_mask(pts, radius, box)).astype(np.int32)
+        cols["points"].append(transform(pts[keep], poses[i]))
+        cols["rem"].append(pts[keep, 3].astype(np.float32))
+        cols["labels"].append(np.zeros(len(keep), np.int32) if lab is None else np.asarray(lab)[keep].astype(np.int32))
+        cols["source"].append(np.full(len(keep), NONE if lab is None else ANNOTATED, np.uint8))
+        cols["point_index"].append(keep)
+    if cfg.equalise:
+        intensity = equalise_scans(cols["rem"], scene_pass)
+    else:
+        intensity = [np.clip(r / remission_scale, 0, 1).astype(np.float32) for r in cols["rem"]]
+    counts = [len(k) for k in cols["point_index"]]
+    return {
+        "points": np.concatenate(cols["points"]),
+        "intensity": np.concatenate(intensity),
+        "labels": np.concatenate(cols["labels"]),
+        "label_source": np.concatenate(cols["source"]),
+        "scan_index": np.repeat(np.arange(len(poses), dtype=np.int32), counts),
+        "point_index": np.concatenate(cols["point_index"]),
+        "scan_sizes": sizes,
+        "poses": poses,
+    }
+
+
+def add_normals(arrays: dict[str, np.ndarray], cfg: PrepareConfig) -> None:
+    """Normals oriented toward each point's sensor origin ``poses[scan_index, :3, 3]``."""
+    origins = arrays["poses"][:, :3, 3].astype(np.float32)[arrays["scan_index"]]
+    arrays["normals"] = scene_normals(arrays["points"], origins, cfg.normals_knn, cfg.normals_radius,
+                                      cfg.normals_voxel)
+
+
+def settings_meta(cfg: PrepareConfig) -> dict[str, Any]:
+    """The settings every scene records in meta.json."""
+    radius, box = cfg.crop()
+    return {
+        "source_root": str(Path(cfg.root).resolve()),
+        "crop": {"radius_close": radius, "box_far": box, "frame": "sensor"},
+        "equalisation": {"enabled": cfg.equalise, "method": "histogram-256",
+                         "passes": "per-scan" if cfg.dataset == "nuscenes" else "per-scan+scene", "range": [0, 245 / 255]},
+        "normals": {"enabled": cfg.normals, "knn": cfg.normals_knn, "radius": cfg.normals_radius,
+                    "voxel": cfg.normals_voxel, "oriented": "toward sensor origin"},
+        "config": to_dict(cfg),
+    }
+
+
+def finish(arrays: dict[str, np.ndarray], meta: dict[str, Any], cfg: PrepareConfig) -> dict[str, Any]:
+    """Normals and counts, shared by every dataset."""
+    if cfg.normals:
+        add_normals(arrays, cfg)
+    src = np.bincount(arrays["label_source"], minlength=3)
+    meta["counts"] = {"points": int(len(arrays["points"])), "original_points": int(arrays["scan_sizes"].sum()),
+                      "scans": int(len(arrays["poses"])), "annotated": int(src[1]), "propagated": int(src[2]),
+                      "unlabelled": int(src[0])}
+    return meta
+
+
+# ---------------------------------------------------------------- SemanticKITTI / SynLiDAR
+
+
+def open_sequence(cfg: PrepareConfig, seq: str) -> Any:
+    """The foundation's reader of one sequence, with the checks a scene needs (pose count, no missing scan)."""
+    if cfg.dataset == "semantickitti":
+        from pc2d.datasets.semantickitti import Sequence
+    else:
+        from pc2d.datasets.synlidar import Sequence
+    s = Sequence(cfg.root, seq)
+    seq_dir = Path(cfg.root) / "sequences" / seq
+    if len(s.lidar_poses) != s.num_scans:
+        raise DataError(seq_dir / "poses.txt", f"has {len(s.lidar_poses)} poses for {s.num_scans} scans")
+    for i, f in enumerate(s.frames):
+        if int(f) != i:
+            raise DataError(seq_dir / "velodyne" / f"{i:06d}.bin", "missing from the sequence (scans must be consecutive)")
+    return s
+
+
+def kitti_scene(cfg: PrepareConfig, seq: Any, span: SceneSpan) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """One SemanticKITTI/SynLiDAR scene: frames of ``span`` registered into its first frame."""
+    frames = list(span.frames)
+    poses = relative_poses(seq.lidar_poses[frames])
+    seq_dir = Path(cfg.root) / "sequences" / span.sequence
+
+    def load(i: int) -> tuple[np.ndarray, np.ndarray | None]:
+        return seq.points(frames[i]), seq.labels(frames[i])
+
+    arrays = assemble(load, poses, cfg, scene_pass=True, remission_scale=1.0,
+                      paths=lambda i: str(seq_dir / "labels" / f"{frames[i]:06d}.label"))
+    meta: dict[str, Any] = {
+        "dataset": cfg.dataset, "name": span.name, "sequence": span.sequence,
+        "scans": [seq.frames[f] for f in frames], "frames": [span.start, span.end],
+        "extension": list(span.extension), **settings_meta(cfg),
+    }
+    if cfg.dataset == "semantickitti":
+        meta["calib"] = {k: np.asarray(seq.calib[k]).tolist() for k in ("Tr", "P2") if k in seq.calib}
+        if cfg.colourise:
+            arrays["rgb"] = kitti_colours(cfg, seq, span, arrays)
+    elif cfg.colourise:
+        raise ConfigError("colourise: SynLiDAR has no camera images")
+    return arrays, finish(arrays, meta, cfg)
+
+
+def kitti_colours(cfg: PrepareConfig, seq: Any, span: SceneSpan, arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """Colour from image_2 of frames start-margin..end+margin (P2, Tr; official-facts §7.2)."""
+    from PIL import Image
+
+    from pc2d.scenes.colour import CameraView, colourise
+
+    t_ref = np.asarray(seq.lidar_poses[span.frames[0]], dtype=np.float64)
+    tr, p2 = np.asarray(seq.calib["Tr"], np.float64), np.asarray(seq.calib["P2"], np.float64)[:3]
+    lo, hi = max(span.start - cfg.colour_frame_margin, 0), min(span.end + cfg.colour_frame_margin, seq.num_scans - 1)
+
+    def views():  # scene -> LiDAR of frame j -> camera 0 (Tr); P2 projects camera-0 points into image_2
+        for j in range(lo, hi + 1, cfg.colour_frame_step):
+            path = Path(seq.image_path(j))
+            if not path.exists():
+                raise DataError(path, "camera image missing (needed by colourise=true)")
+            scene_to_lidar = np.linalg.inv(seq.lidar_poses[j]) @ t_ref
+            yield CameraView(np.asarray(Image.open(path).convert("RGB")), tr @ scene_to_lidar, p2)
+
+    return colourise(arrays["points"], arrays["intensity"], views(), cfg.colour_depth_margin,
+                     cfg.colour_max_depth, cfg.colour_point_size)
+
+
+def kitti_jobs(cfg: PrepareConfig) -> list[Job]:
+    """Every scene of the selected sequences."""
+    jobs = []
+    for seq_name in select_sequences(cfg):
+        seq = open_sequence(cfg, seq_name)
+        for span in sequence_scenes(seq_name, seq.num_scans, cfg.scans_per_scene, cfg.extension, cfg.extension_step):
+            jobs.append(Job(span.name, lambda seq=seq, span=span: kitti_scene(cfg, seq, span)))
+    return jobs
+
+
+# ---------------------------------------------------------------- nuScenes
+
+
+def nuscenes_scene(cfg: PrepareConfig, reader: Any, name: str) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """One nuScenes scene: all LIDAR_TOP sweeps in the first sweep's frame; key-frame GT propagated by K-NN."""
+    sweeps = reader.sweeps(name)
+    if not sweeps:
+        raise DataError(Path(cfg.root), f"scene {name} has no LIDAR_TOP sweeps")
+    poses = relative_poses(np.stack([s.lidar_to_world for s in sweeps]))
+
+    def load(i: int) -> tuple[np.ndarray, np.ndarray | None]:
+        s = sweeps[i]
+        return reader.points(s), (reader.labels(s) if s.is_key_frame else None)
+
+    arrays = assemble(load, poses, cfg, scene_pass=False, remission_scale=255.0,
+                      paths=lambda i: f"lidarseg of {sweeps[i].token}")
+    arrays["labels"], arrays["label_source"] = propagate_labels(arrays["points"], arrays["labels"],
+                                                                arrays["label_source"], cfg.propagate_k)
+    if cfg.colourise:
+        raise ConfigError("colourise: nuScenes colourisation is not built yet (use semantickitti)")
+    meta: dict[str, Any] = {
+        "dataset": "nuscenes", "name": name, "sequence": name, "nuscenes_version": cfg.nuscenes_version,
+        "scans": [s.token for s in sweeps], "frames": [0, len(sweeps) - 1],
+        "timestamps_us": [int(s.timestamp_us) for s in sweeps],
+        "key_frame": [bool(s.is_key_frame) for s in sweeps], "propagation": {"k": cfg.propagate_k, "vote": "majority"},
+        **settings_meta(cfg),
+    }
+    return arrays, finish(arrays, meta, cfg)
+
+
+def nuscenes_jobs(cfg: PrepareConfig) -> list[Job]:
+    from pc2d.datasets.nuscenes import NuScenesReader
+
+    reader = NuScenesReader(cfg.root, cfg.nuscenes_version)
+    known = set(reader.scene_names())
+    names = select_sequences(cfg, sorted(known))
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise DataError(Path(cfg.root), f"unknown nuScenes scenes {unknown} (known: {sorted(known)[:5]}...)")
+    return [Job(n, lambda n=n: nuscenes_scene(cfg, reader, n)) for n in names]
+
+
+# ---------------------------------------------------------------- selection and the driver
+
+
+def select_sequences(cfg: PrepareConfig, available: list[str] | None = None) -> list[str]:
+    """Explicit ``sequences``, else the named split intersected with what the dataset holds, else all."""
+    if available is None:
+        seq_root = Path(cfg.root) / "sequences"
+        if not seq_root.is_dir():
+            raise DataError(seq_root, "missing: a SemanticKITTI/SynLiDAR root holds sequences/<seq>/")
+        available = sorted(p.name for p in seq_root.iterdir() if p.is_dir())
+    if cfg.sequences:
+        return [str(s) for s in cfg.sequences]
+    if cfg.split == "all":
+        return available
+    from pc2d.datasets import splits
+
+    wanted = set(splits.split_names(cfg.dataset, cfg.split))
+    return [s for s in available if s in wanted]
+
+
+def prepare_dataset(cfg: PrepareConfig, progress: bool = True) -> list[Path]:
+    """Prepare every selected scene into ``cfg.out/<scene name>/``; finished scenes are skipped (resume)."""
+    from tqdm import tqdm
+
+    if cfg.dataset not in DATASETS:
+        raise ConfigError(f"dataset must be one of {', '.join(DATASETS)}, not {cfg.dataset!r}")
+    if not cfg.root or not cfg.out:
+        raise ConfigError("prepare needs root and out")
+    if cfg.scans_per_scene < 1 or cfg.extension_step < 1:
+        raise ConfigError("scans_per_scene and extension_step must be >= 1")
+    jobs = nuscenes_jobs(cfg) if cfg.dataset == "nuscenes" else kitti_jobs(cfg)
+    out = Path(cfg.out)
+    paths = []
+    for job in tqdm(jobs, desc=f"prepare {cfg.dataset}", unit="scene", disable=not progress):
+        path = out / job.name
+        if not is_complete(path):
+            arrays, meta = job.build()
+            write_scene(path, arrays, meta)
+        paths.append(path)
+    return paths
