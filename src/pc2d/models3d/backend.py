@@ -1,0 +1,144 @@
+"""The sparse-convolution backend behind one interface: spconv 2.x (default), MinkowskiEngine guarded optional.
+
+The network (``minkunet.py``) only calls the functions of a ``Backend``: build a sparse tensor, read/replace its
+features, and make the three convolution kinds (submanifold, strided down, inverse up). Swapping the library
+is then one config key (``model.backend``), like mmdet3d's ``sparseconv_backend``.
+
+spconv's CPU wheel has two defects (``shared/reference/dependencies.md``), fixed here by ``apply_cpu_fixes``:
+
+1. backward calls ``torch.cuda.current_stream()`` unconditionally (``cppcore.get_current_stream``), which
+   raises "Torch not compiled with CUDA enabled" on a CPU-only torch -> return stream 0 when CUDA is absent;
+2. its compiled CPU gather / scatter-add (``SpconvOps.gather_cpu`` / ``scatter_add_cpu``, used by the native
+   gather-GEMM-scatter loop of ``spconv.pytorch.ops``) intermittently return wrong numbers with 2 threads ->
+   replaced by ``torch.index_select`` / ``Tensor.index_add_`` on views of the same memory.
+
+Both only touch CPU code paths: CUDA tensors never reach ``gather_cpu``/``scatter_add_cpu``, and the stream
+patch defers to the original function whenever CUDA is available. ``tests/test_models3d_backend.py`` checks the
+result against dense ``conv3d`` / ``conv_transpose3d``, forward and backward, many times.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import torch
+from torch import nn
+
+from pc2d.errors import ConfigError, MissingDependencyError
+
+BACKENDS = ("spconv", "minkowski")
+
+
+def _tv_as_torch(t: Any) -> torch.Tensor:
+    """A torch view (shared memory, no copy) of a CPU cumm ``tv.Tensor``."""
+    return torch.from_numpy(t.numpy_view())
+
+
+class _TorchCpuOps:
+    """Stands in for spconv's ``SpconvOps`` class: torch gather/scatter on CPU, everything else forwarded."""
+
+    def __init__(self, original: Any):
+        self._original = original
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._original, name)
+
+    @staticmethod
+    def gather_cpu(out: Any, inp: Any, inds: Any) -> None:
+        """out[:n] = inp[inds] with n = len(inds)."""
+        idx = _tv_as_torch(inds).long()
+        dst = _tv_as_torch(out)
+        torch.index_select(_tv_as_torch(inp), 0, idx, out=dst[: idx.numel()])
+
+    @staticmethod
+    def scatter_add_cpu(out: Any, inp: Any, inds: Any) -> None:
+        """out[inds] += inp[:n] with n = len(inds) (index_add_ accumulates repeated indices correctly)."""
+        idx = _tv_as_torch(inds).long()
+        _tv_as_torch(out).index_add_(0, idx, _tv_as_torch(inp)[: idx.numel()])
+
+
+def _stream_or_zero(original: Callable[[], int]) -> Callable[[], int]:
+    @functools.wraps(original)
+    def get_current_stream() -> int:
+        return original() if torch.cuda.is_available() else 0
+
+    get_current_stream.__pc2d_patched__ = True  # type: ignore[attr-defined]
+    return get_current_stream
+
+
+@functools.cache
+def apply_cpu_fixes() -> None:
+    """Patch spconv's CPU defects in place (idempotent); call before running a spconv model on CPU."""
+    import spconv.pytorch.cppcore as cppcore
+    import spconv.pytorch.hash as sphash
+    import spconv.pytorch.ops as ops
+    import spconv.pytorch.utils as sputils
+
+    patched = _stream_or_zero(cppcore.get_current_stream)
+    for module in (cppcore, ops, sphash, sputils):
+        module.get_current_stream = patched
+    if not isinstance(ops.SpconvOps, _TorchCpuOps):
+        ops.SpconvOps = _TorchCpuOps(ops.SpconvOps)
+
+
+@dataclass(frozen=True)
+class Backend:
+    """What the network needs from a sparse-conv library."""
+
+    name: str
+    module: Any  # the library's torch namespace (spconv.pytorch, MinkowskiEngine)
+
+    def sparse_tensor(self, feats: torch.Tensor, coords: torch.Tensor, batch_size: int) -> Any:
+        """Sparse tensor from features (M, C) and int coords (M, 4) = [batch, x, y, z] (all >= 0)."""
+        shape = (coords[:, 1:].max(0).values + 1).tolist() if len(coords) else [1, 1, 1]
+        # pad the grid to a multiple of 16 so four stride-2 levels stay aligned
+        shape = [int(-(-s // 16) * 16) for s in shape]
+        # spconv's C++ index code walks raw pointers: non-contiguous coords (e.g. from nonzero()) give wrong pairs
+        return self.module.SparseConvTensor(feats.contiguous(), coords.int().contiguous(), shape, batch_size)
+
+    def features(self, x: Any) -> torch.Tensor:
+        return x.features
+
+    def replace_features(self, x: Any, feats: torch.Tensor) -> Any:
+        return x.replace_feature(feats)
+
+    def sequential(self, *layers: nn.Module) -> nn.Module:
+        return self.module.SparseSequential(*layers)
+
+    def subm(self, cin: int, cout: int, k: int, key: str | None, bias: bool = False) -> nn.Module:
+        """Submanifold conv: output sites = input sites."""
+        return self.module.SubMConv3d(cin, cout, kernel_size=k, padding=k // 2, bias=bias, indice_key=key)
+
+    def down(self, cin: int, cout: int, key: str) -> nn.Module:
+        """Strided conv k2 s2; ``key`` names the index pairs that the matching ``up`` reuses."""
+        return self.module.SparseConv3d(cin, cout, kernel_size=2, stride=2, bias=False, indice_key=key)
+
+    def up(self, cin: int, cout: int, key: str) -> nn.Module:
+        """Inverse of the ``down`` conv with the same ``key``: back to its exact input sites."""
+        return self.module.SparseInverseConv3d(cin, cout, kernel_size=2, bias=False, indice_key=key)
+
+    def prepare(self, device: torch.device | str) -> None:
+        """Device-specific set-up (the spconv CPU fixes; nothing on CUDA)."""
+        if self.name == "spconv" and torch.device(device).type == "cpu":
+            apply_cpu_fixes()
+
+
+def get_backend(name: str = "spconv") -> Backend:
+    """The named backend; a clear error when its library is missing."""
+    if name == "spconv":
+        try:
+            import spconv.pytorch as sp
+        except ImportError as e:  # pragma: no cover - spconv is a hard dependency
+            raise MissingDependencyError("spconv is not installed: pip install spconv (CPU) or spconv-cu12x") from e
+        return Backend("spconv", sp)
+    if name == "minkowski":
+        try:
+            import MinkowskiEngine  # noqa: F401
+        except ImportError as e:
+            raise MissingDependencyError(
+                "model.backend=minkowski needs MinkowskiEngine (not installed; see shared/reference/dependencies.md)"
+            ) from e
+        raise ConfigError("model.backend=minkowski: MinkowskiEngine is installed but this backend is not wired yet")
+    raise ConfigError(f"unknown model.backend {name!r}; known: {', '.join(BACKENDS)}")
