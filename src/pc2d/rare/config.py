@@ -1,0 +1,92 @@
+"""Configs of the rare-class experiment: the camera dataset, the 2D (fine-)tuning runs and the experiment.
+
+Presets: ``configs/rare_tiny.yaml`` (tests), ``configs/rare_demo.yaml`` (the CPU demo, <= 15 min) and
+``configs/rare/paper.yaml`` (the paper's settings for GPU users). Stage sections that belong to other packages
+(simulation, scene preparation, PC2D views, fusion) are passed through as plain dicts of overrides on top of the
+named preset of that stage, so this file does not copy their schemas.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+
+@dataclass
+class CameraDataConfig:
+    """A 2D-labelled camera dataset and how its items are resized, cropped and flipped."""
+
+    format: str = "semantickitti"  # semantickitti | nuscenes | mapillary
+    root: str = ""  # dataset root (the experiment fills it with its simulated camera world)
+    sequences: list[str] = field(default_factory=list)  # semantickitti: which sequences (empty: all)
+    version: str = "v1.0-mini"  # nuscenes: devkit version folder
+    split: str = "training"  # mapillary: training | validation
+    height: int = 512
+    width: int = 1024
+    scale_min: float = 1.0  # x the factor that makes the image cover the crop
+    scale_max: float = 2.0
+    flip: bool = True
+    repeats: int = 1000  # training: virtual copies of every image, each with its own random crop and flip
+
+
+@dataclass
+class FinetuneConfig:
+    """One iteration-based training run of a 2D model on items ``{"image", "label"}`` (AdamW + poly decay)."""
+
+    iterations: int = 10000  # paper §4.6: 10,000 fine-tuning iterations
+    batch_size: int = 8
+    lr: float = 1e-4
+    weight_decay: float = 0.05
+    backbone_lr_mult: float = 0.1  # the authors' mmseg setting; runs from scratch use 1.0
+    poly_power: float = 0.9
+    grad_clip: float = 1.0  # max L2 norm of the gradients (0: off)
+    freeze_first_stage: bool = True  # SegFormer: stages[0]; Swin: patch embedding + first stage (+ its norm)
+    num_workers: int = 0
+    log_every: int = 50
+    seed: int = 0
+
+
+@dataclass
+class WorldConfig:
+    """One simulated dataset of the experiment (a ``pc2d simulate`` call)."""
+
+    format: str = "semantickitti"  # semantickitti | nuscenes | synlidar
+    preset: str = "tiny"
+    seed: int = 0
+    overrides: dict[str, Any] = field(default_factory=dict)  # keys of SimConfig on top of the preset
+
+
+@dataclass
+class ArmConfig:
+    """How one arm's pseudo-labels are made: fusion overrides on top of ``fusion_preset`` (e.g. view counts)."""
+
+    fusion: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class RareConfig:
+    """The rare-class experiment (paper §4.6): camera-only baseline vs PC2D pre-training + camera fine-tuning."""
+
+    seed: int = 0
+    device: str = "cpu"
+    rare_class: str = "traffic_sign"  # class of ``taxonomy`` that has 2D labels only
+    taxonomy: str = "rare"  # classes of the fine-tuned model, its pseudo-labels and the evaluation
+    pretrain_taxonomy: str = "common10"  # classes of the source's 3D labels used for PC2D pre-training
+    model: dict[str, Any] = field(default_factory=lambda: {"name": "segformer-b0"})  # a models2d Model2DConfig
+    source: WorldConfig = field(default_factory=lambda: WorldConfig(format="nuscenes", seed=1))
+    target: WorldConfig = field(default_factory=lambda: WorldConfig(format="semantickitti", seed=2))
+    camera_world: WorldConfig = field(default_factory=lambda: WorldConfig(format="semantickitti", seed=3))
+    camera: CameraDataConfig = field(default_factory=CameraDataConfig)
+    scenes_preset: str = "tiny"  # configs/scenes/<name>.yaml (colourisation is switched on by the experiment)
+    scenes: dict[str, Any] = field(default_factory=dict)
+    pc2d_preset: str = "tiny"  # configs/pc2d/<name>.yaml: the source's PC2D views for pre-training
+    pc2d: dict[str, Any] = field(default_factory=dict)
+    pretrain: FinetuneConfig = field(default_factory=lambda: FinetuneConfig(freeze_first_stage=False,
+                                                                             backbone_lr_mult=1.0))
+    baseline_train: FinetuneConfig = field(default_factory=lambda: FinetuneConfig(freeze_first_stage=False,
+                                                                                   backbone_lr_mult=1.0))
+    finetune: FinetuneConfig = field(default_factory=FinetuneConfig)
+    fusion_preset: str = "tiny"  # configs/fusion/<name>.yaml
+    baseline: ArmConfig = field(default_factory=ArmConfig)
+    method: ArmConfig = field(default_factory=ArmConfig)
+    max_target_scenes: Optional[int] = None  # evaluate on the first N prepared target scenes (None: all)
