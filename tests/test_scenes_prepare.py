@@ -230,3 +230,42 @@ def test_cli_prepare_info_and_export_las(sk_root: Path, tmp_path: Path) -> None:
     assert np.asarray(las.label).tolist() == pseudo.tolist()
     assert np.asarray(las.classification).tolist() == np.where(pseudo < 32, pseudo, 0).tolist()
     assert np.asarray(las.intensity).tolist() == (np.asarray(s.intensity) * 65535).astype(np.uint16).tolist()
+
+
+def test_nuscenes_end_to_end_through_the_devkit(tmp_path: Path) -> None:
+    from pc2d.datasets.nuscenes import NuCamera, NuScene, NuSweep, write_nuscenes
+
+    red = np.zeros((32, 64, 3), np.uint8)
+    red[..., 0] = 220
+    sweeps = []
+    for i in range(4):
+        pts, lab = scan(i)
+        pts = np.c_[pts[:, :3], pts[:, 3] * 255, np.zeros(len(pts))].astype(np.float32)
+        key = i % 2 == 0
+        sweeps.append(NuSweep(points=pts, ego_to_world=lidar_pose(i), timestamp_us=10**6 + 50_000 * i,
+                              is_key_frame=key, labels=np.where(lab == 40, 24, 28).astype(np.uint8) if key else None,
+                              image=red))
+    cam_to_ego = np.eye(4)
+    cam_to_ego[:3, :3] = np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float)  # camera z = ego x (forward)
+    camera = NuCamera(camera_to_ego=cam_to_ego, intrinsic=np.array([[50.0, 0, 32], [0, 50, 16], [0, 0, 1]]),
+                      width=64, height=32)
+    root = tmp_path / "ns"
+    write_nuscenes(root, [NuScene("scene-0001", "pc2d-town", np.eye(4), sweeps, camera)])
+    cfg = PrepareConfig(dataset="nuscenes", root=str(root), out=str(tmp_path / "out"), normals_voxel=0.1,
+                        colourise=True)
+    (path,) = prep.prepare_dataset(cfg, progress=False)
+    s = Scene.load(path)
+    assert s.name == "scene-0001" and s.meta["key_frame"] == [True, False, True, False]
+    src = np.asarray(s.label_source)
+    sweep_of = np.asarray(s.scan_index)
+    assert (src[np.isin(sweep_of, [0, 2])] == 1).all() and (src[np.isin(sweep_of, [1, 3])] == 2).all()
+    assert set(np.unique(s.labels).tolist()) <= {24, 28}
+    np.testing.assert_allclose(s.poses[1], np.linalg.inv(lidar_pose(0)) @ lidar_pose(1), atol=1e-6)
+    # the crop removed the 2 m cube and z < -2.5 in every sweep's own frame
+    for i in range(4):
+        pts = scan(i)[0]
+        kept = ~np.all(np.abs(pts[:, :3]) < 2, axis=1) & (pts[:, 2] >= -2.5)
+        assert (sweep_of == i).sum() == kept.sum()
+    rgb = np.asarray(s.array("rgb"))
+    red_pts = (rgb == [220, 0, 0]).all(axis=1)
+    assert red_pts.sum() > 100 and (red_pts | (rgb[:, 0] == rgb[:, 2])).all()

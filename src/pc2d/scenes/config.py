@@ -25,7 +25,7 @@ class PrepareConfig:
     out: str = ""  # output folder: one sub-folder per scene
     split: str = "all"  # train | val | test | all (the paper's splits, pc2d.datasets.splits)
     sequences: list[str] = field(default_factory=list)  # explicit sequences / nuScenes scene names (beat split)
-    nuscenes_version: str = "v1.0-mini"
+    nuscenes_version: Optional[str] = None  # None = the single v1.0-* folder of root
     scans_per_scene: int = 60  # N consecutive scans per SemanticKITTI/SynLiDAR scene (paper §4.2)
     extension: int = 0  # E: extension scans looked for before and after the scene (0 = off)
     extension_step: int = 2  # f: every f-th scan of the extension ranges
@@ -37,7 +37,7 @@ class PrepareConfig:
     normals_radius: Optional[float] = None  # set: hybrid KNN+radius search
     normals_voxel: float = 0.05  # normals on one representative per voxel of this size (0 = every point)
     propagate_k: int = 5  # nuScenes: K of the nearest-neighbour majority vote (paper §4.2)
-    colourise: bool = False  # camera RGB per point (SemanticKITTI image_2), for the rare-class experiment
+    colourise: bool = False  # camera RGB per point (SemanticKITTI image_2, nuScenes CAM_FRONT), rare-class experiment
     colour_frame_margin: int = 80  # camera frames start-margin .. end+margin (official-facts §7.2)
     colour_frame_step: int = 1  # use every k-th camera frame
     colour_depth_margin: float = 0.5  # visible if depth <= depth map + margin

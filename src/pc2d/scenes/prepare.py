@@ -195,7 +195,7 @@ def nuscenes_scene(cfg: PrepareConfig, reader: Any, name: str) -> tuple[dict[str
     arrays["labels"], arrays["label_source"] = propagate_labels(arrays["points"], arrays["labels"],
                                                                 arrays["label_source"], cfg.propagate_k)
     if cfg.colourise:
-        raise ConfigError("colourise: nuScenes colourisation is not built yet (use semantickitti)")
+        arrays["rgb"] = nuscenes_colours(cfg, reader, name, sweeps[0].lidar_to_world, arrays)
     meta: dict[str, Any] = {
         "dataset": "nuscenes", "name": name, "sequence": name, "nuscenes_version": cfg.nuscenes_version,
         "scans": [s.token for s in sweeps], "frames": [0, len(sweeps) - 1],
@@ -204,6 +204,29 @@ def nuscenes_scene(cfg: PrepareConfig, reader: Any, name: str) -> tuple[dict[str
         **settings_meta(cfg),
     }
     return arrays, finish(arrays, meta, cfg)
+
+
+def nuscenes_colours(cfg: PrepareConfig, reader: Any, name: str, ref_to_world: np.ndarray,
+                     arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """Colour from every CAM_FRONT image of the scene (official-facts §7.2; the other five cameras: not yet)."""
+    from PIL import Image
+
+    from pc2d.scenes.colour import CameraView, colourise
+
+    cams = reader.cameras(name, "CAM_FRONT")[:: cfg.colour_frame_step]
+    if not cams:
+        raise DataError(Path(cfg.root), f"scene {name} has no CAM_FRONT images (needed by colourise=true)")
+
+    def views():
+        for c in cams:
+            if not Path(c.path).exists():
+                raise DataError(c.path, "camera image missing (needed by colourise=true)")
+            projection = np.c_[np.asarray(c.intrinsic, np.float64), np.zeros(3)]
+            yield CameraView(np.asarray(Image.open(c.path).convert("RGB")),
+                             np.linalg.inv(c.camera_to_world) @ ref_to_world, projection)
+
+    return colourise(arrays["points"], arrays["intensity"], views(), cfg.colour_depth_margin,
+                     cfg.colour_max_depth, cfg.colour_point_size)
 
 
 def nuscenes_jobs(cfg: PrepareConfig) -> list[Job]:
@@ -232,9 +255,9 @@ def select_sequences(cfg: PrepareConfig, available: list[str] | None = None) -> 
         return [str(s) for s in cfg.sequences]
     if cfg.split == "all":
         return available
-    from pc2d.datasets import splits
+    from pc2d.datasets.splits import get_split
 
-    wanted = set(splits.split_names(cfg.dataset, cfg.split))
+    wanted = set(get_split(cfg.dataset, cfg.split))
     return [s for s in available if s in wanted]
 
 
