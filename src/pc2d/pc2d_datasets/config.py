@@ -1,0 +1,59 @@
+"""Settings of a PC2D dataset: camera placement, rendering, views per split, optional voxel downsampling."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from pc2d.errors import ConfigError
+from pc2d.render.config import RenderConfig
+from pc2d.views.placement import FAMILIES, PlacementConfig
+
+
+def _val_counts() -> dict[str, int]:
+    return {"car": 20, "conic": 20, "top": 5, "bottom": 5}
+
+
+@dataclass
+class PC2DConfig:
+    """A PC2D dataset. ``views.counts`` are the training views per scene, ``val_counts`` the validation ones.
+
+    ``length`` (``val_length``) = 0 enumerates exactly counts x scenes views (what ``pc2d generate`` exports);
+    a positive length draws that many samples, each from a uniformly random scene, a family picked in the
+    proportions of the counts and a uniformly random anchor pose (the paper's 400k on-the-fly samples).
+    """
+
+    views: PlacementConfig = field(default_factory=PlacementConfig)
+    render: RenderConfig = field(default_factory=RenderConfig)
+    val_counts: dict[str, int] = field(default_factory=_val_counts)
+    length: int = 0
+    val_length: int = 0
+    voxel_size: float = 0.0  # > 0: render one point per voxel of this side (metres)
+    cache_scenes: int = 4  # scenes kept in memory (as tensors) per process
+
+    def __post_init__(self) -> None:
+        unknown = set(self.val_counts) - set(FAMILIES)
+        if unknown:
+            raise ConfigError(f"unknown camera families {sorted(unknown)} in val_counts")
+        if self.length < 0 or self.val_length < 0:
+            raise ConfigError("length and val_length must be >= 0")
+
+    def counts(self, split: str) -> dict[str, int]:
+        """Views per scene and family of ``split`` (train or val)."""
+        return {f: int(self.split_counts(split).get(f, 0)) for f in FAMILIES}
+
+    def split_counts(self, split: str) -> dict[str, int]:
+        check_split(split)
+        return self.views.counts if split == "train" else self.val_counts
+
+    def split_length(self, split: str) -> int:
+        check_split(split)
+        return self.length if split == "train" else self.val_length
+
+
+SPLITS = ("train", "val")
+
+
+def check_split(split: str) -> None:
+    """Raise a clear error for an unknown split."""
+    if split not in SPLITS:
+        raise ConfigError(f"unknown split {split!r}; choose train or val")

@@ -1,0 +1,172 @@
+"""Z-buffer point renderer in torch: per pixel, the nearest point (index and camera depth). CPU or CUDA, same code.
+
+How it stays fast (2M points at 1024x512 in a few tens of ms on 2 CPU cores):
+
+1. one (3, 3) x (3, N) product maps world points to homogeneous pixels ``(u*z, v*z, z)`` (``K`` folded into
+   the extrinsics), in float32, written as three contiguous rows;
+2. the frustum and depth range are culled on those rows; everything after runs on the kept points only;
+3. one ``scatter_reduce_(..., "amin")`` on an int64 key per point that packs the depth in the high bits and the
+   point index in the low bits. A positive float32's bit pattern orders like the float, so the key is exact:
+   the winner's depth and index come back from the same reduction, with no quantisation and no second pass;
+4. a point of size k covers a k x k block of pixels. The block's top-left ("base") pixel of each point is
+   scattered once, then a k x k sliding minimum over the key image spreads every point over its block
+   (min over the window of per-pixel minima = min over all the points covering the pixel), instead of k*k
+   scatters per point.
+
+Pixel convention: pixel (x, y) covers [x, x+1) x [y, y+1) in continuous coordinates. A size-k point at
+(u, v) covers the pixels whose centres lie in the k x k square centred on it: x from floor(u - (k-1)/2) to
+that + k - 1 (k = 1: just floor(u)).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from pc2d.views.camera import Camera
+
+EMPTY_KEY = torch.iinfo(torch.int64).max
+
+
+@dataclass
+class Render:
+    """What the renderer sees per pixel: ``index`` (H, W) int64 into the points (-1 empty), ``depth`` (H, W)
+    float32 camera depth (inf empty), on the points' device."""
+
+    index: torch.Tensor
+    depth: torch.Tensor
+
+    @property
+    def mask(self) -> torch.Tensor:
+        """(H, W) bool: pixels that show a point."""
+        return self.index >= 0
+
+    def coverage(self) -> float:
+        """Fraction of non-empty pixels."""
+        return float(self.mask.float().mean())
+
+
+def projection_tensor(camera: Camera, device: torch.device | str) -> torch.Tensor:
+    """(3, 4) float32 ``K @ [R | t]`` on ``device`` (composed in float64, then cast once)."""
+    return torch.as_tensor(camera.projection_matrix(), dtype=torch.float32, device=device)
+
+
+def project(points: torch.Tensor, camera: Camera, device: torch.device | str | None = None
+            ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """World points (N, 3) -> continuous pixel coordinates ``u``, ``v`` and camera depth, each (N,) float32.
+
+    The renderer's own mapping (same rounding), for back-projection: pixel = (floor(u), floor(v)).
+    """
+    device = points.device if device is None else torch.device(device)
+    h = _homogeneous(points.to(device=device, dtype=torch.float32), projection_tensor(camera, device))
+    z = h[2]
+    return h[0] / z, h[1] / z, z
+
+
+def _homogeneous(points: torch.Tensor, P: torch.Tensor) -> torch.Tensor:
+    """(3, N) rows ``u*z, v*z, z`` = P[:, :3] @ points.T + P[:, 3] in one BLAS call."""
+    return torch.addmm(P[:, 3:], P[:, :3], points.T)
+
+
+@torch.inference_mode()
+def render(points: torch.Tensor, camera: Camera, point_size: int = 2, near: float = 0.1,
+           far: float = 100.0) -> Render:
+    """Render ``points`` (N, 3) float32 world coordinates: nearest point per pixel within [near, far] m."""
+    if point_size < 1:
+        raise ValueError(f"point_size must be >= 1, got {point_size}")
+    if not 0.0 < near < far:
+        raise ValueError(f"need 0 < near < far, got near={near}, far={far}")
+    if points.shape[0] >= 2**31:
+        raise ValueError("render: at most 2**31 - 1 points per call")
+    keys = _base_keys(points, camera, point_size, near, far)
+    keys = _spread(keys, point_size)
+    return _decode(keys, _index_bits(points.shape[0]))
+
+
+def _index_bits(n: int) -> int:
+    return max(1, int(n).bit_length())
+
+
+def _base_keys(points: torch.Tensor, camera: Camera, k: int, near: float, far: float) -> torch.Tensor:
+    """(H + k - 1, W + k - 1) int64 min key of the points whose k x k block starts at each pixel.
+
+    The canvas has k - 1 extra rows/columns above and left so that blocks partly outside the image keep the
+    part that falls inside; ``_spread`` then crops back to H x W.
+    """
+    W, H, pad = camera.width, camera.height, k - 1
+    h = _homogeneous(points.to(torch.float32), projection_tensor(camera, points.device))
+    x, y, z = h[0], h[1], h[2]
+    # u - (k-1)/2 in [-(k-1), W)  <=>  x >= -(k-1)/2 z  and  x < (W + (k-1)/2) z   (z > 0)
+    half = 0.5 * pad
+    keep = (z >= near) & (z <= far)
+    keep &= x >= -half * z
+    keep &= x < (W + half) * z
+    keep &= y >= -half * z
+    keep &= y < (H + half) * z
+    idx = keep.nonzero().squeeze(1)
+    zk = z.index_select(0, idx)
+    # canvas column = floor(u - (k-1)/2) + (k-1); the argument is >= 0 after culling, so truncation = floor
+    col = x.index_select(0, idx).div_(zk).add_(pad - half).to(torch.int64)
+    row = y.index_select(0, idx).div_(zk).add_(pad - half).to(torch.int64)
+    Wp, Hp = W + pad, H + pad
+    # guard against float rounding at the borders (x/z can round onto W + half)
+    col.clamp_(0, Wp - 1)
+    row.clamp_(0, Hp - 1)
+    pixel = row.mul_(Wp).add_(col)
+    key = zk.view(torch.int32).to(torch.int64).bitwise_left_shift_(_index_bits(points.shape[0])).bitwise_or_(idx)
+    canvas = torch.full((Hp * Wp,), EMPTY_KEY, dtype=torch.int64, device=points.device)
+    canvas.scatter_reduce_(0, pixel, key, reduce="amin", include_self=True)
+    return canvas.view(Hp, Wp)
+
+
+def _spread(keys: torch.Tensor, k: int) -> torch.Tensor:
+    """Sliding k x k minimum toward the bottom-right: pixel (y, x) takes the min over bases (y-k+1..y, x-k+1..x).
+
+    Separable (rows then columns), done with shifted ``torch.minimum`` so it works on int64 keys, any device.
+    """
+    if k == 1:
+        return keys
+    for dim in (1, 0):
+        out = keys.clone()
+        n = keys.shape[dim]
+        for s in range(1, k):
+            torch.minimum(out.narrow(dim, s, n - s), keys.narrow(dim, 0, n - s), out=out.narrow(dim, s, n - s))
+        keys = out
+    return keys.narrow(0, k - 1, keys.shape[0] - k + 1).narrow(1, k - 1, keys.shape[1] - k + 1)
+
+
+def _decode(keys: torch.Tensor, bits: int) -> Render:
+    """Split keys into the point index (low bits) and the float32 depth (high bits); empty -> (-1, inf)."""
+    empty = keys == EMPTY_KEY
+    index = (keys & ((1 << bits) - 1)).masked_fill_(empty, -1)
+    depth = (keys >> bits).to(torch.int32).view(torch.float32).masked_fill_(empty, float("inf"))
+    return Render(index=index.contiguous(), depth=depth.contiguous())
+
+
+def render_views(points: torch.Tensor, cameras: list[Camera], point_size: int = 2, near: float = 0.1,
+                 far: float = 100.0) -> list[Render]:
+    """Render several views of the same points (one call per view; kept for a batched backend later)."""
+    return [render(points, c, point_size, near, far) for c in cameras]
+
+
+def fill_holes(depth: torch.Tensor, kernel: int = 3, iterations: int = 1, only_empty: bool = True) -> torch.Tensor:
+    """Densify a point depth map by a min-pool (the nearest depth in a ``kernel`` window), ``iterations`` times.
+
+    Sparse point renders leave holes through which occluded points look visible; filling empty pixels
+    (``only_empty``) with the nearest neighbouring depth closes them for the fusion's occlusion test. With
+    ``only_empty=False`` every pixel takes the window minimum (occluders grow by kernel // 2 pixels).
+    """
+    if kernel % 2 != 1:
+        raise ValueError(f"kernel must be odd, got {kernel}")
+    d = depth
+    for _ in range(iterations):
+        pooled = -torch.nn.functional.max_pool2d(-d[None, None], kernel, stride=1, padding=kernel // 2)[0, 0]
+        d = torch.where(torch.isinf(d), pooled, d) if only_empty else pooled
+    return d
+
+
+def to_tensor(array: np.ndarray, device: torch.device | str = "cpu") -> torch.Tensor:
+    """A float32 (N, 3) tensor of points on ``device`` (one copy from a memory map)."""
+    return torch.as_tensor(np.ascontiguousarray(array, dtype=np.float32), device=device)
