@@ -394,12 +394,16 @@ class NuScenesReader:
         check_finite(path, points[:, :3])
         return np.ascontiguousarray(points)
 
+    def label_path(self, sweep: SweepInfo) -> Path | None:
+        """The lidarseg file of a key frame (None for sweeps without labels)."""
+        filename = self._label_files.get(sweep.token)
+        return None if filename is None else self.root / filename
+
     def labels(self, sweep: SweepInfo) -> np.ndarray | None:
         """(N,) uint8 raw lidarseg ids of a key frame, or None for sweeps without labels."""
-        filename = self._label_files.get(sweep.token)
-        if filename is None:
+        path = self.label_path(sweep)
+        if path is None:
             return None
-        path = self.root / filename
         if not path.exists():
             raise DataError(path, "lidarseg label file not found")
         labels = np.fromfile(path, dtype=np.uint8)
