@@ -1,1 +1,32 @@
-"""2D segmentation models (transformers SegFormer / Mask2Former), training, inference, ensembles."""
+"""2D segmentation models (transformers SegFormer / Mask2Former), training, inference, ensembles.
+
+Public API (imported lazily, so that ``pc2d --help`` does not import torch):
+
+- ``build_model(cfg: Model2DConfig, num_classes) -> Segmenter2D`` and the zoo names in ``ZOO``;
+- ``predict_probs(model, images (B,3,H,W) in [0,1]) -> (B,C,H,W)`` class probabilities at input resolution;
+- ``save_checkpoint`` / ``load_checkpoint(path) -> (model, meta)`` (``torch.load(weights_only=True)``);
+- ``load_ensemble(path, device) -> Ensemble`` with ``.taxonomy`` and ``.members`` (``Member(modality, model, weight)``);
+- ``train_model`` (one modality, datasets given) and ``train_ensemble`` (what ``pc2d train-2d`` runs).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "Model2DConfig": "config", "Train2DConfig": "config",
+    "ZOO": "zoo", "Segmenter2D": "zoo", "build_model": "zoo", "predict_probs": "zoo",
+    "save_checkpoint": "checkpoint", "load_checkpoint": "checkpoint",
+    "Ensemble": "ensemble", "Member": "ensemble", "MemberSpec": "ensemble", "load_ensemble": "ensemble",
+    "read_ensemble_file": "ensemble", "write_ensemble_file": "ensemble",
+    "train_model": "train", "train_ensemble": "train", "TrainResult": "train",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'pc2d.models2d' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"pc2d.models2d.{_EXPORTS[name]}"), name)

@@ -1,0 +1,62 @@
+"""Training augmentations on batches of tensors: random resize, crop (or pad), horizontal flip, photometric jitter.
+
+They run on the training device after collation, drawing from an explicit ``torch.Generator`` seeded by
+(seed, rank, iteration), so that a resumed run sees the same augmentations as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+from pc2d.models2d.config import AugmentConfig
+
+
+def augment_batch(images: torch.Tensor, labels: torch.Tensor, modality: str, cfg: AugmentConfig,
+                  ignore_index: int, gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    """Augment (B,3,H,W) images in [0,1] and (B,H,W) labels into (B,3,crop_h,crop_w) / (B,crop_h,crop_w)."""
+    jitter = modality in cfg.photometric_modalities
+    out = [_augment_one(img, lab, cfg, ignore_index, jitter, gen) for img, lab in zip(images, labels)]
+    return torch.stack([o[0] for o in out]), torch.stack([o[1] for o in out])
+
+
+def _uniform(gen: torch.Generator, low: float, high: float) -> float:
+    return low + (high - low) * torch.rand((), generator=gen).item()
+
+
+def _augment_one(img: torch.Tensor, lab: torch.Tensor, cfg: AugmentConfig, ignore_index: int, jitter: bool,
+                 gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    scale = _uniform(gen, cfg.scale_min, cfg.scale_max)
+    size = (max(1, round(img.shape[1] * scale)), max(1, round(img.shape[2] * scale)))
+    img = F.interpolate(img[None], size=size, mode="bilinear", align_corners=False)[0]
+    lab = F.interpolate(lab[None, None].float(), size=size, mode="nearest")[0, 0].long()
+    img, lab = _random_crop(img, lab, cfg.crop_height, cfg.crop_width, ignore_index, gen)
+    if _uniform(gen, 0.0, 1.0) < cfg.flip:
+        img, lab = img.flip(-1), lab.flip(-1)
+    if jitter:
+        img = photometric(img, cfg, gen)
+    return img, lab
+
+
+def _random_crop(img: torch.Tensor, lab: torch.Tensor, h: int, w: int, ignore_index: int,
+                 gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    """A random h x w window; smaller images are padded (image 0, label ``ignore_index``) at the bottom right."""
+    pad_h, pad_w = max(0, h - img.shape[1]), max(0, w - img.shape[2])
+    if pad_h or pad_w:
+        img = F.pad(img, (0, pad_w, 0, pad_h), value=0.0)
+        lab = F.pad(lab, (0, pad_w, 0, pad_h), value=ignore_index)
+    top = int(torch.randint(img.shape[1] - h + 1, (), generator=gen))
+    left = int(torch.randint(img.shape[2] - w + 1, (), generator=gen))
+    return img[:, top:top + h, left:left + w], lab[top:top + h, left:left + w]
+
+
+def photometric(img: torch.Tensor, cfg: AugmentConfig, gen: torch.Generator) -> torch.Tensor:
+    """mmseg-style PhotoMetricDistortion without hue: brightness, contrast, saturation, each with p=0.5."""
+    if _uniform(gen, 0.0, 1.0) < 0.5:
+        img = img + _uniform(gen, -cfg.brightness, cfg.brightness)
+    if _uniform(gen, 0.0, 1.0) < 0.5:
+        img = img * _uniform(gen, 1.0 - cfg.contrast, 1.0 + cfg.contrast)
+    if _uniform(gen, 0.0, 1.0) < 0.5:
+        grey = img.mean(dim=0, keepdim=True)
+        img = grey + (img - grey) * _uniform(gen, 1.0 - cfg.saturation, 1.0 + cfg.saturation)
+    return img.clamp(0.0, 1.0)

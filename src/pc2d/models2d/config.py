@@ -1,0 +1,88 @@
+"""Configs of the 2D stage: the model (``Model2DConfig``) and its training run (``Train2DConfig``).
+
+Presets live in ``configs/models2d/{tiny,demo,paper}.yaml``; load one with
+``load_config(Train2DConfig, ["demo"], ["optim.lr=3e-4"], group="models2d")``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+
+@dataclass
+class Model2DConfig:
+    """Which zoo model to build and how.
+
+    ``arch`` overrides keys of the transformers config (``SegformerConfig`` / ``Mask2FormerConfig``), and
+    ``backbone_arch`` keys of Mask2Former's ``SwinConfig``: this is how tests build tiny models. Note that
+    transformers counts the query-only first prediction as a decoder layer, so ``decoder_layers=10`` is the
+    paper's 9 masked-attention layers.
+    """
+
+    name: str = "segformer-b0"
+    pretrained: Optional[str] = None  # local folder or hub id of a ``save_pretrained`` checkpoint
+    arch: dict[str, Any] = field(default_factory=dict)
+    backbone_arch: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class OptimConfig:
+    """AdamW with a poly schedule by iteration (the authors' mmseg settings are the defaults)."""
+
+    lr: float = 1e-4
+    weight_decay: float = 0.05
+    backbone_lr_mult: float = 0.1  # meant for pretrained backbones; from-scratch presets use 1.0
+    poly_power: float = 0.9
+    grad_clip: float = 0.01  # max L2 norm of all gradients (mmseg Mask2Former configs: 0.01)
+
+
+@dataclass
+class AugmentConfig:
+    """Training augmentations (mmseg's pipeline: RandomResize, RandomCrop, RandomFlip, PhotoMetricDistortion).
+
+    Photometric jitter (brightness, contrast, saturation) only goes to ``photometric_modalities``: intensity and
+    camera rgb are colour-like, so a brighter or greyer image is still a plausible image of the same scene.
+    Depth and normals encode geometry (distance, direction) in their values; jitter would change what they say.
+    The authors applied PhotoMetricDistortion to every modality: add them to the list to do the same.
+    """
+
+    crop_height: int = 512
+    crop_width: int = 1024
+    scale_min: float = 0.5
+    scale_max: float = 2.0
+    flip: float = 0.5
+    photometric_modalities: list[str] = field(default_factory=lambda: ["intensity", "rgb"])
+    brightness: float = 32.0 / 255.0  # max shift
+    contrast: float = 0.5  # factor in [1-c, 1+c]
+    saturation: float = 0.5  # factor in [1-s, 1+s]
+
+
+@dataclass
+class DataConfig:
+    """Where the views come from: the on-the-fly PC2D dataset of prepared scenes, or an exported one."""
+
+    pc2d_preset: str = "tiny"  # preset of the PC2D dataset stage (configs/pc2d/<name>.yaml)
+    pc2d_overrides: list[str] = field(default_factory=list)
+    exported: Optional[str] = None  # root of an exported PC2D dataset; "{modality}" is replaced
+    num_workers: int = 0
+    val_views: int = 64  # held-out views scored for validation mIoU (0: all of them)
+
+
+@dataclass
+class Train2DConfig:
+    """One training run per modality; iteration based like the authors' mmseg configs."""
+
+    model: Model2DConfig = field(default_factory=Model2DConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    augment: AugmentConfig = field(default_factory=AugmentConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    taxonomy: str = "common10"
+    batch_size: int = 8  # per process
+    iterations: int = 90000
+    checkpoint_every: int = 5000
+    val_every: int = 5000  # 0: validate only at the end
+    log_every: int = 50
+    amp: str = "auto"  # auto (bf16 on CUDA when supported, else fp16), bf16, fp16, none; CPU runs fp32
+    device: str = "auto"  # auto, cpu, cuda, cuda:N
+    seed: int = 0

@@ -1,0 +1,48 @@
+"""Training and validation views for one modality: the on-the-fly PC2D dataset of prepared scenes, or an export.
+
+Validation uses held-out views (the PC2D ``val`` split: other camera poses, drawn with another seed), scored on
+a fixed subset of ``data.val_views`` of them so that every validation is comparable.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from torch.utils.data import Dataset, Subset
+
+from pc2d.errors import DataError
+from pc2d.models2d.config import Train2DConfig
+
+
+def scene_dirs(root: str | Path) -> list[Path]:
+    """Prepared scene folders under ``root`` (folders with a ``meta.json``), or ``root`` itself if it is one."""
+    root = Path(root)
+    if (root / "meta.json").is_file():
+        return [root]
+    dirs = sorted(p.parent for p in root.glob("*/meta.json"))
+    if not dirs:
+        raise DataError(root, "no prepared scenes here (folders with a meta.json); run `pc2d prepare` first")
+    return dirs
+
+
+def build_datasets(cfg: Train2DConfig, modality: str, scenes: str | Path | None) -> tuple[Dataset, Dataset]:
+    """(train, val) views of ``modality``; ``cfg.data.exported`` wins over ``scenes`` when set."""
+    if cfg.data.exported:
+        from pc2d.pc2d_datasets import ExportedPC2D
+
+        root = Path(cfg.data.exported.format(modality=modality))
+        train, val = ExportedPC2D(root, "train"), ExportedPC2D(root, "val")
+    else:
+        if scenes is None:
+            raise DataError(None, "train-2d needs --scenes DIR (prepared scenes) or data.exported=DIR")
+        from pc2d.config import load_config
+        from pc2d.pc2d_datasets import PC2DConfig, PC2DDataset
+
+        pc2d_cfg = load_config(PC2DConfig, [cfg.data.pc2d_preset], cfg.data.pc2d_overrides, group="pc2d")
+        dirs = scene_dirs(scenes)
+        train = PC2DDataset(dirs, modality, cfg.taxonomy, pc2d_cfg, split="train", seed=cfg.seed)
+        val = PC2DDataset(dirs, modality, cfg.taxonomy, pc2d_cfg, split="val", seed=cfg.seed + 1)
+    if len(train) == 0:
+        raise DataError(scenes, f"no training views for modality {modality!r}")
+    n_val = len(val) if cfg.data.val_views <= 0 else min(cfg.data.val_views, len(val))
+    return train, Subset(val, range(n_val))

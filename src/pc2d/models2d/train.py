@@ -1,0 +1,300 @@
+"""Iteration-based training of one 2D model on the PC2D views of one modality (single process or DDP).
+
+The recipe is the authors' mmseg one: AdamW, poly decay (power 0.9) by iteration, backbone learning rate x0.1,
+gradient clipping, random resize / crop / flip, photometric jitter for colour-like modalities. Under ``torchrun``
+every process trains on its own share of each global batch (gloo on CPU, nccl on CUDA) and rank 0 writes the
+checkpoint, TensorBoard logs and validation scores.
+
+Everything random is a function of (seed, rank, iteration): the batch indices, the augmentations and the global
+torch RNG (stochastic depth) are re-seeded every iteration, so ``resume`` continues exactly where the saved
+iteration left off, with the saved optimizer, scheduler and grad-scaler states.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import torch
+import torch.distributed as dist
+from torch import nn
+from torch.utils.data import DataLoader, Dataset
+
+from pc2d.config import to_dict
+from pc2d.models2d.augment import augment_batch
+from pc2d.models2d.checkpoint import model_from_record, read_checkpoint, save_checkpoint
+from pc2d.models2d.config import Train2DConfig
+from pc2d.models2d.data import build_datasets
+from pc2d.models2d.ensemble import MemberSpec, write_ensemble_file
+from pc2d.models2d.zoo import Segmenter2D, build_model, predict_probs
+
+log = logging.getLogger(__name__)
+
+CHECKPOINT = "checkpoint.pt"
+NO_DECAY_KEYS = ("position", "query", "level_embed")  # Swin bias tables, absolute pos embeds, queries
+
+
+@dataclass
+class TrainResult:
+    """What a run leaves: the model (unwrapped), its checkpoint, the losses of the iterations it ran."""
+
+    model: Segmenter2D
+    checkpoint: Path
+    iteration: int
+    losses: list[float] = field(default_factory=list)
+    val: dict[str, Any] | None = None
+    skipped: bool = False
+
+
+@dataclass
+class DistInfo:
+    rank: int = 0
+    world: int = 1
+    local_rank: int = 0
+    owns_group: bool = False  # whether this run created the process group (and so destroys it)
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+
+def init_distributed(device_type: str) -> DistInfo:
+    """Join the ``torchrun`` process group named by the environment (WORLD_SIZE > 1); no-op otherwise."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return DistInfo()
+    owns = not dist.is_initialized()
+    if owns:
+        dist.init_process_group(backend="nccl" if device_type == "cuda" else "gloo")
+    return DistInfo(dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", "0")), owns)
+
+
+def resolve_device(name: str, local_rank: int) -> torch.device:
+    """``auto`` is the process's GPU under torchrun when CUDA is there, else the CPU."""
+    if name == "auto":
+        return torch.device(f"cuda:{local_rank}") if torch.cuda.is_available() else torch.device("cpu")
+    return torch.device(name)
+
+
+def iteration_seed(seed: int, rank: int, iteration: int) -> int:
+    """One reproducible seed per (run seed, process, iteration)."""
+    return ((seed * 1_000_003 + rank) * 1_000_003 + iteration) % (2**63)
+
+
+def batch_indices(n: int, iteration: int, batch: int, rank: int, world: int, seed: int) -> list[int]:
+    """Dataset indices of this process's share of a global batch: epochs of seeded permutations, no repeats."""
+    k = (iteration * world + rank) * batch + torch.arange(batch)
+    epochs, pos = k // n, k % n
+    out = torch.empty(batch, dtype=torch.long)
+    for e in epochs.unique().tolist():
+        perm = torch.randperm(n, generator=torch.Generator().manual_seed(seed * 7919 + e))
+        sel = epochs == e
+        out[sel] = perm[pos[sel]]
+    return out.tolist()
+
+
+class IterationBatches:
+    """Batch sampler over iterations ``start .. stop-1`` (a DataLoader ``batch_sampler``)."""
+
+    def __init__(self, n: int, start: int, stop: int, batch: int, rank: int, world: int, seed: int):
+        self.args = (n, batch, rank, world, seed)
+        self.start, self.stop = start, stop
+
+    def __len__(self) -> int:
+        return max(0, self.stop - self.start)
+
+    def __iter__(self) -> Iterator[list[int]]:
+        n, batch, rank, world, seed = self.args
+        for it in range(self.start, self.stop):
+            yield batch_indices(n, it, batch, rank, world, seed)
+
+
+def param_groups(model: Segmenter2D, cfg: Train2DConfig) -> list[dict[str, Any]]:
+    """Four groups: backbone / rest x decay / no decay (norms, biases, position tables, queries)."""
+    backbone = {id(p) for p in model.backbone().parameters()}
+    groups: dict[tuple[bool, bool], list[nn.Parameter]] = {}
+    for name, p in model.named_parameters():
+        if p.requires_grad:
+            no_decay = p.ndim <= 1 or any(key in name for key in NO_DECAY_KEYS)
+            groups.setdefault((id(p) in backbone, no_decay), []).append(p)
+    o = cfg.optim
+    return [{"params": ps, "lr": o.lr * (o.backbone_lr_mult if in_backbone else 1.0),
+             "weight_decay": 0.0 if no_decay else o.weight_decay}
+            for (in_backbone, no_decay), ps in sorted(groups.items())]
+
+
+def autocast_dtype(amp: str, device: torch.device) -> torch.dtype | None:
+    """Mixed precision only on CUDA: bf16 where supported (auto), else fp16; None means fp32."""
+    if device.type != "cuda" or amp == "none":
+        return None
+    if amp == "auto":
+        return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
+    return {"bf16": torch.bfloat16, "fp16": torch.float16}[amp]
+
+
+def train_model(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset | None, out_dir: str | Path,
+                num_classes: int, resume: bool = False, class_names: list[str] | None = None) -> TrainResult:
+    """Train (or resume, or skip when finished) one model; writes ``<out_dir>/checkpoint.pt`` and ``tb/``."""
+    out_dir = Path(out_dir)
+    ckpt_path = out_dir / CHECKPOINT
+    device = resolve_device(cfg.device, int(os.environ.get("LOCAL_RANK", "0")))
+    record = read_checkpoint(ckpt_path) if ckpt_path.exists() else None
+    if record is not None and record["meta"].get("iteration", 0) >= cfg.iterations:
+        log.info("%s: finished (iteration %d), skipping", ckpt_path, record["meta"]["iteration"])
+        return TrainResult(model_from_record(record, ckpt_path), ckpt_path, record["meta"]["iteration"],
+                           val=record["meta"].get("val"), skipped=True)
+    dinfo = init_distributed(device.type)
+    try:
+        return _run(cfg, modality, train_set, val_set, out_dir, num_classes, record if resume else None,
+                    class_names, device, dinfo)
+    finally:
+        if dinfo.owns_group:
+            dist.destroy_process_group()
+
+
+def _run(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset | None, out_dir: Path,
+         num_classes: int, record: dict[str, Any] | None, class_names: list[str] | None, device: torch.device,
+         dinfo: DistInfo) -> TrainResult:
+    torch.manual_seed(cfg.seed)
+    model = build_model(cfg.model, num_classes).to(device)
+    optimizer = torch.optim.AdamW(param_groups(model, cfg), lr=cfg.optim.lr, betas=(0.9, 0.999), eps=1e-8)
+    total, power = cfg.iterations, cfg.optim.poly_power
+    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda it: max(0.0, 1.0 - it / total) ** power)
+    dtype = autocast_dtype(cfg.amp, device)
+    scaler = torch.amp.GradScaler(device.type, enabled=dtype == torch.float16)
+    start = 0
+    if record is not None:
+        model.load_state_dict(record["state_dict"])
+        state = record["train_state"]
+        optimizer.load_state_dict(state["optimizer"])
+        scheduler.load_state_dict(state["scheduler"])
+        scaler.load_state_dict(state["scaler"])
+        start = int(record["meta"]["iteration"])
+    net: nn.Module = model
+    if dinfo.world > 1:
+        net = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
+    loader = DataLoader(train_set, batch_sampler=IterationBatches(len(train_set), start, cfg.iterations,
+                                                                  cfg.batch_size, dinfo.rank, dinfo.world, cfg.seed),
+                        num_workers=cfg.data.num_workers, pin_memory=device.type == "cuda")
+    writer = _writer(out_dir, dinfo)
+    meta = {"taxonomy": cfg.taxonomy, "modality": modality, "model": cfg.model.name, "iteration": start,
+            "iterations": cfg.iterations, "world_size": dinfo.world, "train_config": to_dict(cfg), "val": None}
+    if record is not None:
+        meta["val"] = record["meta"].get("val")
+    losses: list[float] = []
+    bar = _progress(start, cfg.iterations, modality, dinfo)
+    model.train()
+    for it, batch in zip(range(start, cfg.iterations), loader):
+        loss = _step(net, model, optimizer, scheduler, scaler, batch, cfg, modality, dtype, device, dinfo, it)
+        losses.append(loss)
+        bar.update(1)
+        bar.set_postfix(loss=f"{loss:.4f}")
+        done = it + 1
+        if writer is not None and (done % cfg.log_every == 0 or done == cfg.iterations):
+            writer.add_scalar("train/loss", loss, done)
+            writer.add_scalar("train/lr", optimizer.param_groups[-1]["lr"], done)
+        if val_set is not None and dinfo.main and (done == cfg.iterations or (cfg.val_every and done % cfg.val_every == 0)):
+            meta["val"] = validate(model, val_set, num_classes, cfg.batch_size, device, class_names)
+            model.train()
+            if writer is not None:
+                writer.add_scalar("val/miou", meta["val"]["miou"], done)
+            bar.write(f"[{modality}] iteration {done}: val mIoU {100 * meta['val']['miou']:.1f}")
+        if dinfo.main and (done % cfg.checkpoint_every == 0 or done == cfg.iterations):
+            meta["iteration"] = done
+            save_checkpoint(out_dir / CHECKPOINT, model, meta, {
+                "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
+                "scaler": scaler.state_dict()})
+    bar.close()
+    if writer is not None:
+        writer.close()
+    return TrainResult(model, out_dir / CHECKPOINT, cfg.iterations, losses, meta["val"])
+
+
+def _step(net: nn.Module, model: Segmenter2D, optimizer: torch.optim.Optimizer, scheduler: Any,
+          scaler: torch.amp.GradScaler, batch: dict[str, Any], cfg: Train2DConfig, modality: str,
+          dtype: torch.dtype | None, device: torch.device, dinfo: DistInfo, it: int) -> float:
+    """One optimisation step; returns this process's loss."""
+    seed = iteration_seed(cfg.seed, dinfo.rank, it)
+    torch.manual_seed(seed)
+    images = batch["image"].to(device, non_blocking=True).float()
+    labels = batch["label"].to(device, non_blocking=True).long()
+    images, labels = augment_batch(images, labels, modality, cfg.augment, model.ignore_index,
+                                   torch.Generator().manual_seed(seed))
+    ctx = torch.autocast(device.type, dtype=dtype) if dtype is not None else contextlib.nullcontext()
+    with ctx:
+        loss = net(images, labels)
+    optimizer.zero_grad(set_to_none=True)
+    scaler.scale(loss).backward()
+    scaler.unscale_(optimizer)
+    torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.optim.grad_clip)
+    scaler.step(optimizer)
+    scaler.update()
+    scheduler.step()
+    value = float(loss.detach())
+    if not math.isfinite(value):
+        log.warning("iteration %d: non-finite loss %s", it, value)
+    return value
+
+
+def validate(model: Segmenter2D, dataset: Dataset, num_classes: int, batch_size: int, device: torch.device,
+             class_names: list[str] | None = None) -> dict[str, Any]:
+    """mIoU of the argmax prediction over every labelled pixel of ``dataset`` (class 0 never reported)."""
+    from pc2d.metrics import ConfusionMatrix
+
+    cm = ConfusionMatrix(num_classes)
+    for batch in DataLoader(dataset, batch_size=batch_size, shuffle=False):
+        pred = predict_probs(model, batch["image"].to(device).float()).argmax(dim=1).cpu()
+        gt = batch["label"].long()
+        keep = gt != model.ignore_index
+        cm.update(gt[keep].numpy(), pred[keep].numpy())
+    scores = cm.scores(class_names=class_names)
+    return {"miou": float(scores["miou"]), "acc": float(scores["acc"]),
+            "iou": [None if math.isnan(v) else float(v) for v in scores["iou"]]}
+
+
+def _writer(out_dir: Path, dinfo: DistInfo) -> Any:
+    if not dinfo.main:
+        return None
+    from torch.utils.tensorboard import SummaryWriter
+
+    return SummaryWriter(log_dir=str(out_dir / "tb"))
+
+
+def _progress(start: int, total: int, modality: str, dinfo: DistInfo) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=start, desc=f"train-2d {modality}", unit="it", disable=not dinfo.main,
+                dynamic_ncols=True)
+
+
+def member_config(cfg: Train2DConfig, model_name: str) -> Train2DConfig:
+    """The run config for an ensemble member: its zoo model; the preset's ``arch`` only fits the preset's model."""
+    if model_name == cfg.model.name:
+        return cfg
+    return replace(cfg, model=replace(cfg.model, name=model_name, arch={}, backbone_arch={}, pretrained=None))
+
+
+def train_ensemble(cfg: Train2DConfig, members: list[MemberSpec], scenes: str | Path | None, out: str | Path,
+                   resume: bool = False) -> Path:
+    """Train one model per member (``<out>/<modality>/checkpoint.pt``) and write ``<out>/ensemble.yaml``."""
+    from pc2d.taxonomy import get_system
+
+    out = Path(out)
+    system = get_system(cfg.taxonomy)
+    trained = []
+    for spec in members:
+        run_cfg = member_config(cfg, spec.model)
+        train_set, val_set = build_datasets(run_cfg, spec.modality, scenes)
+        result = train_model(run_cfg, spec.modality, train_set, val_set, out / spec.modality, system.num_classes,
+                             resume=resume, class_names=list(system.classes))
+        trained.append(replace(spec, checkpoint=str(result.checkpoint)))
+    path = out / "ensemble.yaml"
+    if int(os.environ.get("RANK", "0")) == 0:
+        write_ensemble_file(path, cfg.taxonomy, trained)
+    return path

@@ -1,0 +1,188 @@
+"""The 2D model zoo on transformers: SegFormer b0-b5 and Mask2Former with a Swin backbone (tiny..large).
+
+Every model is wrapped in ``Segmenter2D``, which owns the ImageNet normalisation (inputs are images in [0, 1]),
+turns the network's outputs into per-pixel class probabilities at the input resolution, and computes the
+training loss from a label map. Models build from a config alone (no network); ``pretrained`` loads weights
+with ``from_pretrained`` from a local folder or a hub id when the user has them.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from pc2d.errors import ConfigError
+from pc2d.models2d.config import Model2DConfig
+
+log = logging.getLogger(__name__)
+
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+_SEGFORMER_WIDE = [64, 128, 320, 512]
+SEGFORMER = {  # official MiT-b0..b5 encoders (hidden sizes, depths) and decoder widths
+    "segformer-b0": {"hidden_sizes": [32, 64, 160, 256], "depths": [2, 2, 2, 2], "decoder_hidden_size": 256},
+    "segformer-b1": {"hidden_sizes": _SEGFORMER_WIDE, "depths": [2, 2, 2, 2], "decoder_hidden_size": 256},
+    "segformer-b2": {"hidden_sizes": _SEGFORMER_WIDE, "depths": [3, 4, 6, 3], "decoder_hidden_size": 768},
+    "segformer-b3": {"hidden_sizes": _SEGFORMER_WIDE, "depths": [3, 4, 18, 3], "decoder_hidden_size": 768},
+    "segformer-b4": {"hidden_sizes": _SEGFORMER_WIDE, "depths": [3, 8, 27, 3], "decoder_hidden_size": 768},
+    "segformer-b5": {"hidden_sizes": _SEGFORMER_WIDE, "depths": [3, 6, 40, 3], "decoder_hidden_size": 768},
+}
+SWIN = {  # the authors' mmseg Swin backbones (official-facts §5)
+    "mask2former-swin-tiny": {"embed_dim": 96, "depths": [2, 2, 6, 2], "num_heads": [3, 6, 12, 24], "window_size": 7},
+    "mask2former-swin-small": {"embed_dim": 96, "depths": [2, 2, 18, 2], "num_heads": [3, 6, 12, 24], "window_size": 7},
+    "mask2former-swin-base": {"embed_dim": 128, "depths": [2, 2, 18, 2], "num_heads": [4, 8, 16, 32],
+                              "window_size": 12, "image_size": 384},
+    "mask2former-swin-large": {"embed_dim": 192, "depths": [2, 2, 18, 2], "num_heads": [6, 12, 24, 48],
+                               "window_size": 12, "image_size": 384},
+}
+MASK2FORMER = {"num_queries": 100, "decoder_layers": 10}  # 10 in transformers = 9 masked-attention layers
+ZOO = tuple(SEGFORMER) + tuple(SWIN)
+
+
+def label_ignore_value() -> int:
+    """The label-image value that means "no label here" (documented by the renderer; 255 by default)."""
+    try:
+        from pc2d.render import modalities
+    except ImportError:
+        return 255
+    return int(getattr(modalities, "IGNORE_LABEL", 255))
+
+
+def hf_config(cfg: Model2DConfig, num_classes: int) -> Any:
+    """The transformers config of a zoo model with ``num_classes`` outputs (class 0 included)."""
+    from transformers import Mask2FormerConfig, SegformerConfig, SwinConfig
+
+    ignore = label_ignore_value()
+    if cfg.name in SEGFORMER:
+        return SegformerConfig(**{**SEGFORMER[cfg.name], "semantic_loss_ignore_index": ignore, **cfg.arch,
+                                  "num_labels": num_classes})
+    if cfg.name in SWIN:
+        swin = SwinConfig(**{**SWIN[cfg.name], "drop_path_rate": 0.3,
+                             "out_features": ["stage1", "stage2", "stage3", "stage4"], **cfg.backbone_arch})
+        return Mask2FormerConfig(**{**MASK2FORMER, "ignore_value": ignore, **cfg.arch, "backbone_config": swin,
+                                    "num_labels": num_classes})
+    raise ConfigError(f"unknown 2D model {cfg.name!r}; known: {', '.join(ZOO)}")
+
+
+def network_class(model_type: str) -> type:
+    """The transformers model class of a config's ``model_type``."""
+    from transformers import Mask2FormerForUniversalSegmentation, SegformerForSemanticSegmentation
+
+    classes = {"segformer": SegformerForSemanticSegmentation, "mask2former": Mask2FormerForUniversalSegmentation}
+    if model_type not in classes:
+        raise ConfigError(f"unsupported transformers model type {model_type!r}; known: {', '.join(classes)}")
+    return classes[model_type]
+
+
+def build_model(cfg: Model2DConfig, num_classes: int) -> "Segmenter2D":
+    """Build a zoo model from its config; with ``cfg.pretrained`` set, load those weights (new head if needed)."""
+    config = hf_config(cfg, num_classes)
+    cls = network_class(config.model_type)
+    if cfg.pretrained:
+        net = _from_pretrained(cls, cfg.pretrained, config)
+    else:
+        net = cls(config)
+    return Segmenter2D(net)
+
+
+def _from_pretrained(cls: type, source: str, config: Any) -> nn.Module:
+    """Load ``source`` into the architecture of ``config``; the class head is re-initialised when it differs."""
+    try:
+        net, info = cls.from_pretrained(source, config=config, ignore_mismatched_sizes=True, output_loading_info=True)
+    except (OSError, ValueError) as e:
+        raise ConfigError(f"cannot load pretrained 2D weights {source!r}: {e} "
+                          "(set model.pretrained=null to train from scratch)") from e
+    loaded = len(net.state_dict()) - len(info["missing_keys"]) - len(info["mismatched_keys"])
+    if loaded <= 0:
+        raise ConfigError(f"pretrained weights {source!r} share no parameter with {config.model_type}")
+    if info["missing_keys"] or info["mismatched_keys"]:
+        log.warning("%s: %d tensors loaded, %d new, %d re-initialised (shape mismatch)", source, loaded,
+                    len(info["missing_keys"]), len(info["mismatched_keys"]))
+    return net
+
+
+class Segmenter2D(nn.Module):
+    """A transformers segmentation network behind one interface: images in [0, 1] in, probabilities out.
+
+    ``forward(images)`` returns (B, C, H, W) class probabilities at the input resolution;
+    ``forward(images, labels)`` returns the training loss (so that DDP wraps one call).
+    """
+
+    def __init__(self, net: nn.Module):
+        super().__init__()
+        self.net = net
+        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
+
+    @property
+    def kind(self) -> str:
+        """``segformer`` or ``mask2former``."""
+        return self.net.config.model_type
+
+    @property
+    def num_classes(self) -> int:
+        return self.net.config.num_labels
+
+    @property
+    def ignore_index(self) -> int:
+        """Label value excluded from the loss (the config's ``semantic_loss_ignore_index`` / ``ignore_value``)."""
+        c = self.net.config
+        return c.semantic_loss_ignore_index if self.kind == "segformer" else c.ignore_value
+
+    def backbone(self) -> nn.Module:
+        """The image encoder (trained with the backbone learning-rate multiplier)."""
+        return self.net.segformer if self.kind == "segformer" else self.net.model.pixel_level_module.encoder
+
+    def forward(self, images: torch.Tensor, labels: torch.Tensor | None = None) -> torch.Tensor:
+        x = (images - self.mean) / self.std
+        if labels is not None:
+            return self._segformer_loss(x, labels) if self.kind == "segformer" else self._mask2former_loss(x, labels)
+        scores = self._segformer_probs(x) if self.kind == "segformer" else self._mask2former_scores(x)
+        return F.interpolate(scores, size=images.shape[-2:], mode="bilinear", align_corners=False)
+
+    def _segformer_probs(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(pixel_values=x).logits.float().softmax(dim=1)
+
+    def _mask2former_scores(self, x: torch.Tensor) -> torch.Tensor:
+        """Semantic scores sum_q softmax(class_q)[:-1] * sigmoid(mask_q), normalised over classes per pixel."""
+        out = self.net(pixel_values=x)
+        cls = out.class_queries_logits.float().softmax(dim=-1)[..., :-1]  # drop "no object"
+        masks = out.masks_queries_logits.float().sigmoid()
+        scores = torch.einsum("bqc,bqhw->bchw", cls, masks)
+        return scores / scores.sum(dim=1, keepdim=True).clamp_min(1e-6)
+
+    def _segformer_loss(self, x: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+        logits = self.net(pixel_values=x).logits
+        logits = F.interpolate(logits, size=labels.shape[-2:], mode="bilinear", align_corners=False)
+        return F.cross_entropy(logits.float(), labels, ignore_index=self.ignore_index)
+
+    def _mask2former_loss(self, x: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+        mask_labels, class_labels = mask_targets(labels, self.ignore_index)
+        return self.net(pixel_values=x, mask_labels=mask_labels, class_labels=class_labels).loss
+
+
+def mask_targets(labels: torch.Tensor, ignore_index: int) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+    """Per image: one binary mask per class present (ignored pixels in none) and the class ids of the masks."""
+    masks, classes = [], []
+    for lab in labels:
+        present = torch.unique(lab)
+        present = present[present != ignore_index]
+        masks.append((lab.unsqueeze(0) == present.view(-1, 1, 1)).float())
+        classes.append(present)
+    return masks, classes
+
+
+def predict_probs(model: nn.Module, images: torch.Tensor) -> torch.Tensor:
+    """Per-pixel class probabilities (B, C, H, W) at the input resolution, without gradients, in eval mode."""
+    was_training = model.training
+    model.eval()
+    try:
+        with torch.no_grad():
+            return model(images)
+    finally:
+        model.train(was_training)
