@@ -37,6 +37,9 @@ def assemble(load: ScanLoader, poses: np.ndarray, cfg: PrepareConfig, scene_pass
 
     ``paths(i)`` names scan i's label file for errors. Returns the per-point arrays of ``scene.py``.
     """
+    from pc2d.taxonomy import get_raw_system
+
+    unlabelled = get_raw_system(cfg.dataset).unlabelled_id
     radius, box = cfg.crop()
     cols: dict[str, list[np.ndarray]] = {k: [] for k in ("points", "rem", "labels", "source", "point_index")}
     sizes = np.zeros(len(poses), np.int64)
@@ -48,7 +51,7 @@ def assemble(load: ScanLoader, poses: np.ndarray, cfg: PrepareConfig, scene_pass
         keep = np.flatnonzero(crop_mask(pts, radius, box)).astype(np.int32)
         cols["points"].append(transform(pts[keep], poses[i]))
         cols["rem"].append(pts[keep, 3].astype(np.float32))
-        cols["labels"].append(np.zeros(len(keep), np.int32) if lab is None else np.asarray(lab)[keep].astype(np.int32))
+        cols["labels"].append(np.full(len(keep), unlabelled, np.int32) if lab is None else np.asarray(lab)[keep].astype(np.int32))
         cols["source"].append(np.full(len(keep), NONE if lab is None else ANNOTATED, np.uint8))
         cols["point_index"].append(keep)
     if cfg.equalise:

@@ -17,6 +17,19 @@ A scene is a set of consecutive scans registered into one frame (the first scan'
 
 All arrays are plain ``.npy`` so that ``np.load(..., mmap_mode='r')`` maps them without reading. The sensor
 origin of every point is ``poses[scan_index, :3, 3]`` (relative to the scene frame).
+
+``rgb`` is the camera colour of the point (SemanticKITTI image_2 / nuScenes CAM_FRONT, depth test margin 0.5 m);
+points no camera saw get grey = intensity x 255. ``label_source`` is 1 for every point of an annotated scan,
+0 for scans without labels (``labels`` then holds the raw "unlabelled" id), 2 for nuScenes sweep points that
+got the K-NN majority label of the key-frame points.
+
+``meta.json`` written by ``pc2d prepare`` holds: ``dataset``, ``name`` (``<seq>_<start:06d>_<end:06d>`` or the
+nuScenes scene name), ``sequence``, ``scans`` (frame ids, or nuScenes sample_data tokens, in scan_index
+order), ``frames`` ([start, end] of the scene's own scans), ``extension`` (per scan: an extension scan outside
+start..end; SemanticKITTI/SynLiDAR), ``key_frame`` and ``timestamps_us`` (nuScenes), ``crop``
+(radius_close, box_far, in the sensor frame), ``equalisation``, ``normals``, ``propagation`` (nuScenes),
+``calib`` (SemanticKITTI: Tr and P2 as 4x4 lists), ``counts``, ``source_root``, ``config`` (the full
+PrepareConfig), plus ``num_points``, ``num_scans`` and ``version`` (pc2d) added by ``write_scene``.
 """
 
 from __future__ import annotations
@@ -128,6 +141,10 @@ class Scene:
     @cached_property
     def normals(self) -> np.ndarray:
         return self.array("normals")
+
+    @cached_property
+    def rgb(self) -> np.ndarray:
+        return self.array("rgb")
 
     @property
     def num_points(self) -> int:
