@@ -134,9 +134,11 @@ def test_bad_input_is_one_clear_error_and_leaves_no_scene(sk_root: Path, tmp_pat
 def test_synlidar_uses_lidar_poses_as_they_are(tmp_path: Path) -> None:
     root = write_sequence(tmp_path / "sl", "05", lidar_frame=True)
     (path,) = prep.prepare_dataset(cfg_for(root, tmp_path / "out", dataset="synlidar", scans_per_scene=7,
-                                           normals=False), progress=False)
+                                           normals=False, equalise=False), progress=False)
     s = Scene.load(path)
     assert s.name == "05_000000_000006" and not s.has("normals") and "calib" not in s.meta
+    kept = scan(0)[0][:, 2] >= -2.2
+    np.testing.assert_array_equal(s.intensity[: kept.sum()], scan(0)[0][kept, 3])  # no equalisation: remission
     pts = np.asarray(s.points).reshape(NUM_SCANS, -1, 3)
     np.testing.assert_allclose(pts, np.broadcast_to(pts[0], pts.shape), atol=1e-4)
 

@@ -35,7 +35,9 @@ def assemble(load: ScanLoader, poses: np.ndarray, cfg: PrepareConfig, scene_pass
              remission_scale: float, paths: Callable[[int], str]) -> dict[str, np.ndarray]:
     """Crop each scan in its sensor frame, register it with ``poses`` (scan -> scene), equalise, stack.
 
-    ``paths(i)`` names scan i's label file for errors. Returns the per-point arrays of ``scene.py``.
+    Remissions are divided by ``remission_scale`` (nuScenes: 255, as the authors do) and equalised over the
+    points the crop keeps. ``paths(i)`` names scan i's label file for errors. Returns the per-point arrays of
+    ``scene.py``.
     """
     from pc2d.taxonomy import get_raw_system
 
@@ -50,14 +52,15 @@ def assemble(load: ScanLoader, poses: np.ndarray, cfg: PrepareConfig, scene_pass
         sizes[i] = len(pts)
         keep = np.flatnonzero(crop_mask(pts, radius, box)).astype(np.int32)
         cols["points"].append(transform(pts[keep], poses[i]))
-        cols["rem"].append(pts[keep, 3].astype(np.float32))
-        cols["labels"].append(np.full(len(keep), unlabelled, np.int32) if lab is None else np.asarray(lab)[keep].astype(np.int32))
+        cols["rem"].append(pts[keep, 3] / np.float32(remission_scale))
+        cols["labels"].append(np.full(len(keep), unlabelled, np.int32) if lab is None
+                              else np.asarray(lab)[keep].astype(np.int32))
         cols["source"].append(np.full(len(keep), NONE if lab is None else ANNOTATED, np.uint8))
         cols["point_index"].append(keep)
     if cfg.equalise:
         intensity = equalise_scans(cols["rem"], scene_pass)
     else:
-        intensity = [np.clip(r / remission_scale, 0, 1).astype(np.float32) for r in cols["rem"]]
+        intensity = [np.clip(r, 0, 1) for r in cols["rem"]]
     counts = [len(k) for k in cols["point_index"]]
     return {
         "points": np.concatenate(cols["points"]),
