@@ -53,12 +53,13 @@ class WorldConfig:
     format: str = "semantickitti"  # semantickitti | nuscenes | synlidar
     preset: str = "tiny"
     seed: int = 0
-    overrides: dict[str, Any] = field(default_factory=dict)  # keys of SimConfig on top of the preset
+    overrides: list[str] = field(default_factory=list)  # ``key=value`` of SimConfig on top of the preset
 
 
 @dataclass
 class ArmConfig:
-    """How one arm's pseudo-labels are made: fusion overrides on top of ``fusion_preset`` (e.g. view counts)."""
+    """How one arm's pseudo-labels are made: FusionConfig keys on top of ``fusion_preset`` (e.g. view counts;
+    give every family, since dicts merge: ``{car: 40, conic: 0, top: 0, bottom: 0}`` for car views only)."""
 
     fusion: dict[str, Any] = field(default_factory=dict)
 
@@ -77,16 +78,17 @@ class RareConfig:
     target: WorldConfig = field(default_factory=lambda: WorldConfig(format="semantickitti", seed=2))
     camera_world: WorldConfig = field(default_factory=lambda: WorldConfig(format="semantickitti", seed=3))
     camera: CameraDataConfig = field(default_factory=CameraDataConfig)
-    scenes_preset: str = "tiny"  # configs/scenes/<name>.yaml (colourisation is switched on by the experiment)
+    scenes_preset: Optional[str] = "tiny"  # configs/scenes/<name>.yaml (None: defaults); colourisation is forced on
     scenes: dict[str, Any] = field(default_factory=dict)
-    pc2d_preset: str = "tiny"  # configs/pc2d/<name>.yaml: the source's PC2D views for pre-training
+    pc2d_preset: Optional[str] = "tiny"  # configs/pc2d/<name>.yaml: the source's PC2D views for pre-training;
+    # their width, height and FOV are also those of the camera crops and of the inference views
     pc2d: dict[str, Any] = field(default_factory=dict)
     pretrain: FinetuneConfig = field(default_factory=lambda: FinetuneConfig(freeze_first_stage=False,
                                                                              backbone_lr_mult=1.0))
     baseline_train: FinetuneConfig = field(default_factory=lambda: FinetuneConfig(freeze_first_stage=False,
                                                                                    backbone_lr_mult=1.0))
     finetune: FinetuneConfig = field(default_factory=FinetuneConfig)
-    fusion_preset: str = "tiny"  # configs/fusion/<name>.yaml
+    fusion_preset: Optional[str] = None  # configs/fusion/<name>.yaml (None: FusionConfig defaults)
     baseline: ArmConfig = field(default_factory=ArmConfig)
     method: ArmConfig = field(default_factory=ArmConfig)
     max_target_scenes: Optional[int] = None  # evaluate on the first N prepared target scenes (None: all)
