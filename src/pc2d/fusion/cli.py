@@ -1,11 +1,47 @@
-"""CLI of the fusion stage (placeholder until the stage is built)."""
+"""CLI of the fusion stage: ``pc2d pseudo-label``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
 
 import typer
 
 
 def register(app: typer.Typer) -> None:
     """Add this stage's commands to the main app."""
-    @app.command("pseudo-label", help="(not built yet)")
-    def pseudo_label() -> None:
-        raise typer.Exit(1)
 
+    @app.command(
+        "pseudo-label",
+        help=(
+            "Pseudo-label prepared target scenes with a 2D ensemble: render the inference views of every scene, "
+            "run each member on its modality, back-project the class scores onto the visible points (camera depth "
+            "between near and far, occlusion test against a mesh or z-buffer depth map) and vote. Writes per-scene "
+            "accumulators under OUT/scenes/ and per-scan pseudo-labels in the target's native format (readable by "
+            "`pc2d evaluate --pred OUT`). Finished scenes are skipped; under torchrun the scenes are split across "
+            "ranks. Extra arguments are config overrides, e.g. occlusion=zbuffer counts.car=100 smooth_k=8."
+        ),
+    )
+    def pseudo_label(
+        scenes: Path = typer.Option(..., "--scenes", help="folder of prepared scenes (`pc2d prepare` output) or one scene"),
+        ensemble: Path = typer.Option(..., "--ensemble", help="ensemble YAML (taxonomy + members) from `pc2d train-2d`"),
+        out: Path = typer.Option(..., "--out", help="output folder (scenes/, sequences/ or lidarseg/)"),
+        preset: Optional[list[str]] = typer.Option(
+            None, "--preset", help="fusion preset(s) of configs/fusion/ (tiny, demo, paper, authors) or YAML paths"),
+        device: str = typer.Option("cpu", "--device", help="torch device: cpu, cuda (under torchrun: the rank's GPU)"),
+        quiet: bool = typer.Option(False, "--quiet", help="no progress bars"),
+        overrides: Optional[list[str]] = typer.Argument(None, help="config overrides key=value"),
+    ) -> None:
+        from pc2d.config import load_config
+        from pc2d.fusion.config import FusionConfig
+        from pc2d.fusion.run import dist_env, find_scenes, process_group, pseudo_label_scenes, rank_device
+        from pc2d.models2d.ensemble import load_ensemble
+
+        cfg = load_config(FusionConfig, preset or [], overrides or [], group="fusion")
+        scene_dirs = find_scenes(scenes)
+        with process_group(device):
+            ens = load_ensemble(ensemble, rank_device(device))
+            done = pseudo_label_scenes(scene_dirs, ens, cfg, out, device, progress=not quiet)
+            rank, world = dist_env()
+            typer.echo(f"rank {rank}/{world}: labelled {len(done)} scene(s), "
+                       f"{len(scene_dirs)} in total, into {out}")

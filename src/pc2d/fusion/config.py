@@ -1,0 +1,58 @@
+"""The pseudo-labelling config (``pc2d pseudo-label``): one dataclass, YAML presets under ``configs/fusion/``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from pc2d.errors import ConfigError
+
+OCCLUSION = ("mesh", "zbuffer", "none")
+LABEL_FROM = ("scores", "votes")
+
+
+@dataclass
+class FusionConfig:
+    """How rendered views, 2D predictions and the occlusion test become per-point pseudo-labels."""
+
+    # Inference views per pose family (paper §4.2: 250 each; the authors' config: car 400, top 100,
+    # bottom 100, conic 400). Views are drawn by pc2d.views.placement.sample_views, seeded per scene.
+    counts: dict[str, int] = field(default_factory=lambda: {"car": 250, "conic": 250, "top": 250, "bottom": 250})
+    # Overrides of pc2d.views.placement.PlacementConfig (image size, FOV, ranges; top/bottom altitude 15 m
+    # at inference unless set here) and of pc2d.render.config.RenderConfig (point size, encodings): keep them
+    # equal to the settings the 2D models were trained with.
+    placement: dict[str, Any] = field(default_factory=dict)
+    render: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0  # views of a scene are seeded by (seed, scene name): same views on any rank
+    batch_size: int = 8  # views per model forward pass
+    # Back-projection: a point takes the scores of the pixel it projects into when its camera depth lies in
+    # [near, far] and it passes the occlusion test depth <= D(pixel) + delta (paper §4.2: [1, 30] m, 0.5 m).
+    near: float = 1.0
+    far: float = 30.0
+    delta: float = 0.5
+    occlusion: str = "mesh"  # mesh (ray-cast surfel mesh, the paper's OCL) | zbuffer | none (ablation)
+    mesh_voxel: float = 0.1  # surfel mesh: one square surfel per occupied voxel of this size (m)
+    mesh_splat: float = 1.0  # surfel half-size in voxels (1.0 overlaps neighbours: no cracks)
+    zbuffer_fill: int = 5  # zbuffer: window (pixels) of the depth closing that fills holes (1 = none)
+    # Fusion.
+    label_from: str = "scores"  # scores: argmax of summed scores (paper); votes: argmax of hard vote counts
+    fill_unseen_k: int = 0  # > 0: unseen points take the fused scores of their k nearest seen points
+    smooth_k: int = 0  # > 0 (beyond the paper): kNN smoothing of the normalised scores in 3D over k neighbours
+    smooth_radius: float = 0.3  # smoothing: neighbours farther than this (m) are ignored
+    smooth_self: float = 1.0  # smoothing: weight of the point itself relative to each neighbour
+    taxonomy: Optional[str] = None  # None = the ensemble's taxonomy
+    nuscenes_all_sweeps: bool = False  # nuScenes: write lidarseg files for every sweep, not only key frames
+    nuscenes_split: str = "train"  # nuScenes: the <split> folder of lidarseg/<split>/<token>_lidarseg.bin
+
+    def __post_init__(self) -> None:
+        if self.occlusion not in OCCLUSION:
+            raise ConfigError(f"fusion.occlusion must be one of {OCCLUSION}, got {self.occlusion!r}")
+        if self.label_from not in LABEL_FROM:
+            raise ConfigError(f"fusion.label_from must be one of {LABEL_FROM}, got {self.label_from!r}")
+        if not 0 <= self.near < self.far:
+            raise ConfigError(f"fusion needs 0 <= near < far, got near={self.near} far={self.far}")
+        if self.batch_size < 1 or self.zbuffer_fill < 1:
+            raise ConfigError("fusion.batch_size and zbuffer_fill must be >= 1")
+        bad = {k: v for k, v in self.counts.items() if int(v) < 0}
+        if bad:
+            raise ConfigError(f"fusion.counts must be >= 0, got {bad}")

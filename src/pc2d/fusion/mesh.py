@@ -1,0 +1,113 @@
+"""A cheap surface mesh of a scene for the occlusion test, and its ray-cast depth maps (Open3D).
+
+The paper ray-casts NKSR meshes. Poisson takes ~24 s on 300k points and ball pivoting far longer, so here the
+surface is a *surfel mesh*: one square (two triangles) per occupied voxel, centred on the voxel's mean point and
+lying in the plane of its mean normal, with a half-size of ``splat`` voxels so that neighbouring squares
+overlap and leave no cracks. It is built in one vectorised pass (about a second for millions of points), it is
+exact on planes seen at grazing angles (where voxel cubes would stick out by their height), and it is cached
+per scene as two ``.npy`` arrays.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from pc2d.fusion.backproject import pixel_centres
+from pc2d.io import write_json, write_npy
+
+
+def voxel_means(points: np.ndarray, normals: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
+    """Mean point and normalised mean normal of every occupied voxel."""
+    keys = np.floor(points / voxel).astype(np.int64)
+    keys -= keys.min(0)
+    span = keys.max(0) + 1
+    flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
+    _, inverse, counts = np.unique(flat, return_inverse=True, return_counts=True)
+    inverse = inverse.ravel()
+    centres = _sums(inverse, points, len(counts)) / counts[:, None]
+    mean_n = _sums(inverse, normals, len(counts))
+    norm = np.linalg.norm(mean_n, axis=1, keepdims=True)
+    mean_n = np.where(norm > 1e-6, mean_n / np.maximum(norm, 1e-12), [0.0, 0.0, 1.0])
+    return centres.astype(np.float32), mean_n.astype(np.float32)
+
+
+def _sums(groups: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """Per-group sums of the rows of ``values`` (bincount per column: much faster than ``np.add.at``)."""
+    return np.stack([np.bincount(groups, weights=values[:, j], minlength=n) for j in range(values.shape[1])], 1)
+
+
+def surfel_mesh(centres: np.ndarray, normals: np.ndarray, half_size: float) -> tuple[np.ndarray, np.ndarray]:
+    """Squares of half-size ``half_size`` centred on ``centres``, perpendicular to ``normals``.
+
+    Returns vertices (4M, 3) float32 and triangles (2M, 3) uint32.
+    """
+    helper = np.where(np.abs(normals[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    a = np.cross(normals, helper)
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b = np.cross(normals, a)
+    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], np.float32) * half_size
+    verts = centres[:, None, :] + corners[None, :, 0, None] * a[:, None, :] + corners[None, :, 1, None] * b[:, None, :]
+    base = (np.arange(len(centres), dtype=np.uint32) * 4)[:, None, None]
+    tris = base + np.array([[[0, 1, 2], [0, 2, 3]]], np.uint32)
+    return verts.reshape(-1, 3).astype(np.float32), tris.reshape(-1, 3)
+
+
+def scene_normals(points: np.ndarray, normals: np.ndarray | None) -> np.ndarray:
+    """The scene's normals, or Open3D estimates when the scene folder has none."""
+    if normals is not None:
+        return np.asarray(normals, np.float32)
+    import open3d as o3d
+
+    pcd = o3d.t.geometry.PointCloud(o3d.core.Tensor(np.asarray(points, np.float32)))
+    pcd.estimate_normals(max_nn=16)
+    return pcd.point.normals.numpy().astype(np.float32)
+
+
+def load_or_build_mesh(cache_dir: Path | None, points: np.ndarray, normals: np.ndarray | None,
+                       voxel: float, splat: float) -> tuple[np.ndarray, np.ndarray]:
+    """The scene's surfel mesh, read from ``cache_dir`` when it was built with the same settings."""
+    params = {"kind": "surfel", "voxel": float(voxel), "splat": float(splat), "num_points": int(len(points))}
+    if cache_dir is not None:
+        info = cache_dir / "mesh.json"
+        if info.exists() and json.loads(info.read_text()) == params:
+            return np.load(cache_dir / "mesh_vertices.npy"), np.load(cache_dir / "mesh_triangles.npy")
+    centres, mean_n = voxel_means(np.asarray(points, np.float32), scene_normals(points, normals), voxel)
+    verts, tris = surfel_mesh(centres, mean_n, splat * voxel)
+    if cache_dir is not None:
+        write_npy(cache_dir / "mesh_vertices.npy", verts)
+        write_npy(cache_dir / "mesh_triangles.npy", tris)
+        write_json(cache_dir / "mesh.json", params)
+    return verts, tris
+
+
+class MeshDepth:
+    """Depth maps of a triangle mesh by ray casting the pinhole ray grid of a camera."""
+
+    def __init__(self, vertices: np.ndarray, triangles: np.ndarray):
+        import open3d as o3d
+
+        self._o3d = o3d
+        self.scene = o3d.t.geometry.RaycastingScene()
+        if len(triangles):
+            self.scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(vertices, np.float32)),
+                                     o3d.core.Tensor(np.ascontiguousarray(triangles, np.uint32)))
+        self._grids: dict[tuple, Tensor] = {}
+
+    def depth(self, K: Tensor, world_to_cam: Tensor, width: int, height: int) -> Tensor:
+        """(H, W) float32 camera depth (z) of the first surface hit per pixel centre; inf where none."""
+        key = (tuple(K.reshape(-1).tolist()), width, height)
+        if key not in self._grids:
+            self._grids[key] = pixel_centres(K.double().cpu(), width, height)
+        dirs_cam = self._grids[key]
+        w2c = world_to_cam.double().cpu()
+        R, t = w2c[:3, :3], w2c[:3, 3]
+        dirs = dirs_cam @ R  # R^T d for every row: camera -> world directions, still z_cam = 1 per unit t
+        origin = (-R.T @ t).expand_as(dirs)
+        rays = torch.cat([origin, dirs], 1).float().numpy()
+        t_hit = self.scene.cast_rays(self._o3d.core.Tensor(rays))["t_hit"].numpy()
+        return torch.from_numpy(t_hit.reshape(height, width)).to(K.device)

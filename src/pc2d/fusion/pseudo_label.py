@@ -1,0 +1,140 @@
+"""Pseudo-labels of one scene: render every inference view, run the ensemble, back-project, vote.
+
+Per batch of views: one z-buffer render per view (shared by every member: the geometry is the same, only the
+modality colours differ), one model forward per member, then per view the depth crop + occlusion test and the
+accumulation of the weighted ensemble scores and of each member's hard vote.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from pc2d.fusion.backproject import fill_depth_holes, visible_points
+from pc2d.fusion.config import FusionConfig
+from pc2d.fusion.predictors import member_predictor
+from pc2d.fusion.voting import Accumulator, FusionResult, finalize
+
+DepthSource = Callable[[Any, Any], "Tensor | None"]
+
+# Inference views go up to 15 m of extra altitude (top/bottom), 10 m in training (views/placement.py).
+INFERENCE_PLACEMENT = {"top_altitude": 15.0, "bottom_altitude": 15.0}
+
+
+class Timer:
+    """Wall-clock seconds per phase (with CUDA synchronisation so GPU work is charged to its phase)."""
+
+    def __init__(self, device: torch.device):
+        self.cuda = device.type == "cuda"
+        self.seconds: dict[str, float] = {"render": 0.0, "model": 0.0, "occlusion": 0.0, "backproject": 0.0}
+
+    @contextmanager
+    def phase(self, name: str):
+        if self.cuda:
+            torch.cuda.synchronize()
+        t0 = time.perf_counter()
+        yield
+        if self.cuda:
+            torch.cuda.synchronize()
+        self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
+
+
+def inference_views(scene: Any, cfg: FusionConfig) -> list:
+    """The scene's inference cameras, as (family, Camera), deterministic in (cfg.seed, scene name)."""
+    from pc2d.views.placement import PlacementConfig, sample_views
+
+    placement = PlacementConfig(**{**INFERENCE_PLACEMENT, **cfg.placement})
+    counts = {k: int(v) for k, v in cfg.counts.items()}
+    return sample_views(np.asarray(scene.poses), counts, placement, seed=cfg.seed, scene=scene.name)
+
+
+def depth_source(cfg: FusionConfig, scene: Any, cache_dir: Path | None) -> DepthSource:
+    """``(camera, render) -> depth map (H, W) or None`` for the configured occlusion test."""
+    if cfg.occlusion == "none":
+        return lambda camera, render: None
+    if cfg.occlusion == "zbuffer":
+        return lambda camera, render: fill_depth_holes(render.depth, cfg.zbuffer_fill)
+    from pc2d.fusion.mesh import MeshDepth, load_or_build_mesh
+
+    normals = scene.normals if scene.has("normals") else None
+    mesh = MeshDepth(*load_or_build_mesh(cache_dir, scene.points, normals, cfg.mesh_voxel, cfg.mesh_splat))
+
+    def mesh_depth(camera: Any, render: Any) -> Tensor:
+        K = torch.as_tensor(camera.K, dtype=torch.float64)
+        return mesh.depth(K, torch.as_tensor(camera.world_to_cam), camera.width, camera.height).to(
+            render.depth.device)
+
+    return mesh_depth
+
+
+def num_classes_of(ensemble: Any, cfg: FusionConfig) -> int:
+    """Classes of the target taxonomy (background included)."""
+    from pc2d.taxonomy import get_system
+
+    return get_system(cfg.taxonomy or ensemble.taxonomy).num_classes
+
+
+def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str | torch.device = "cpu",
+                       cache_dir: Path | None = None, progress: bool = False,
+                       timings: dict[str, float] | None = None) -> FusionResult:
+    """Pseudo-label every point of ``scene`` with ``ensemble`` (members: modality, model or predict_views, weight).
+
+    ``cache_dir`` keeps the scene's occlusion mesh between runs; ``timings``, when given, receives the seconds
+    spent rendering, in the models, in the occlusion depth maps and in back-projection + voting.
+    """
+    from pc2d.render.config import RenderConfig
+    from pc2d.render.zbuffer import render, to_tensor
+
+    device = torch.device(device)
+    rcfg = RenderConfig(**cfg.render)
+    views = inference_views(scene, cfg)
+    points = to_tensor(np.array(scene.points, dtype=np.float32), device)  # a writable copy of the memory map
+    timer = Timer(device)
+    members = [(member_predictor(m, scene, rcfg, device), float(m.weight)) for m in ensemble.members]
+    with timer.phase("occlusion"):
+        depth_of = depth_source(cfg, scene, cache_dir)
+    acc = Accumulator(len(points), num_classes_of(ensemble, cfg), device)
+    bar = _progress(len(views), scene.name, progress)
+    for start in range(0, len(views), cfg.batch_size):
+        cams = [c for _, c in views[start:start + cfg.batch_size]]
+        with timer.phase("render"):
+            renders = [render(points, c, rcfg.image_point_size, rcfg.near, rcfg.far) for c in cams]
+        with timer.phase("model"):
+            probs = [(predict(renders, cams), w) for predict, w in members]
+        for b, (cam, r) in enumerate(zip(cams, renders)):
+            with timer.phase("occlusion"):
+                depth = depth_of(cam, r)
+            with timer.phase("backproject"):
+                _accumulate_view(acc, points, cam, depth, [(p[b], w) for p, w in probs], cfg)
+        bar.update(len(cams))
+    bar.close()
+    with timer.phase("finalize"):
+        result = finalize(acc, np.asarray(scene.points), cfg.label_from, cfg.fill_unseen_k, cfg.smooth_k,
+                          cfg.smooth_radius, cfg.smooth_self)
+    if timings is not None:
+        timings.update(timer.seconds)
+    return result
+
+
+def _accumulate_view(acc: Accumulator, points: Tensor, camera: Any, depth: Tensor | None,
+                     member_probs: list[tuple[Tensor, float]], cfg: FusionConfig) -> None:
+    """Back-project one view's member scores (C, H, W each) onto the points it sees."""
+    P = torch.as_tensor(camera.projection_matrix(), dtype=torch.float32, device=points.device)
+    pidx, pix = visible_points(points, P, camera.width, camera.height, depth, cfg.near, cfg.far, cfg.delta)
+    C = member_probs[0][0].shape[0]
+    flat = [p.reshape(C, -1) for p, _ in member_probs]
+    combined = sum(w * f for f, (_, w) in zip(flat, member_probs)).T.contiguous()
+    acc.add(pidx, pix, combined, [f.argmax(0) for f in flat])
+
+
+def _progress(total: int, name: str, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=f"views {name}", unit="view", leave=False, disable=not enabled)

@@ -1,0 +1,120 @@
+"""Back-projection, depth-map hole filling, the surfel mesh and voting on hand-made data (exact values)."""
+
+import numpy as np
+import pytest
+import torch
+
+from pc2d.fusion.backproject import fill_depth_holes, visible_points
+from pc2d.fusion.mesh import MeshDepth, surfel_mesh, voxel_means
+from pc2d.fusion.voting import Accumulator, finalize, normalised, smooth_scores
+
+# f = 10 px, principal point (4, 2): an 8 x 4 image; the camera sits at the origin looking along +z.
+K = torch.tensor([[10.0, 0.0, 4.0], [0.0, 10.0, 2.0], [0.0, 0.0, 1.0]])
+W2C = torch.eye(4)
+P = K @ W2C[:3]
+
+
+def test_points_land_on_their_pixel_and_the_depth_range_crops() -> None:
+    pts = torch.tensor([
+        [0.0, 0.0, 5.0],     # u = 4, v = 2 -> pixel (2, 4)
+        [0.15, -0.1, 2.0],   # u = 4.75, v = 1.5 -> (1, 4)
+        [0.0, 0.0, 0.5],     # nearer than 1 m: cropped
+        [0.0, 0.0, 31.0],    # beyond 30 m: cropped
+        [3.0, 0.0, 5.0],     # u = 10: outside the image
+        [-0.39, -0.19, 1.0],  # u = 0.1, v = 0.1 -> (0, 0)
+    ])
+    idx, pix = visible_points(pts, P, 8, 4, None, near=1.0, far=30.0, delta=0.5)
+    assert idx.tolist() == [0, 1, 5]
+    assert pix.tolist() == [2 * 8 + 4, 1 * 8 + 4, 0]
+
+
+def test_occlusion_test_keeps_points_within_delta_of_the_depth_map() -> None:
+    pts = torch.tensor([[0.0, 0.0, 5.0], [0.0, 0.0, 5.4], [0.0, 0.0, 5.6], [0.0, 0.0, 9.0]])
+    depth = torch.full((4, 8), float("inf"))
+    depth[2, 4] = 5.0
+    idx, _ = visible_points(pts, P, 8, 4, depth, near=1.0, far=30.0, delta=0.5)
+    assert idx.tolist() == [0, 1]
+    idx, _ = visible_points(pts, P, 8, 4, None, near=1.0, far=30.0, delta=0.5)
+    assert idx.tolist() == [0, 1, 2, 3]
+
+
+def test_depth_closing_fills_holes_and_keeps_slopes_and_silhouettes() -> None:
+    inf = float("inf")
+    wall = torch.full((5, 5), 5.0)
+    wall[2, 2] = 20.0  # a far point seen through a gap of the wall
+    assert fill_depth_holes(wall, 3)[2, 2].item() == 5.0
+    slope = torch.arange(25, dtype=torch.float32).view(5, 5)  # a grazing road: depth grows along the image
+    assert torch.equal(fill_depth_holes(slope, 3), slope)
+    obj = torch.full((5, 7), inf)
+    obj[1:4, 1:4] = 3.0  # an object against the empty sky keeps its outline
+    assert torch.equal(fill_depth_holes(obj, 3), obj)
+    assert torch.equal(fill_depth_holes(wall, 1), wall)
+
+
+def test_surfel_mesh_depth_of_a_plane() -> None:
+    xs, ys = np.meshgrid(np.arange(-3, 3, 0.05), np.arange(-3, 3, 0.05))
+    pts = np.stack([xs.ravel(), ys.ravel(), np.full(xs.size, 4.0)], 1).astype(np.float32)
+    normals = np.tile([[0.0, 0.0, -1.0]], (len(pts), 1)).astype(np.float32)
+    centres, n = voxel_means(pts, normals, 0.1)
+    assert len(centres) == 60 * 60
+    np.testing.assert_allclose(n, normals[: len(n)], atol=1e-6)
+    verts, tris = surfel_mesh(centres, n, 0.1)
+    assert verts.shape == (4 * 3600, 3) and tris.shape == (2 * 3600, 3)
+    depth = MeshDepth(verts, tris).depth(K.double(), W2C.double(), 8, 4)
+    np.testing.assert_allclose(depth.numpy(), 4.0, atol=1e-5)
+
+
+def _acc_with(view_scores: list[tuple[list[int], list[list[float]]]], n: int, c: int) -> Accumulator:
+    acc = Accumulator(n, c, "cpu")
+    for points, scores in view_scores:
+        s = torch.tensor(scores)
+        pix = torch.arange(len(points))
+        acc.add(torch.tensor(points), pix, s, [s.argmax(1)])
+    return acc
+
+
+def test_voting_sums_scores_counts_votes_and_leaves_unseen_points_ignored() -> None:
+    acc = _acc_with([([0, 1], [[0.1, 0.6, 0.3], [0.2, 0.2, 0.6]]),
+                     ([0], [[0.1, 0.4, 0.5]]),
+                     ([0], [[0.1, 0.45, 0.45]])], n=3, c=3)
+    r = finalize(acc, np.zeros((3, 3), np.float32))
+    np.testing.assert_allclose(r.scores, [[0.3, 1.45, 1.25], [0.2, 0.2, 0.6], [0, 0, 0]], atol=1e-6)
+    assert r.votes.tolist() == [[0, 2, 1], [0, 0, 1], [0, 0, 0]]
+    assert r.seen.tolist() == [3, 1, 0]
+    assert r.label.tolist() == [1, 2, 0]
+    np.testing.assert_allclose(r.confidence, [1.45 / 3, 0.6, 0.0], atol=1e-6)
+
+
+def test_label_from_votes_differs_from_summed_scores() -> None:
+    # two lukewarm votes for class 1 against one confident view for class 2
+    acc = _acc_with([([0], [[0.0, 0.5, 0.4]]), ([0], [[0.0, 0.5, 0.4]]), ([0], [[0.0, 0.0, 1.0]])], n=1, c=3)
+    assert finalize(acc, np.zeros((1, 3), np.float32), "scores").label.tolist() == [2]
+    assert finalize(acc, np.zeros((1, 3), np.float32), "votes").label.tolist() == [1]
+
+
+def test_unseen_points_are_filled_from_their_nearest_seen_neighbours_by_option() -> None:
+    pts = np.array([[0, 0, 0], [10, 0, 0], [0.1, 0, 0], [9.9, 0, 0]], np.float32)
+    acc = _acc_with([([0, 1], [[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])], n=4, c=3)
+    assert finalize(acc, pts).label.tolist() == [1, 2, 0, 0]
+    filled = finalize(acc, pts, fill_unseen_k=1)
+    assert filled.label.tolist() == [1, 2, 1, 2]
+    assert filled.seen.tolist() == [1, 1, 0, 0]
+
+
+def test_knn_smoothing_outvotes_an_isolated_mistake_within_the_radius() -> None:
+    pts = np.array([[0, 0, 0], [0.1, 0, 0], [0.2, 0, 0], [0.3, 0, 0], [5, 0, 0]], np.float32)
+    scores = torch.tensor([[0, 1.0, 0], [0, 1.0, 0], [0, 0, 1.0], [0, 1.0, 0], [0, 0, 1.0]])
+    seen = torch.ones(5, dtype=torch.int32)
+    out = smooth_scores(pts, normalised(scores), seen, k=3, radius=0.5, self_weight=1.0)
+    assert out.argmax(1).tolist() == [1, 1, 1, 1, 2]  # the far point has no neighbour within 0.5 m
+    np.testing.assert_allclose(out.sum(1).numpy(), 1.0, atol=1e-6)
+    np.testing.assert_allclose(out[2].numpy(), [0, 0.75, 0.25], atol=1e-6)  # itself + 3 neighbours
+
+
+@pytest.mark.parametrize("occlusion", ["zbuffer", "votes"])
+def test_config_rejects_bad_values(occlusion: str) -> None:
+    from pc2d.errors import ConfigError
+    from pc2d.fusion.config import FusionConfig
+
+    with pytest.raises(ConfigError):
+        FusionConfig(occlusion="nksr") if occlusion == "zbuffer" else FusionConfig(label_from="logits")
