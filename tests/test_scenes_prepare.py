@@ -119,7 +119,9 @@ def test_resume_skips_finished_scenes(sk_root: Path, tmp_path: Path, monkeypatch
 
 @pytest.mark.parametrize("damage, message", [
     (lambda d: (d / "velodyne" / "000004.bin").unlink(), "missing from the sequence"),
+    (lambda d: (d / "velodyne" / "000006.bin").unlink(), "has 7 poses for 6 scans"),
     (lambda d: sk.write_labels(d / "labels" / "000004.label", np.zeros(5)), "has 5 labels"),
+    (lambda d: (d / "labels" / "000004.label").unlink(), "missing"),
     (lambda d: (d / "poses.txt").write_text("".join((d / "poses.txt").read_text().splitlines(True)[:5])),
      "has 5 poses"),
 ])

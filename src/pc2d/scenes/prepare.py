@@ -115,13 +115,16 @@ def open_sequence(cfg: PrepareConfig, seq: str) -> Any:
         from pc2d.datasets.semantickitti import Sequence
     else:
         from pc2d.datasets.synlidar import Sequence
+    from pc2d.datasets.semantickitti import read_poses
+
     s = Sequence(cfg.root, seq)
-    seq_dir = Path(cfg.root) / "sequences" / seq
-    if len(s.lidar_poses) != s.num_scans:
-        raise DataError(seq_dir / "poses.txt", f"has {len(s.lidar_poses)} poses for {s.num_scans} scans")
     for i, f in enumerate(s.frames):
         if int(f) != i:
-            raise DataError(seq_dir / "velodyne" / f"{i:06d}.bin", "missing from the sequence (scans must be consecutive)")
+            raise DataError(s.dir / "velodyne" / f"{i:06d}.bin", "missing from the sequence (scans must be consecutive)")
+    num_poses = len(read_poses(s.dir / "poses.txt"))
+    if num_poses != s.num_scans:
+        raise DataError(s.dir / "poses.txt", f"has {num_poses} poses for {s.num_scans} scans")
+    _ = s.lidar_poses  # parse (and check) poses and calib before any scene is built
     return s
 
 
@@ -129,13 +132,17 @@ def kitti_scene(cfg: PrepareConfig, seq: Any, span: SceneSpan) -> tuple[dict[str
     """One SemanticKITTI/SynLiDAR scene: frames of ``span`` registered into its first frame."""
     frames = list(span.frames)
     poses = relative_poses(seq.lidar_poses[frames])
-    seq_dir = Path(cfg.root) / "sequences" / span.sequence
+
+    labelled = (seq.dir / "labels").is_dir()
 
     def load(i: int) -> tuple[np.ndarray, np.ndarray | None]:
-        return seq.points(frames[i]), seq.labels(frames[i])
+        labels = seq.labels(frames[i])
+        if labels is None and labelled:
+            raise DataError(seq.label_path(frames[i]), "missing (the sequence has labels for other scans)")
+        return seq.points(frames[i]), labels
 
     arrays = assemble(load, poses, cfg, scene_pass=True, remission_scale=1.0,
-                      paths=lambda i: str(seq_dir / "labels" / f"{frames[i]:06d}.label"))
+                      paths=lambda i: str(seq.label_path(frames[i])))
     meta: dict[str, Any] = {
         "dataset": cfg.dataset, "name": span.name, "sequence": span.sequence,
         "scans": [seq.frames[f] for f in frames], "frames": [span.start, span.end],
