@@ -234,7 +234,7 @@ class _Writer:
         if sweep.labels is not None:
             label_file = f"lidarseg/{self.version}/{sd}_lidarseg.bin"
             write_bytes(self.root / label_file, np.asarray(sweep.labels, dtype=np.uint8).tobytes())
-            self.t["lidarseg"].append({"token": token("lidarseg", sd), "sample_data_token": sd,
+            self.t["lidarseg"].append({"token": sd, "sample_data_token": sd,  # the devkit: get("lidarseg", sd)
                                        "filename": label_file})
         return {"token": sd, "sample_token": sample, "ego_pose_token": ego, "calibrated_sensor_token": cs,
                 "timestamp": int(sweep.timestamp_us), "fileformat": "pcd", "is_key_frame": bool(sweep.is_key_frame),
