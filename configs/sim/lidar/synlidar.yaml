@@ -1,0 +1,20 @@
+# SynLiDAR's simulated 64-beam LiDAR: dense, noise-free, no dropout, a linear reflectivity response.
+model: synlidar
+beams: 64
+fov_up_deg: 3.0
+fov_down_deg: -25.0
+azimuth_steps: 2400
+rate_hz: 10.0
+mount_height: 1.8
+mount_forward: 0.0
+min_range: 1.0
+max_range: 100.0
+range_noise: 0.0
+dropout: 0.0
+far_dropout: 0.0
+grazing_dropout: 0.0
+intensity_scale: 1.0
+intensity_gamma: 1.0
+incidence_exp: 1.0
+range_falloff: 200.0
+intensity_noise: 0.0

@@ -1,0 +1,48 @@
+# nuScenes-like domain: HDL-32 LiDAR at 20 Hz (key frames every 10th sweep = 2 Hz), CAM_FRONT on key frames,
+# dense downtown streets (wide multi-lane roads, tall buildings at the sidewalk, few trees, buses, trucks,
+# crowds of pedestrians, road works with barriers and cones).
+lidar_model: hdl32
+sequences: ["scene-0061", "scene-0553", "scene-0655", "scene-0757", "scene-0103"]
+keyframe_every: 10
+location: boston-seaport
+camera:
+  enabled: true
+  width: 1600
+  height: 900
+  focal: 1266.0
+  every: 10
+  mount_forward: 1.70
+  mount_height: 1.51
+style:
+  road_width: [10.0, 14.0]
+  lanes: [2, 4]
+  parking_lane_prob: 0.6
+  sidewalk_width: [2.5, 4.5]
+  verge_width: [0.0, 1.2]
+  soil_prob: 0.1
+  lot_width: [15.0, 35.0]
+  building_prob: 0.95
+  setback: [0.0, 2.0]
+  building_depth: [12.0, 25.0]
+  building_height: [10.0, 30.0]
+  fence_prob: 0.05
+  wall_prob: 0.2
+  hedge_prob: 0.05
+  tree_spacing: 25.0
+  yard_trees: 0.1
+  bushes: 0.3
+  light_spacing: 25.0
+  sign_spacing: 25.0
+  intersection_spacing: 80.0
+  curve_prob: 0.2
+  parked_per_100m: 12.0
+  driveway_cars: 0.0
+  parked_mix: {car: 0.72, truck: 0.12, other_vehicle: 0.06, motorcycle: 0.06, bicycle: 0.04}
+  moving_per_100m: 6.0
+  moving_mix: {car: 0.55, truck: 0.15, bus: 0.12, other_vehicle: 0.05, bicyclist: 0.08, motorcyclist: 0.05}
+  pedestrians_per_100m: 6.0
+  standing_per_100m: 3.0
+  furniture_per_100m: 3.0
+  barriers_per_100m: 2.0
+  object_scale: [1.0, 1.15]
+  ego_speed: [4.0, 8.0]

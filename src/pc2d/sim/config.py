@@ -1,0 +1,136 @@
+"""Configuration of the synthetic world: format, sizes, the LiDAR and camera models and the scene style.
+
+Presets (``configs/sim/``) are merged in this order: the dataclass defaults, ``lidar/<lidar_model>.yaml``,
+the format's defaults (``semantickitti.yaml``, ``nuscenes.yaml``, ``synlidar.yaml``: sensor AND scene style of
+that domain), the size preset's section for the format (``tiny.yaml``, ``demo.yaml``), then ``key=value``
+overrides. See ``load_sim_config``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+from pc2d.config import load_config, load_yaml, preset_path
+from pc2d.errors import ConfigError
+
+FORMATS = ("semantickitti", "nuscenes", "synlidar")
+
+
+@dataclass
+class LidarConfig:
+    """A spinning LiDAR: geometry, timing, imperfections and intensity response."""
+
+    model: str = "hdl64"
+    beams: int = 64
+    fov_up_deg: float = 2.0
+    fov_down_deg: float = -24.8
+    azimuth_steps: int = 2048
+    rate_hz: float = 10.0
+    mount_height: float = 1.73  # LiDAR above the ground (m)
+    mount_forward: float = 0.0  # LiDAR ahead of the vehicle origin (m)
+    min_range: float = 2.0
+    max_range: float = 100.0
+    range_noise: float = 0.02  # std of the range error (m)
+    dropout: float = 0.02  # random dropout probability
+    far_dropout: float = 0.3  # extra dropout at max range, grows with (range / max_range)^2
+    grazing_dropout: float = 0.5  # extra dropout at grazing incidence, grows with (1 - cos)^4
+    intensity_scale: float = 1.0  # 1: remission in [0, 1]; 255: integer intensity 0..255
+    intensity_gamma: float = 0.8  # response curve: reflectivity ** gamma
+    incidence_exp: float = 0.6  # ... * cos(incidence) ** incidence_exp
+    range_falloff: float = 80.0  # ... / (1 + (range / range_falloff) ** 2)
+    intensity_noise: float = 0.03  # std of additive intensity noise (before scaling)
+
+
+@dataclass
+class CameraConfig:
+    """A forward pinhole camera rendered by ray casting (KITTI image_2 or nuScenes CAM_FRONT)."""
+
+    enabled: bool = True
+    width: int = 1241
+    height: int = 376
+    focal: float = 718.856  # pixels at full size
+    scale: float = 1.0  # multiplies width, height and focal (smaller images for tests and the demo)
+    every: int = 1  # render every n-th scan (nuScenes: key frames only, every keyframe_every-th sweep)
+    mount_forward: float = 0.27  # camera ahead of the LiDAR (SemanticKITTI) / of the ego origin (nuScenes)
+    mount_height: float = 1.65  # camera above the ground (m)
+    noise: float = 3.0  # std of per-pixel colour noise (0..255 scale)
+
+
+@dataclass
+class StyleConfig:
+    """Scene style of a domain: street layout, buildings, vegetation, street furniture, object mix."""
+
+    road_width: list[float] = field(default_factory=lambda: [6.0, 8.0])
+    lanes: list[int] = field(default_factory=lambda: [2, 2])
+    parking_lane_prob: float = 0.4  # per side of the street
+    parking_width: float = 2.3
+    sidewalk_width: list[float] = field(default_factory=lambda: [1.5, 2.5])
+    curb_height: float = 0.12
+    verge_width: list[float] = field(default_factory=lambda: [1.0, 4.0])  # strip between sidewalk and lots
+    soil_prob: float = 0.3  # verge/yard of soil instead of grass
+    lot_width: list[float] = field(default_factory=lambda: [12.0, 25.0])
+    building_prob: float = 0.7
+    setback: list[float] = field(default_factory=lambda: [4.0, 12.0])
+    building_depth: list[float] = field(default_factory=lambda: [8.0, 16.0])
+    building_height: list[float] = field(default_factory=lambda: [4.0, 10.0])
+    fence_prob: float = 0.3  # lot boundary: fence, wall or hedge, else open
+    wall_prob: float = 0.1
+    hedge_prob: float = 0.25
+    tree_spacing: float = 12.0  # mean spacing of street trees on the verge (m); 0 = none
+    yard_trees: float = 1.0  # mean trees per lot
+    bushes: float = 2.0  # mean bushes per lot
+    light_spacing: float = 30.0  # street lights (m)
+    sign_spacing: float = 40.0  # traffic signs (m), plus signs at every intersection
+    intersection_spacing: float = 120.0  # mean distance between cross streets (m); 0 = none
+    curve_prob: float = 0.4  # share of curved street pieces
+    parked_per_100m: float = 8.0  # parked vehicles per 100 m and side
+    driveway_cars: float = 0.4  # mean cars parked in the front yard per lot
+    parked_mix: dict[str, float] = field(
+        default_factory=lambda: {"car": 0.85, "truck": 0.05, "other_vehicle": 0.03, "motorcycle": 0.04,
+                                 "bicycle": 0.03})
+    moving_per_100m: float = 3.0  # moving road users per 100 m
+    moving_mix: dict[str, float] = field(
+        default_factory=lambda: {"car": 0.7, "truck": 0.08, "bus": 0.04, "other_vehicle": 0.03,
+                                 "bicyclist": 0.1, "motorcyclist": 0.05})
+    pedestrians_per_100m: float = 2.0  # walking (moving) pedestrians
+    standing_per_100m: float = 1.0  # standing (static) pedestrians
+    furniture_per_100m: float = 2.0  # bins, benches, boxes on sidewalks
+    barriers_per_100m: float = 0.0  # road works: barriers and cones
+    object_scale: list[float] = field(default_factory=lambda: [0.95, 1.05])
+    ego_speed: list[float] = field(default_factory=lambda: [7.0, 11.0])  # m/s
+
+
+@dataclass
+class SimConfig:
+    """One synthetic dataset: format, sequence (scene) names, scans per sequence, sensors and style."""
+
+    format: str = "semantickitti"
+    seed: int = 0
+    sequences: list[str] = field(default_factory=lambda: ["00"])
+    num_scans: int = 40
+    keyframe_every: int = 10  # nuScenes: every n-th sweep is a key frame (2 Hz at 20 Hz)
+    location: str = "singapore-onenorth"  # nuScenes log location
+    lidar_model: str = "hdl64"
+    lidar: LidarConfig = field(default_factory=LidarConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    style: StyleConfig = field(default_factory=StyleConfig)
+
+
+def load_sim_config(fmt: str, preset: str | None = "tiny", overrides: Iterable[str] = (),
+                    lidar: str | None = None) -> SimConfig:
+    """The config of format ``fmt``: format defaults, the size preset's section for it, then overrides."""
+    if fmt not in FORMATS:
+        raise ConfigError(f"unknown format {fmt!r}; choose one of {', '.join(FORMATS)}")
+    layers: list[dict[str, Any]] = [load_yaml(preset_path(fmt, "sim"))]
+    if preset is not None:
+        size = load_yaml(preset_path(preset, "sim"))
+        layers.append(size.get(fmt, {}) or {})
+    overrides = list(overrides)
+    base = load_config(SimConfig, layers, overrides)
+    model = lidar or base.lidar_model
+    sensor = {"lidar_model": model, "lidar": load_yaml(preset_path(model, "sim/lidar"))}
+    cfg = load_config(SimConfig, [sensor, *layers, {"lidar_model": model}], overrides)
+    cfg.format = fmt
+    return cfg

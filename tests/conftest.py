@@ -1,0 +1,38 @@
+"""Session-wide fixtures: tiny synthetic datasets in each native format, generated once per test session.
+
+``sk_tiny`` (SemanticKITTI: sequence "00", 12 scans, image_2 + image_2_labels), ``ns_tiny`` (nuScenes
+v1.0-mini: scene-0061, 21 sweeps of which 3 key frames with lidarseg, CAM_FRONT on key frames) and
+``sl_tiny`` (SynLiDAR: sequence "00", 12 scans) are dataset roots of ``pc2d simulate --preset tiny --seed 0``.
+Treat them as read-only: other tests share them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+
+def _simulate(fmt: str, factory: pytest.TempPathFactory) -> Path:
+    from pc2d.sim.config import load_sim_config
+    from pc2d.sim.simulate import simulate
+
+    return simulate(load_sim_config(fmt, "tiny"), factory.mktemp(f"{fmt}_tiny"), progress=False)
+
+
+@pytest.fixture(scope="session")
+def sk_tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A tiny SemanticKITTI-format dataset root."""
+    return _simulate("semantickitti", tmp_path_factory)
+
+
+@pytest.fixture(scope="session")
+def ns_tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A tiny nuScenes-format (v1.0-mini with lidarseg) dataset root."""
+    return _simulate("nuscenes", tmp_path_factory)
+
+
+@pytest.fixture(scope="session")
+def sl_tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A tiny SynLiDAR-format dataset root."""
+    return _simulate("synlidar", tmp_path_factory)
