@@ -89,9 +89,8 @@ def test_points_and_lidarseg_round_trip(dataset) -> None:
         labels = reader.labels(info)
         if sweep.is_key_frame:
             np.testing.assert_array_equal(labels, sweep.labels)
-            record = next(r for r in reader.nusc.lidarseg if r["sample_data_token"] == info.token)
-            assert reader.nusc.get("lidarseg", record["token"])["filename"] == \
-                f"lidarseg/v1.0-mini/{info.token}_lidarseg.bin"
+            # as in the real release, a lidarseg record's token is its sample_data token
+            assert reader.nusc.get("lidarseg", info.token)["filename"] == f"lidarseg/v1.0-mini/{info.token}_lidarseg.bin"
         else:
             assert labels is None
     key = reader.sweeps("scene-0001")[3]
