@@ -90,7 +90,8 @@ def test_points_and_lidarseg_round_trip(dataset) -> None:
         if sweep.is_key_frame:
             np.testing.assert_array_equal(labels, sweep.labels)
             # as in the real release, a lidarseg record's token is its sample_data token
-            assert reader.nusc.get("lidarseg", info.token)["filename"] == f"lidarseg/v1.0-mini/{info.token}_lidarseg.bin"
+            record = reader.nusc.get("lidarseg", info.token)
+            assert record["filename"] == f"lidarseg/v1.0-mini/{info.token}_lidarseg.bin"
         else:
             assert labels is None
     key = reader.sweeps("scene-0001")[3]

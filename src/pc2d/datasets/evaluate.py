@@ -74,7 +74,8 @@ def _kitti_pairs(root: Path, pred: Path, sequences: list[str] | None,
                 path = seq.prediction_path(i, pred)
                 if not path.exists():
                     raise DataError(path, "prediction missing for a labelled scan")
-                yield gt, seq.label_path(i), semantickitti.read_labels(path, num_points) & np.uint32(0xFFFF), path
+                predicted = semantickitti.read_labels(path, num_points) & np.uint32(0xFFFF)
+                yield gt, seq.label_path(i), predicted, path
 
     return sequences, pairs()
 

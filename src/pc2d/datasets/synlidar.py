@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from pc2d.datasets import semantickitti
-from pc2d.datasets.semantickitti import (  # noqa: F401  (the same file formats, re-exported)
+from pc2d.datasets.semantickitti import (  # the same file formats, re-exported
     prediction_path,
     read_labels,
     read_points,
@@ -22,6 +22,9 @@ from pc2d.datasets.semantickitti import (  # noqa: F401  (the same file formats,
     write_prediction,
     write_times,
 )
+
+__all__ = ["Sequence", "prediction_path", "read_labels", "read_points", "read_poses", "sequence_names", "write_labels",
+           "write_points", "write_poses", "write_prediction", "write_times"]
 
 
 class Sequence(semantickitti.Sequence):
