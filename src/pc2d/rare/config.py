@@ -48,12 +48,14 @@ class FinetuneConfig:
 
 @dataclass
 class WorldConfig:
-    """One simulated dataset of the experiment (a ``pc2d simulate`` call)."""
+    """One dataset of the experiment: simulated (a ``pc2d simulate`` call) unless ``root`` names a real one."""
 
     format: str = "semantickitti"  # semantickitti | nuscenes | synlidar
+    root: Optional[str] = None  # an existing dataset root (real data): used as it is, nothing simulated
     preset: str = "tiny"
     seed: int = 0
     overrides: list[str] = field(default_factory=list)  # ``key=value`` of SimConfig on top of the preset
+    scenes: dict[str, Any] = field(default_factory=dict)  # PrepareConfig keys for this dataset (split, sequences)
 
 
 @dataclass

@@ -58,25 +58,29 @@ def _as_dict(cfg: Any) -> dict[str, Any]:
 
 
 def simulate_world(world: WorldConfig, out: Path) -> Path:
-    """Simulate one dataset into ``out`` unless a finished one is there (marker ``simulated.json``)."""
-    from pc2d.sim import simulate
+    """The dataset root of ``world``: its ``root`` if given, else simulated into ``out`` once (marker
+    ``simulated.json``)."""
     from pc2d.sim.config import load_sim_config
+    from pc2d.sim.simulate import simulate
 
+    if world.root:
+        return Path(world.root)
     marker = out / "simulated.json"
     if not marker.exists():
         cfg = load_sim_config(world.format, world.preset, [*world.overrides, f"seed={world.seed}"])
-        simulate(cfg, out)
+        simulate(cfg, out, progress=False)
         write_json(marker, {"format": world.format, "preset": world.preset, "seed": world.seed})
     return out
 
 
-def prepare_world(cfg: RareConfig, dataset: str, root: Path, out: Path) -> list[Path]:
+def prepare_world(cfg: RareConfig, world: WorldConfig, root: Path, out: Path) -> list[Path]:
     """Prepared, camera-colourised scenes of one dataset (finished scenes are skipped)."""
     from pc2d.scenes.config import PrepareConfig
     from pc2d.scenes.prepare import prepare_dataset
 
-    fixed = {"dataset": dataset, "root": str(root), "out": str(out), "colourise": True}
-    pcfg = load_config(PrepareConfig, [*_preset(cfg.scenes_preset), cfg.scenes, fixed], group="scenes")
+    fixed = {"dataset": world.format, "root": str(root), "out": str(out), "colourise": True}
+    pcfg = load_config(PrepareConfig, [*_preset(cfg.scenes_preset), cfg.scenes, world.scenes, fixed],
+                       group="scenes")
     return prepare_dataset(pcfg, progress=False)
 
 
@@ -151,8 +155,10 @@ def camera_training_set(cfg: RareConfig, root: Path, size: dict[str, Any]):
     from pc2d.rare.camera_data import camera_dataset
     from pc2d.rare.config import CameraDataConfig
 
-    ccfg = load_config(CameraDataConfig, [_as_dict(cfg.camera), {"root": cfg.camera.root or str(root),
-                                                                 "height": size["height"], "width": size["width"]}])
+    fixed = {"root": str(root), "height": size["height"], "width": size["width"]}
+    if not cfg.camera.root:  # the simulated camera world: its own format
+        fixed["format"] = cfg.camera_world.format
+    ccfg = load_config(CameraDataConfig, [_as_dict(cfg.camera), fixed])
     return camera_dataset(ccfg, cfg.taxonomy, train=True, seed=cfg.seed)
 
 
@@ -222,11 +228,12 @@ def _pct(v: float) -> float:
 
 def table(result: dict[str, Any], rare_class: str) -> str:
     """The paper-style table: one row per arm, the rare class's IoU on the target's pseudo-labels."""
-    rows = [f"{rare_class} IoU (%) of the target's pseudo-labels", f"{'arm':<50} {'IoU':>6}"]
-    rows += [f"{name + ' (' + ARMS[name] + ')':<50} {result[name]['iou']:>6.1f}" for name in ARMS]
+    labels = {name: f"{name}: {what}" for name, what in ARMS.items()}
+    width = max(len(v) for v in labels.values())
     gain = result["method"]["iou"] - result["baseline"]["iou"]
-    rows.append(f"{'gain':<50} {gain:>+6.1f}")
-    return "\n".join(rows)
+    rows = [f"{rare_class} IoU (%) of the target's pseudo-labels", f"{'arm':<{width}}  {'IoU':>6}"]
+    rows += [f"{labels[name]:<{width}}  {result[name]['iou']:>6.1f}" for name in ARMS]
+    return "\n".join([*rows, f"{'gain':<{width}}  {gain:>+6.1f}"])
 
 
 # ---------------------------------------------------------------- the experiment
@@ -253,17 +260,19 @@ def run_rare(config: RareConfig | str | Path, out: str | Path, overrides: Iterab
         timings[name] = round(time.perf_counter() - t0, 2)
         return value
 
-    worlds = {k: step(f"simulate {k}", simulate_world, getattr(cfg, w), out / "worlds" / k)
-              for k, w in (("source", "source"), ("target", "target"), ("camera", "camera_world"))}
-    source = step("prepare source", prepare_world, cfg, cfg.source.format, worlds["source"], out / "scenes" / "source")
-    target = step("prepare target", prepare_world, cfg, cfg.target.format, worlds["target"], out / "scenes" / "target")
+    worlds = {k: step(f"simulate {k}", simulate_world, getattr(cfg, k), out / "worlds" / k)
+              for k in ("source", "target")}
+    camera_root = Path(cfg.camera.root) if cfg.camera.root else step(
+        "simulate camera images", simulate_world, cfg.camera_world, out / "worlds" / "camera")
+    source = step("prepare source", prepare_world, cfg, cfg.source, worlds["source"], out / "scenes" / "source")
+    target = step("prepare target", prepare_world, cfg, cfg.target, worlds["target"], out / "scenes" / "target")
     target = target[: cfg.max_target_scenes] if cfg.max_target_scenes else target
     rare_ids = rare_raw_ids(cfg.source.format, cfg.pretrain_taxonomy, cfg.rare_class)
     clean = [remove_rare(d, out / "scenes" / "source_norare" / d.name, rare_ids) for d in source]
     check_no_rare(clean, cfg.pretrain_taxonomy, cfg.rare_class)
 
     size = view_size(cfg)
-    cameras = camera_training_set(cfg, worlds["camera"], size)
+    cameras = camera_training_set(cfg, camera_root, size)
     num_classes = get_system(cfg.taxonomy).num_classes
     pre = step("method: PC2D pre-training", pretrain, cfg, clean, out / "method" / "pretrain")
     checkpoints = {

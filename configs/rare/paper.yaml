@@ -1,0 +1,36 @@
+# Rare classes on real data (paper §4.6, GPU): nuScenes source for PC2D pre-training, Mapillary Vistas v1.2 for
+# the 2D traffic-sign labels, SemanticKITTI target scored on the first 1800 scans of sequence 08 (30 scenes of
+# 60 scans). Set the three roots to your copies. The Swin size of the paper is unknown (official-facts §5).
+seed: 0
+device: cuda
+model:
+  name: mask2former-swin-tiny
+  pretrained: null  # a local save_pretrained folder or hub id of ImageNet/Mask2Former weights, if you have one
+source:
+  format: nuscenes
+  root: data/nuscenes
+  scenes: {split: train}
+target:
+  format: semantickitti
+  root: data/semantickitti/dataset
+  scenes: {sequences: ["08"]}
+camera:
+  format: mapillary
+  root: data/mapillary
+  split: training
+scenes_preset: paper
+pc2d_preset: paper
+pc2d:
+  length: 400000  # paper §4.2: 400k samples per modality
+pretrain: {iterations: 90000, batch_size: 8, lr: 1.0e-4, backbone_lr_mult: 0.1, freeze_first_stage: false,
+           num_workers: 8}
+baseline_train: {iterations: 90000, batch_size: 8, lr: 1.0e-4, backbone_lr_mult: 0.1, freeze_first_stage: false,
+                 num_workers: 8}
+finetune: {iterations: 10000, batch_size: 8, lr: 1.0e-4, backbone_lr_mult: 0.1, freeze_first_stage: true,
+           num_workers: 8}
+fusion_preset: paper
+baseline:
+  fusion: {counts: {car: 1000, conic: 0, top: 0, bottom: 0}}  # the earlier method: car views only
+method:
+  fusion: {counts: {car: 250, conic: 250, top: 250, bottom: 250}}
+max_target_scenes: 30
