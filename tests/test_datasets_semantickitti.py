@@ -153,6 +153,9 @@ def test_missing_calib_or_tr(tmp_path: Path) -> None:
 def test_missing_scan_folder(tmp_path: Path) -> None:
     with pytest.raises(DataError, match="not a dataset root"):
         sk.sequence_names(tmp_path)
+    (tmp_path / "sequences/00").mkdir(parents=True)
+    with pytest.raises(DataError, match=r"08: sequence not found \(the dataset has: 00\)"):
+        sk.Sequence(tmp_path, "08")
     with pytest.raises(DataError, match="sequence has no velodyne folder"):
         sk.Sequence(tmp_path, "00")
 

@@ -33,3 +33,18 @@ def test_nuscenes_oracle(ns_tiny: Path, tmp_path: Path) -> None:
         assert len(reader.points(s)) == len(reader.labels(s))
     report = evaluate("nuscenes", ns_tiny, tmp_path, "common10", progress=False).report()
     assert report["miou"] == 100.0 and report["num_scans"] == len(keys) and report["units"] == [scene]
+
+
+def test_synlidar_oracle_through_the_cli(sl_tiny: Path, tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from pc2d.cli import app
+    from pc2d.datasets import synlidar
+
+    seq = synlidar.Sequence(sl_tiny, "00")
+    for i in range(seq.num_scans):
+        synlidar.write_prediction(tmp_path / "pred", "00", seq.frames[i], seq.labels(i))
+    result = CliRunner().invoke(app, ["evaluate", "--dataset", "synlidar", "--root", str(sl_tiny), "--pred",
+                                      str(tmp_path / "pred"), "--taxonomy", "sk19", "--json", str(tmp_path / "s.json")])
+    assert result.exit_code == 0, result.output
+    assert '"miou": 100.0' in (tmp_path / "s.json").read_text()

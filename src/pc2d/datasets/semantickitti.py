@@ -248,6 +248,9 @@ class Sequence:
         self.seq = seq
         self.dir = self.root / "sequences" / seq
         self.lidar_frame_poses = lidar_frame_poses
+        if not self.dir.is_dir():
+            known = sequence_names(self.root)
+            raise DataError(self.dir, f"sequence not found (the dataset has: {', '.join(known) or 'none'})")
         if not (self.dir / "velodyne").is_dir():
             raise DataError(self.dir / "velodyne", "sequence has no velodyne folder")
         self.frames: list[str] = sorted(p.stem for p in (self.dir / "velodyne").glob("*.bin"))
