@@ -10,7 +10,7 @@ Encodings (each image is (3, H, W) float32 in [0, 1]; empty pixels are 0, black,
 - ``rgb``: the scene's camera colours (``rgb.npy``) / 255.
 
 Label images hold internal class ids of a target taxonomy; pixels with no point get ``empty_value``: 0
-("background", the authors' choice: they train it) or ``IGNORE_INDEX`` = 255 (ignored by CrossEntropy's
+("background", the authors' choice: they train it) or ``IGNORE_LABEL`` = 255 (ignored by CrossEntropy's
 ``ignore_index``).
 """
 
@@ -27,9 +27,9 @@ from pc2d.render.zbuffer import Render
 from pc2d.views.camera import Camera
 
 MODALITIES = ("intensity", "depth", "normals", "rgb")
-IGNORE_INDEX = 255
+IGNORE_LABEL = 255
 DEPTH_MAX = 50.0
-EMPTY_LABELS = {"background": 0, "ignore": IGNORE_INDEX}
+EMPTY_LABELS = {"background": 0, "ignore": IGNORE_LABEL}
 
 
 def point_features(scene_arrays: Any, modality: str, device: torch.device | str = "cpu") -> torch.Tensor:

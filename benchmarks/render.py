@@ -1,0 +1,50 @@
+"""Renderer throughput: ms per view for 1M, 2M and 8M points at 512x256 and 1024x512, point size 1 and 2.
+
+Worst case for the renderer: every point lies inside the view frustum (a wedge 2-60 m in front of the camera),
+so culling removes nothing and every point reaches the scatter. Goal on the 2-core CPU: <= 60 ms per view for
+2M points at 1024x512, point size 2. ``--quick`` runs only that size at point sizes 1 and 2.
+Run: ``python benchmarks/render.py [--quick] [--device cuda]``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from common import parser, report, time_case
+
+
+def frustum_points(n: int, seed: int = 0) -> np.ndarray:
+    """(n, 3) float32 points filling the 90 x 53 deg frustum of a camera at the origin looking along +x."""
+    rng = np.random.default_rng(seed)
+    d = rng.uniform(2.0, 60.0, n)
+    return np.stack([d, rng.uniform(-1, 1, n) * d, rng.uniform(-0.5, 0.5, n) * d], axis=1).astype(np.float32)
+
+
+def main() -> None:
+    args = parser(__doc__.splitlines()[0]).parse_args()
+    import torch
+
+    from pc2d.render.zbuffer import render
+    from pc2d.views.camera import Camera, look_at, pinhole
+
+    sizes = [2_000_000] if args.quick else [1_000_000, 2_000_000, 8_000_000]
+    resolutions = [(1024, 512)] if args.quick else [(512, 256), (1024, 512)]
+    repeat = args.repeat or (7 if args.quick else 5)
+    cases = []
+    for n in sizes:
+        points = torch.from_numpy(frustum_points(n)).to(args.device)
+        for w, h in resolutions:
+            cam = Camera(pinhole(w, h, 90.0), look_at([0, 0, 0], [1, 0, 0], [0, 0, 1]), w, h)
+            for ps in (1, 2):
+                t = time_case(lambda: render(points, cam, ps), repeat, device=args.device)
+                cov = render(points, cam, ps).coverage()
+                cases.append({"points": n, "width": w, "height": h, "point_size": ps, "device": args.device,
+                              "ms_per_view": 1000 * t["median_s"], "min_ms": 1000 * t["min_s"],
+                              "max_ms": 1000 * t["max_s"], "coverage": cov,
+                              **{k: v for k, v in t.items() if k.startswith("peak")}})
+        del points
+    report("render", {"quick": args.quick, "repeat": repeat, "device": args.device,
+                      "scene": "all points inside the frustum, depth 2-60 m", "goal_ms": 60.0}, cases, args.out)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,117 @@
+"""PC2D datasets: views see the scene, determinism, label mapping, export round trip, resume, CLI, preview."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from pc2d.cli import app
+from pc2d.config import load_config
+from pc2d.pc2d_datasets import ExportedPC2D, PC2DConfig, PC2DDataset, generate, preview_mosaic
+from pc2d.render.toy_scene import write_toy_scene
+from pc2d.views.placement import FAMILIES
+
+
+@pytest.fixture(scope="module")
+def scenes(tmp_path_factory) -> Path:
+    """Two coarse toy streets (45k points each), one SemanticKITTI-like (heading x), one nuScenes-like (y)."""
+    root = tmp_path_factory.mktemp("scenes")
+    write_toy_scene(root, "street_x", spacing=0.2)
+    write_toy_scene(root, "street_y", spacing=0.2, heading="y", seed=1)
+    return root
+
+
+@pytest.fixture(scope="module")
+def dense(tmp_path_factory) -> Path:
+    """The toy streets at 10 cm spacing (180k points), dense enough to look solid at 96x48."""
+    root = tmp_path_factory.mktemp("dense")
+    write_toy_scene(root, "street_x", spacing=0.1)
+    write_toy_scene(root, "street_y", spacing=0.1, heading="y", seed=1)
+    return root
+
+
+def tiny(**overrides) -> PC2DConfig:
+    return load_config(PC2DConfig, ["tiny", overrides], group="pc2d")
+
+
+def test_every_family_sees_mostly_scene_points(dense: Path) -> None:
+    cfg = tiny(views={"width": 96, "height": 48, "counts": {f: 3 for f in FAMILIES}})
+    for name in ("street_x", "street_y"):
+        ds = PC2DDataset([dense / name], "intensity", "common10", cfg)
+        assert len(ds) == 12
+        cover = {f: [] for f in FAMILIES}
+        for i in range(len(ds)):
+            item = ds[i]
+            cover[item["family"]].append(float((item["image"].amax(0) > 0).float().mean()))
+        assert all(min(c) > 0.4 for c in cover.values()), cover
+        assert np.mean(cover["top"] + cover["bottom"] + cover["conic"]) > 0.8, cover
+
+
+def test_items_are_deterministic_and_labels_are_mapped(scenes: Path) -> None:
+    dirs = [scenes / "street_x", scenes / "street_y"]
+    a, b = (PC2DDataset(dirs, "normals", "common10", tiny(), seed=3) for _ in range(2))
+    other = PC2DDataset(dirs, "normals", "common10", tiny(), seed=4)
+    assert len(a) == 12 and [a[i]["scene"] for i in (0, 5, 6, 11)] == ["street_x"] * 2 + ["street_y"] * 2
+    assert [a[i]["family"] for i in range(6)] == ["car", "car", "conic", "conic", "top", "bottom"]
+    for i in (0, 7):
+        x, y = a[i], b[i]
+        assert torch.equal(x["image"], y["image"]) and torch.equal(x["label"], y["label"])
+    assert not torch.equal(a[0]["image"], other[0]["image"])
+    item = a[4]  # a top view of the street: road, sidewalk, terrain, car (SemanticKITTI raw -> common10)
+    assert item["image"].shape == (3, 32, 64) and item["label"].shape == (32, 64)
+    assert item["label"].dtype == torch.int64 and item["image"].dtype == torch.float32
+    assert set(item["label"].unique().tolist()) <= {0, 1, 7, 8, 9}
+    assert {7, 8, 9} <= set(item["label"].unique().tolist())
+
+
+def test_random_length_mode_and_val_split(scenes: Path) -> None:
+    dirs = [scenes / "street_x", scenes / "street_y"]
+    ds = PC2DDataset(dirs, "depth", "common10", tiny(length=40))
+    assert len(ds) == 40
+    specs = [ds.view(i) for i in range(40)]
+    assert {s.scene for s in specs} == {0, 1} and {s.family for s in specs} == set(FAMILIES)
+    val = PC2DDataset(dirs, "depth", "common10", tiny(), split="val")
+    assert len(val) == 8 and not np.array_equal(val.view(0).camera.world_to_cam,
+                                                 PC2DDataset(dirs, "depth", "common10", tiny()).view(0).camera.world_to_cam)
+    with pytest.raises(IndexError):
+        ds.view(40)
+
+
+def test_exported_dataset_reads_back_the_same_tensors(scenes: Path, tmp_path: Path) -> None:
+    dirs = [scenes / "street_x", scenes / "street_y"]
+    cfg = tiny(render={"empty_label": "ignore", "label_point_size": 3})
+    manifest = generate(dirs, tmp_path, "normals", "common10", cfg, "train", seed=2, progress=False)
+    live, exported = PC2DDataset(dirs, "normals", "common10", cfg, seed=2), ExportedPC2D(tmp_path, "train")
+    assert len(exported) == len(live) == len(manifest.read_text().splitlines()) == 12
+    for i in range(len(live)):
+        x, y = live[i], exported[i]
+        assert torch.equal(x["image"], y["image"]) and torch.equal(x["label"], y["label"])
+        assert (x["scene"], x["family"]) == (y["scene"], y["family"])
+    assert (exported[0]["label"] == 255).any()
+    e = exported.entries[3]
+    assert e["modality"] == "normals" and len(e["K"]) == 3 and len(e["world_to_cam"]) == 4
+    assert exported.info["empty_value"] == 255 and exported.info["classes"][1] == "car"
+
+
+def test_generate_cli_resumes_and_previews(scenes: Path, tmp_path: Path) -> None:
+    run = CliRunner().invoke
+    out = tmp_path / "pc2d"
+    args = ["generate", "--scenes", str(scenes), "--out", str(out), "--preset", "tiny", "--modality", "depth",
+            "--quiet", "views.width=32", "views.height=16"]
+    assert run(app, args + ["--preview"]).exit_code == 0
+    assert (out / "preview.png").exists() and len(list((out / "val" / "labels").glob("*.png"))) == 8
+    first = out / "train" / "images" / "0000000.png"
+    first.unlink()
+    stamp = (out / "train" / "images" / "0000001.png").stat().st_mtime_ns
+    assert run(app, args).exit_code == 0
+    assert first.exists() and (out / "train" / "images" / "0000001.png").stat().st_mtime_ns == stamp
+    bad = run(app, args[:-1] + ["views.height=20"])
+    assert bad.exit_code != 0 and "other settings" in str(bad.exception)
+
+
+def test_preview_mosaic_shape(scenes: Path) -> None:
+    cfg = tiny()
+    m = preview_mosaic([scenes / "street_x"], ["intensity", "depth"], "common10", cfg, per_family=1, tile_width=64)
+    assert m.dtype == np.uint8 and m.shape == (4 * (32 + 4), 3 * (64 + 4), 3)

@@ -1,0 +1,118 @@
+"""The z-buffer renderer: exact pixels, nearest point wins, point-size footprints, depth range, hole filling."""
+
+import numpy as np
+import pytest
+import torch
+
+from pc2d.render.zbuffer import fill_holes, project, render
+from pc2d.views.camera import Camera, look_at, pinhole
+
+W, H = 16, 8
+
+
+def camera(width: int = W, height: int = H) -> Camera:
+    """Camera at the origin looking along +x (world z up): a world point (x, y, z) lands at
+    u = W/2 - f y / x, v = H/2 - f z / x with f = W/2 (90 deg horizontal FOV)."""
+    return Camera(pinhole(width, height, 90.0), look_at([0, 0, 0], [1, 0, 0], [0, 0, 1]), width, height)
+
+
+def pts(*rows: tuple[float, float, float]) -> torch.Tensor:
+    return torch.tensor(rows, dtype=torch.float32)
+
+
+def test_point_lands_on_its_computed_pixel() -> None:
+    # f = 8: u = 8 + 8 * 3 / 10 = 10.4, v = 4 - 8 * 0.6 / 10 = 3.52 -> pixel (x 10, y 3)
+    p = pts((10.0, -3.0, 0.6))
+    u, v, z = project(p, camera())
+    assert u.item() == pytest.approx(10.4) and v.item() == pytest.approx(3.52) and z.item() == pytest.approx(10.0)
+    r = render(p, camera(), point_size=1)
+    assert r.index.shape == (H, W) and r.depth.shape == (H, W)
+    assert r.index.dtype == torch.int64 and r.depth.dtype == torch.float32
+    assert torch.nonzero(r.index >= 0).tolist() == [[3, 10]]
+    assert r.index[3, 10].item() == 0 and r.depth[3, 10].item() == pytest.approx(10.0)
+    assert torch.isinf(r.depth).sum().item() == W * H - 1 and (r.index == -1).sum().item() == W * H - 1
+
+
+def test_nearer_of_two_points_on_one_ray_wins_in_any_order() -> None:
+    far, near = (20.0, -6.0, 1.2), (10.0, -3.0, 0.6)  # same ray through pixel (10, 3)
+    for order, winner in (((far, near), 1), ((near, far), 0)):
+        r = render(pts(*order), camera(), point_size=1)
+        assert r.index[3, 10].item() == winner
+        assert r.depth[3, 10].item() == pytest.approx(10.0)
+        assert (r.index >= 0).sum().item() == 1
+
+
+def test_depth_is_exact_float32() -> None:
+    d = np.float32(7.123456)
+    r = render(pts((float(d), 0.1, 0.1)), camera(), point_size=1)
+    assert r.depth[r.index >= 0].item() == float(d)
+
+
+@pytest.mark.parametrize("k, rows, cols", [
+    (1, [3], [10]),
+    (2, [3, 4], [10, 11]),
+    (3, [2, 3, 4], [9, 10, 11]),
+])
+def test_footprint_of_point_size_k(k: int, rows: list[int], cols: list[int]) -> None:
+    # u = 10.6, v = 3.68: size k covers x from floor(u - (k-1)/2) (k=2: 10, k=3: 9), k pixels wide; same for y
+    p = pts((10.0, -3.25, 0.4))
+    u, v, _ = project(p, camera())
+    assert (u.item(), v.item()) == pytest.approx((10.6, 3.68))
+    r = render(p, camera(), point_size=k)
+    got = torch.nonzero(r.index == 0)
+    assert sorted(set(got[:, 0].tolist())) == rows and sorted(set(got[:, 1].tolist())) == cols
+    assert len(got) == k * k and (r.index >= 0).sum().item() == k * k
+
+
+def test_footprint_partly_outside_the_image_keeps_the_inside() -> None:
+    # u = 0.2, v = 0.2 with size 3 covers x, y in {-1, 0, 1}: four pixels inside
+    p = pts((8.0, 7.8, 3.8))
+    r = render(p, camera(), point_size=3)
+    assert torch.nonzero(r.index == 0).tolist() == [[0, 0], [0, 1], [1, 0], [1, 1]]
+
+
+def test_large_footprint_nearer_point_wins_overlap() -> None:
+    a, b = (10.0, -3.0, 0.6), (5.0, -1.6, 0.3)  # b nearer, u = 10.56, v = 3.52
+    r = render(pts(a, b), camera(), point_size=3)
+    assert r.index[3, 10].item() == 1 and r.depth[3, 10].item() == pytest.approx(5.0)
+
+
+def test_depth_range_and_points_behind_are_culled() -> None:
+    p = pts((0.05, 0.0, 0.0), (-5.0, 0.0, 0.0), (150.0, 0.0, 0.0), (50.0, 0.0, 0.0))
+    r = render(p, camera(), point_size=1, near=0.1, far=100.0)
+    assert sorted(r.index[r.index >= 0].tolist()) == [3]
+
+
+def test_many_points_match_a_reference_zbuffer() -> None:
+    g = torch.Generator().manual_seed(0)
+    n = 5000
+    p = torch.stack([torch.rand(n, generator=g) * 30 + 1, torch.randn(n, generator=g) * 5,
+                     torch.randn(n, generator=g) * 2], 1)
+    cam = camera(64, 32)
+    r = render(p, cam, point_size=1)
+    u, v, z = (t.numpy() for t in project(p, cam))
+    ref = np.full((32, 64), np.inf)
+    idx = np.full((32, 64), -1)
+    for i in np.argsort(-z, kind="stable"):  # painter's algorithm: nearest written last
+        x, y = int(np.floor(u[i])), int(np.floor(v[i]))
+        if 0 <= x < 64 and 0 <= y < 32 and 0.1 <= z[i] <= 100:
+            ref[y, x], idx[y, x] = z[i], i
+    assert np.array_equal(r.index.numpy(), idx)
+    assert np.array_equal(r.depth.numpy(), ref.astype(np.float32))
+
+
+def test_fill_holes_takes_the_nearest_neighbour_depth() -> None:
+    d = torch.full((3, 3), float("inf"))
+    d[0, 0], d[2, 2] = 4.0, 2.0
+    f = fill_holes(d, kernel=3)
+    assert f[1, 1].item() == 2.0 and f[0, 1].item() == 4.0 and f[0, 0].item() == 4.0
+    assert torch.isinf(f[0, 2]).item()  # no point within its 3x3 window
+    assert fill_holes(d, kernel=3, iterations=2)[0, 2].item() == 2.0
+    assert fill_holes(d, kernel=3, only_empty=False)[1, 2].item() == 2.0
+
+
+def test_bad_arguments() -> None:
+    with pytest.raises(ValueError):
+        render(pts((1.0, 0.0, 0.0)), camera(), point_size=0)
+    with pytest.raises(ValueError):
+        render(pts((1.0, 0.0, 0.0)), camera(), near=0.0)
