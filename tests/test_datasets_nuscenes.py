@@ -78,6 +78,7 @@ def test_sweeps_follow_next_with_the_pose_chain(dataset) -> None:
     np.testing.assert_allclose(sweeps[1].lidar_to_world @ [1, 0, 0, 1], [10, 21, 2, 1], atol=1e-9)
     for info, sweep in zip(sweeps, scene.sweeps):
         np.testing.assert_allclose(info.lidar_to_world, sweep.ego_to_world @ scene.lidar_to_ego, atol=1e-9)
+    assert [k.token for k in reader.key_frames("scene-0001")] == [sweeps[i].token for i in KEYS]
 
 
 def test_points_and_lidarseg_round_trip(dataset) -> None:

@@ -86,13 +86,13 @@ def _nuscenes_pairs(root: Path, pred: Path, scenes: list[str] | None,
     reader = nuscenes.NuScenesReader(root, version)
     found = {p.name[: -len("_lidarseg.bin")]: p for p in (pred / "lidarseg").glob("*/*_lidarseg.bin")}
     if scenes is None:
-        scenes = [s for s in reader.scene_names() if any(w.token in found for w in reader.sweeps(s))]
+        scenes = [s for s in reader.scene_names() if any(w.token in found for w in reader.key_frames(s))]
         if not scenes:
             raise DataError(pred / "lidarseg", "no prediction matches a sample_data token of the dataset")
 
     def pairs() -> Iterator[Pair]:
         for scene in scenes:
-            for sweep in reader.sweeps(scene):
+            for sweep in reader.key_frames(scene):
                 gt = reader.labels(sweep)
                 if gt is None:
                     continue

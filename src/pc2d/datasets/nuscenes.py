@@ -363,11 +363,23 @@ class NuScenesReader:
             tok = sd["next"]
         return records
 
+    def _info(self, sd: dict) -> SweepInfo:
+        return SweepInfo(token=sd["token"], path=self.root / sd["filename"], timestamp_us=int(sd["timestamp"]),
+                         is_key_frame=bool(sd["is_key_frame"]), lidar_to_world=self._to_world(sd))
+
     def sweeps(self, scene_name: str) -> list[SweepInfo]:
         """Every LIDAR_TOP sample_data of a scene from its first sample, following ``next`` (key frames + sweeps)."""
-        return [SweepInfo(token=sd["token"], path=self.root / sd["filename"], timestamp_us=int(sd["timestamp"]),
-                          is_key_frame=bool(sd["is_key_frame"]), lidar_to_world=self._to_world(sd))
-                for sd in self._chain(scene_name, LIDAR)]
+        return [self._info(sd) for sd in self._chain(scene_name, LIDAR)]
+
+    def key_frames(self, scene_name: str) -> list[SweepInfo]:
+        """The LIDAR_TOP key frames of a scene (one per sample, 2 Hz): the ones with lidarseg ground truth."""
+        out, tok = [], self._scene(scene_name)["first_sample_token"]
+        while tok:
+            sample = self.nusc.get("sample", tok)
+            if LIDAR in sample["data"]:
+                out.append(self._info(self.nusc.get("sample_data", sample["data"][LIDAR])))
+            tok = sample["next"]
+        return out
 
     def cameras(self, scene_name: str, channel: str = "CAM_FRONT") -> list[CameraInfo]:
         """Every sample_data of one camera channel of a scene (empty if the scene has no such camera)."""
