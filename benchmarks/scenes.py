@@ -1,10 +1,11 @@
 """Scene preparation speed and memory: a 60-scan SemanticKITTI-format scene, and a 10M-point scene.
 
-Goals (issue 4): a 60-scan scene of the synthetic world's ``demo`` preset (about 120k points per scan, the size of
-a SemanticKITTI HDL-64 scan) prepared in <= 30 s; a 10M-point scene within 4 GB peak RSS. The data is a
-SemanticKITTI-format sequence written by this script (a ray-cast street canyon: ground, two facades, end walls,
-64 beams x 1875 azimuths), so that the benchmark runs before and without the simulator. Each case runs in its
-own process so that its peak RSS is its own.
+Goals (issue 4): a 60-scan scene of the synthetic world's ``demo`` preset prepared in <= 30 s (case
+``world_demo_60``: ``pc2d simulate --format semantickitti --preset demo``, sequence 00, 60 scans); a 10M-point
+scene within 4 GB peak RSS. The ``canyon_*`` cases use a SemanticKITTI-format sequence written by this script
+(a ray-cast street canyon: ground, two facades, end walls; 64 beams x 1875 azimuths = 120k points per scan, the
+size of a real HDL-64 scan), so that they run without the simulator. Each case runs in its own process so that
+its peak RSS is its own; dataset writing is not timed. All cases use the ``demo`` preset of configs/scenes.
 
     python benchmarks/scenes.py [--quick]
 """
@@ -23,9 +24,10 @@ import numpy as np
 
 import common
 
-CASES = {  # name: (scans, beams, azimuth steps, scans per scene)
-    "scene_60x120k": (60, 64, 1875, 60),
-    "scene_10M": (60, 64, 2605, 60),
+CASES = {  # name: (scans, beams, azimuth steps, scans per scene); beams = 0: the synthetic world
+    "world_demo_60": (60, 0, 0, 60),
+    "canyon_60x120k": (60, 64, 1875, 60),
+    "canyon_10M": (60, 64, 2605, 60),
     "quick_20x30k": (20, 32, 940, 20),
 }
 
@@ -48,10 +50,21 @@ def street_scan(position: np.ndarray, beams: int, steps: int, rng: np.random.Gen
     return np.c_[xyz, remission].astype(np.float32), np.where(hit == 0, 40, 50).astype(np.uint32)
 
 
+def write_world(root: Path, scans: int) -> None:
+    """Sequence 00 of the synthetic world's SemanticKITTI-format demo preset, cut to ``scans`` scans."""
+    from pc2d.sim.config import load_sim_config
+    from pc2d.sim.simulate import simulate
+
+    simulate(load_sim_config("semantickitti", "demo", ['sequences=["00"]', f"num_scans={scans}"]), root,
+             progress=False)
+
+
 def write_dataset(root: Path, scans: int, beams: int, steps: int) -> None:
     """A one-sequence SemanticKITTI-format dataset of the street canyon, the ego driving 1 m per scan."""
     from pc2d.datasets import semantickitti as sk
 
+    if beams == 0:
+        return write_world(root, scans)
     rng = np.random.default_rng(0)
     d = root / "sequences" / "00"
     poses = np.tile(np.eye(4), (scans, 1, 1))
@@ -98,7 +111,7 @@ def main() -> None:
     if args.case:
         print("RESULT " + json.dumps(run_case(args.case, args.repeat or 1)))
         return
-    names = ["quick_20x30k"] if args.quick else ["scene_60x120k", "scene_10M"]
+    names = ["quick_20x30k"] if args.quick else ["world_demo_60", "canyon_60x120k", "canyon_10M"]
     cases = []
     for name in names:
         t0 = time.perf_counter()
@@ -107,7 +120,8 @@ def main() -> None:
         case = json.loads(next(line[7:] for line in out.splitlines() if line.startswith("RESULT ")))
         case["process_s"] = time.perf_counter() - t0
         cases.append(case)
-    goals = {"scene_60x120k": ("median_s", 30.0), "scene_10M": ("peak_rss_mb", 4096.0)}
+    goals = {"world_demo_60": ("median_s", 30.0), "canyon_60x120k": ("median_s", 30.0),
+             "canyon_10M": ("peak_rss_mb", 4096.0)}
     for c in cases:
         if c["case"] in goals:
             key, limit = goals[c["case"]]

@@ -1,4 +1,25 @@
-"""Build prepared scenes from native datasets: crop, register, equalise, label, normals, colour; write atomically."""
+"""Build prepared scenes from native datasets: crop, register, equalise, label, normals, colour; write atomically.
+
+The recipe follows the authors' release (official-facts §2) where it speaks:
+
+- SemanticKITTI / SynLiDAR: scenes of ``scans_per_scene`` consecutive scans, ``<seq>_<start:06d>_<end:06d>``;
+  a last partial chunk of fewer than N/2 scans is merged into the previous scene (so no scan is dropped);
+  optional extension scans (every f-th of E before and after); the first scan of the frame list (the first
+  extension scan when extension is on) defines the scene frame; poses ``inv(T_ref) @ T_i``.
+- Crop per scan in its own sensor frame (near cube, far box; dataset defaults in ``config.CROP_DEFAULTS``).
+- Intensity: histogram equalisation per scan (over the points the crop keeps), then once more over the scene
+  (SemanticKITTI / SynLiDAR); per sweep only for nuScenes.
+- nuScenes: one scene per nuScenes scene, all LIDAR_TOP sweeps; key-frame ground truth (``label_source`` 1)
+  reaches every other sweep point by a K=5 nearest-neighbour majority vote in the scene frame (ties: the
+  nearest neighbour's label; ``label_source`` 2).
+- Normals: Open3D on one point per ``normals_voxel`` voxel, broadcast to the voxel's points, then each point's
+  normal is flipped toward its own sensor origin.
+- Colour (optional): SemanticKITTI image_2 of frames start-80..end+80 through P2 and Tr, nuScenes CAM_FRONT;
+  z-buffer depth test with margin 0.5 m, a later image overwrites an earlier colour; unseen points are grey.
+
+Everything of a scene is read and computed before anything is written, and ``write_scene`` is atomic, so a bad
+input raises one ``DataError`` and leaves no half-written scene folder; a re-run skips complete scenes.
+"""
 
 from __future__ import annotations
 
