@@ -112,3 +112,14 @@ def test_evaluate_nuscenes_json(tmp_path: Path) -> None:
     result = runner.invoke(app, ["evaluate", "--dataset", "nuscenes", "--root", str(tmp_path / "ns"),
                                  "--pred", str(tmp_path / "pred")])
     assert "has 2 predictions but the sweep has 3 points" in str(result.exception)
+
+
+def test_evaluate_unknown_ids(tmp_path: Path) -> None:
+    _sk_dataset(tmp_path / "sk", tmp_path / "pred")
+    sk.write_prediction(tmp_path / "pred", "08", "000001", np.array([72, 2, 10, 300]))
+    args = ["evaluate", "--dataset", "semantickitti", "--root", str(tmp_path / "sk"), "--pred", str(tmp_path / "pred")]
+    result = runner.invoke(app, args)
+    assert "2 labels have ids unknown to semantickitti: 2, 300" in str(result.exception)
+    result = runner.invoke(app, [*args, "--unknown-ids", "ignore", "--json", str(tmp_path / "s.json")])
+    assert result.exit_code == 0, result.output
+    assert json.loads((tmp_path / "s.json").read_text())["confusion"][10][0] == 1  # vegetation -> ignore

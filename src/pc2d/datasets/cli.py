@@ -41,7 +41,7 @@ def _list() -> None:
 
 def _evaluate(dataset: str, root: Path, pred: Path, taxonomy: str, sequences: Optional[list[str]],
               scenes: Optional[list[str]], split: Optional[str], rule: str, version: Optional[str],
-              json_out: Optional[Path]) -> None:
+              unknown: str, json_out: Optional[Path]) -> None:
     from pc2d.datasets.evaluate import evaluate
     from pc2d.datasets.splits import get_split
     from pc2d.errors import ConfigError
@@ -50,12 +50,14 @@ def _evaluate(dataset: str, root: Path, pred: Path, taxonomy: str, sequences: Op
 
     if rule not in RULES:
         raise ConfigError(f"unknown rule {rule!r}; known: {', '.join(RULES)}")
+    if unknown not in ("error", "ignore"):
+        raise ConfigError(f"--unknown-ids must be error or ignore, not {unknown!r}")
     units = _units(sequences if dataset != "nuscenes" else scenes)
     if split is not None:
         if units is not None:
             raise ConfigError("give --split or --sequences/--scenes, not both")
         units = get_split(dataset, split)
-    result = evaluate(dataset, root, pred, taxonomy, units, version)
+    result = evaluate(dataset, root, pred, taxonomy, units, version, unknown)
     report = result.report(rule)
     typer.echo(format_table(result.confusion.scores(rule), result.class_names))
     typer.echo(f"{dataset}: {result.num_scans} scans of {', '.join(result.units)}")
@@ -108,6 +110,8 @@ def register(app: typer.Typer) -> None:
             "ignore rule: semantickitti (an ignore prediction on a labelled point is a miss; the paper's) or "
             "nuscenes (not counted, as the devkit does)")),
         version: Optional[str] = typer.Option(None, help="nuScenes table version (default: the one v1.0-* folder)"),
+        unknown: str = typer.Option("error", "--unknown-ids", help=(
+            "raw ids the dataset's table does not know: error (list them) or ignore (map them to class 0)")),
         json_out: Optional[Path] = typer.Option(None, "--json", help="write the scores and confusion matrix here"),
     ) -> None:
-        _evaluate(dataset, root, pred, taxonomy, sequences, scenes, split, rule, version, json_out)
+        _evaluate(dataset, root, pred, taxonomy, sequences, scenes, split, rule, version, unknown, json_out)

@@ -84,7 +84,12 @@ def _nuscenes_pairs(root: Path, pred: Path, scenes: list[str] | None,
                     version: str | None) -> tuple[list[str], Iterator[Pair]]:
     """(scenes, iterator of pairs) over the labelled key frames."""
     reader = nuscenes.NuScenesReader(root, version)
-    found = {p.name[: -len("_lidarseg.bin")]: p for p in (pred / "lidarseg").glob("*/*_lidarseg.bin")}
+    found: dict[str, Path] = {}
+    for p in sorted((pred / "lidarseg").glob("*/*_lidarseg.bin")):
+        tok = p.name[: -len("_lidarseg.bin")]
+        if tok in found:
+            raise DataError(p, f"a second prediction for {tok} (also in {found[tok].parent.name}/)")
+        found[tok] = p
     if scenes is None:
         scenes = [s for s in reader.scene_names() if any(w.token in found for w in reader.key_frames(s))]
         if not scenes:
@@ -108,8 +113,12 @@ def _nuscenes_pairs(root: Path, pred: Path, scenes: list[str] | None,
 
 
 def evaluate(dataset: str, root: str | Path, pred: str | Path, taxonomy: str = "common10",
-             units: list[str] | None = None, version: str | None = None, progress: bool = True) -> Evaluation:
-    """Accumulate one confusion matrix over ``units`` (sequences or scenes; default: those predicted)."""
+             units: list[str] | None = None, version: str | None = None, unknown: str = "error",
+             progress: bool = True) -> Evaluation:
+    """Accumulate one confusion matrix over ``units`` (sequences or scenes; default: those predicted).
+
+    ``unknown="ignore"`` maps raw ids that the dataset's table does not know to class 0 instead of failing.
+    """
     root, pred = Path(root), Path(pred)
     if dataset not in DATASETS:
         raise DataError(None, f"unknown dataset {dataset!r}; known: {', '.join(DATASETS)}")
@@ -126,7 +135,7 @@ def evaluate(dataset: str, root: str | Path, pred: str | Path, taxonomy: str = "
 
     n = 0
     for gt, gt_path, pr, pr_path in tqdm(pairs, desc=f"evaluate {dataset}", unit="scan", disable=not progress):
-        cm.update(mapping(gt, path=gt_path), mapping(pr, path=pr_path))
+        cm.update(mapping(gt, unknown, gt_path), mapping(pr, unknown, pr_path))
         n += 1
     if n == 0:
         raise DataError(root, f"no labelled scans in {', '.join(units)}")
