@@ -30,5 +30,5 @@ __all__ = ["Sequence", "prediction_path", "read_labels", "read_points", "read_po
 class Sequence(semantickitti.Sequence):
     """A SynLiDAR sequence: SemanticKITTI files, poses used as they are."""
 
-    def __init__(self, root: str | Path, seq: str):
-        super().__init__(root, seq, lidar_frame_poses=True)
+    def __init__(self, root: str | Path, seq: str, lidar_frame_poses: bool = True):
+        super().__init__(root, seq, lidar_frame_poses=lidar_frame_poses)
