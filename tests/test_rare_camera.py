@@ -6,7 +6,7 @@ import torch
 from PIL import Image
 
 from pc2d.datasets.semantickitti import write_image_labels
-from pc2d.errors import DataError
+from pc2d.errors import ConfigError, DataError
 from pc2d.rare.camera_data import CameraSegDataset, camera_dataset, semantickitti_samples
 from pc2d.rare.config import CameraDataConfig
 
@@ -59,6 +59,19 @@ def test_training_items_crop_and_flip_consistently(tmp_path) -> None:
         flips += flipped
         starts.add(min(xs))
     assert 0 < flips < 20 and len(starts) > 1
+
+
+def test_focus_crops_hold_the_rare_class(tmp_path) -> None:
+    mask = np.full((8, 32), 40)
+    mask[1:3, 29:31] = 81  # one small sign near the right edge
+    _fake_kitti(tmp_path, [mask])
+    base = dict(format="semantickitti", root=str(tmp_path), height=4, width=8, scale_min=1.0, scale_max=1.0)
+    focused = camera_dataset(CameraDataConfig(**base, focus_classes=["traffic_sign"], focus_prob=1.0), "rare")
+    plain = camera_dataset(CameraDataConfig(**base, focus_prob=1.0), "rare")
+    assert all((focused[i]["label"] == 1).any() for i in range(30))
+    assert sum(bool((plain[i]["label"] == 1).any()) for i in range(30)) < 15
+    with pytest.raises(ConfigError, match="not classes of 'rare'"):
+        camera_dataset(CameraDataConfig(**base, focus_classes=["sign"]), "rare")
 
 
 def test_unknown_raw_id_names_the_file(tmp_path) -> None:

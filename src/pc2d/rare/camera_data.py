@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from pc2d.errors import DataError
+from pc2d.errors import ConfigError, DataError
 from pc2d.rare.config import CameraDataConfig
 
 MaskReader = Callable[[Path], np.ndarray]
@@ -50,8 +50,10 @@ def _read_image(path: Path) -> np.ndarray:
 
 
 def _resize_crop(image: np.ndarray, label: np.ndarray, height: int, width: int, scale: float,
-                 rng: np.random.Generator | None) -> tuple[np.ndarray, np.ndarray]:
-    """Resize by ``scale`` x the factor that makes the image cover (height, width), then crop (random or centre)."""
+                 rng: np.random.Generator | None, focus: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Resize by ``scale`` x the factor that makes the image cover (height, width), then crop: centred without
+    ``rng``, else random, or (with ``focus`` ids) around a random pixel of those classes when there is one."""
     from PIL import Image
 
     h, w = label.shape
@@ -62,7 +64,12 @@ def _resize_crop(image: np.ndarray, label: np.ndarray, height: int, width: int, 
     if rng is None:
         y0, x0 = (nh - height) // 2, (nw - width) // 2
     else:
-        y0, x0 = int(rng.integers(0, nh - height + 1)), int(rng.integers(0, nw - width + 1))
+        lo, hi = np.zeros(2, np.int64), np.array([nh - height, nw - width])
+        hits = np.argwhere(np.isin(label, focus)) if focus is not None and len(focus) else np.empty((0, 2))
+        if len(hits):  # the crop window must contain the chosen pixel
+            yx = hits[rng.integers(len(hits))]
+            lo, hi = np.maximum(lo, yx - (height - 1, width - 1)), np.minimum(hi, yx)
+        y0, x0 = int(rng.integers(lo[0], hi[0] + 1)), int(rng.integers(lo[1], hi[1] + 1))
     return image[y0:y0 + height, x0:x0 + width], label[y0:y0 + height, x0:x0 + width]
 
 
@@ -70,8 +77,9 @@ class CameraSegDataset(Dataset):
     """Camera images + masks mapped into a target taxonomy, resized/cropped to a fixed size, flipped in training."""
 
     def __init__(self, samples: list[tuple[Path, Path]], read_mask: MaskReader, lut: np.ndarray,
-                 cfg: CameraDataConfig, train: bool = True, seed: int = 0):
-        """``samples``: (image, mask) paths; ``read_mask``: path -> raw ids; ``lut``: raw id -> target id."""
+                 cfg: CameraDataConfig, train: bool = True, seed: int = 0, focus_ids: list[int] | None = None):
+        """``samples``: (image, mask) paths; ``read_mask``: path -> raw ids; ``lut``: raw id -> target id;
+        ``focus_ids``: target ids that a share ``cfg.focus_prob`` of the training crops is centred on."""
         if not samples:
             raise DataError(None, "camera dataset is empty")
         self.samples = samples
@@ -81,6 +89,7 @@ class CameraSegDataset(Dataset):
         self.train = train
         self.seed = seed
         self.repeats = max(1, cfg.repeats) if train else 1
+        self.focus = np.asarray(focus_ids or [], dtype=np.int64)
 
     def __len__(self) -> int:
         return len(self.samples) * self.repeats
@@ -94,7 +103,8 @@ class CameraSegDataset(Dataset):
         cfg = self.cfg
         rng = np.random.default_rng([self.seed, i]) if self.train else None
         scale = float(rng.uniform(cfg.scale_min, cfg.scale_max)) if rng is not None else 1.0
-        image, label = _resize_crop(image, label, cfg.height, cfg.width, scale, rng)
+        focus = self.focus if rng is not None and rng.random() < cfg.focus_prob else None
+        image, label = _resize_crop(image, label, cfg.height, cfg.width, scale, rng, focus)
         if rng is not None and cfg.flip and rng.random() < 0.5:
             image, label = image[:, ::-1], label[:, ::-1]
         return {
@@ -142,9 +152,11 @@ def camera_dataset(cfg: CameraDataConfig, taxonomy: str, train: bool = True, see
         from pc2d.rare import mapillary
 
         colours = mapillary.colour_lut(mapillary.read_config(cfg.root))
+        focus = _class_ids(mapillary.TARGET_CLASSES[taxonomy] if taxonomy in mapillary.TARGET_CLASSES else (),
+                           cfg.focus_classes, taxonomy)
         return CameraSegDataset(mapillary.samples(cfg.root, cfg.split), lambda p: mapillary.read_label(p, colours),
-                                mapillary.mapping(taxonomy), cfg, train, seed)
-    from pc2d.taxonomy import get_mapping
+                                mapillary.mapping(taxonomy), cfg, train, seed, focus)
+    from pc2d.taxonomy import get_mapping, get_system
 
     if cfg.format == "semantickitti":
         samples = semantickitti_samples(cfg.root, list(cfg.sequences) or None)
@@ -152,4 +164,14 @@ def camera_dataset(cfg: CameraDataConfig, taxonomy: str, train: bool = True, see
         samples = nuscenes_samples(cfg.root, cfg.version)
     else:
         raise DataError(None, f"unknown camera dataset format {cfg.format!r} (semantickitti, nuscenes, mapillary)")
-    return CameraSegDataset(samples, read_image_labels, get_mapping(cfg.format, taxonomy).lut, cfg, train, seed)
+    focus = _class_ids(get_system(taxonomy).classes, cfg.focus_classes, taxonomy)
+    return CameraSegDataset(samples, read_image_labels, get_mapping(cfg.format, taxonomy).lut, cfg, train, seed,
+                            focus)
+
+
+def _class_ids(classes: tuple[str, ...] | list[str], names: list[str], taxonomy: str) -> list[int]:
+    """Ids of the class ``names`` in ``classes`` (an unknown name is a config error listing the known ones)."""
+    unknown = [n for n in names if n not in classes]
+    if unknown:
+        raise ConfigError(f"camera.focus_classes {unknown} are not classes of {taxonomy!r}: {', '.join(classes)}")
+    return [list(classes).index(n) for n in names]

@@ -27,6 +27,10 @@ class CameraDataConfig:
     scale_max: float = 2.0
     flip: bool = True
     repeats: int = 1000  # training: virtual copies of every image, each with its own random crop and flip
+    # Rare classes fill a tiny share of the pixels: this share of the training crops is placed around a random
+    # pixel of one of these classes (when the image has one), like a class-balanced crop sampler.
+    focus_classes: list[str] = field(default_factory=list)
+    focus_prob: float = 0.5
 
 
 @dataclass
