@@ -36,19 +36,17 @@ def visible_points(points: Tensor, projection: Tensor, width: int, height: int,
     Returns ``(point_index, pixel_index)``, both (P,) int64, pixel index = row * width + col.
     """
     P = projection.to(device=points.device, dtype=points.dtype)
-    z = points @ P[2, :3] + P[2, 3]
+    z = torch.mv(points, P[2, :3]).add_(P[2, 3])
     idx = torch.nonzero((z >= near) & (z <= far)).squeeze(1)
-    p = points.index_select(0, idx)
     z = z.index_select(0, idx)
-    col = torch.floor((p @ P[0, :3] + P[0, 3]) / z)
-    row = torch.floor((p @ P[1, :3] + P[1, 3]) / z)
-    inside = (col >= 0) & (col < width) & (row >= 0) & (row < height)
-    idx, z = idx[inside], z[inside]
-    pix = row[inside].long() * width + col[inside].long()
+    uv = torch.addmm(P[:2, 3:], P[:2, :3], points.index_select(0, idx).T).div_(z).floor_()  # (2, M) col, row
+    keep = (uv[0] >= 0) & (uv[0] < width) & (uv[1] >= 0) & (uv[1] < height)
+    pix = (uv[1] * width + uv[0]).long()
     if depth_map is not None:
-        keep = z <= depth_map.reshape(-1)[pix] + delta
-        idx, pix = idx[keep], pix[keep]
-    return idx, pix
+        d = depth_map.reshape(-1).index_select(0, pix.clamp_(0, width * height - 1))
+        keep &= z <= d + delta
+    keep = torch.nonzero(keep).squeeze(1)
+    return idx.index_select(0, keep), pix.index_select(0, keep)
 
 
 def fill_depth_holes(depth: Tensor, window: int) -> Tensor:

@@ -1,0 +1,90 @@
+"""`pc2d pseudo-label` on the synthetic world: prepared scenes in, native pseudo-labels out, `evaluate` reads them."""
+
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from pc2d.config import load_config
+from pc2d.fusion import FusionConfig, OracleMember
+from pc2d.fusion.outputs import load_result
+from pc2d.fusion.run import pseudo_label_scenes
+from pc2d.scenes.config import PrepareConfig
+from pc2d.scenes.prepare import prepare_dataset
+from pc2d.scenes.scene import Scene
+
+
+def prepared(dataset: str, root: Path, out: Path, **kw) -> list[Path]:
+    cfg = load_config(PrepareConfig, ["tiny"], group="scenes")
+    cfg.dataset, cfg.root, cfg.out = dataset, str(root), str(out)
+    for k, v in kw.items():
+        setattr(cfg, k, v)
+    return prepare_dataset(cfg, progress=False)
+
+
+@pytest.fixture(scope="module")
+def sk_scenes(sk_tiny, tmp_path_factory) -> list[Path]:
+    return prepared("semantickitti", sk_tiny, tmp_path_factory.mktemp("sk_scenes"), scans_per_scene=6)
+
+
+def fusion_cfg(**kw) -> FusionConfig:
+    return load_config(FusionConfig, ["tiny"], [f"{k}={v}" for k, v in kw.items()], group="fusion")
+
+
+def oracle() -> SimpleNamespace:
+    return SimpleNamespace(taxonomy="common10", members=[OracleMember("common10")])
+
+
+def test_oracle_pseudo_labels_of_the_world_are_right_where_seen(sk_tiny, sk_scenes, tmp_path) -> None:
+    from pc2d.datasets.evaluate import evaluate
+
+    cfg = fusion_cfg(occlusion="mesh", **{"render.image_point_size": 1})
+    pseudo_label_scenes(sk_scenes, oracle(), cfg, tmp_path, progress=False)
+    ev = evaluate("semantickitti", sk_tiny, tmp_path, "common10", progress=False)
+    assert ev.num_scans == 12
+    m = ev.confusion.matrix
+    # Where surfaces of two classes touch (wheels on the road, kerbs) points within delta of each other share
+    # pixels, so a perfect 2D model still leaves a few wrong votes; everything else seen is right.
+    assert np.trace(m[1:, 1:]) / m[:, 1:].sum() > 0.95
+    assert m[1:, 1:].sum() / m[1:].sum() > 0.5  # most labelled points are seen
+
+
+def test_nuscenes_world_pseudo_labels_read_back_through_the_devkit(ns_tiny, tmp_path) -> None:
+    from pc2d.datasets.evaluate import evaluate
+
+    scenes = prepared("nuscenes", ns_tiny, tmp_path / "scenes")
+    pseudo_label_scenes(scenes, oracle(), fusion_cfg(**{"render.image_point_size": 1}), tmp_path / "out",
+                        progress=False)
+    ev = evaluate("nuscenes", ns_tiny, tmp_path / "out", "common10", progress=False)
+    assert ev.num_scans == 3  # the key frames
+    m = ev.confusion.matrix
+    assert np.trace(m[1:, 1:]) / m[:, 1:].sum() > 0.95
+
+
+def test_cli_runs_a_real_two_member_ensemble(sk_scenes, tmp_path) -> None:
+    from pc2d.cli import app
+    from pc2d.models2d.checkpoint import save_checkpoint
+    from pc2d.models2d.config import Model2DConfig
+    from pc2d.models2d.ensemble import MemberSpec, write_ensemble_file
+    from pc2d.models2d.zoo import build_model
+
+    mcfg = Model2DConfig(arch={"hidden_sizes": [8, 16, 32, 64], "depths": [1, 1, 1, 1],
+                               "num_attention_heads": [1, 1, 2, 2], "decoder_hidden_size": 32})
+    specs = []
+    for modality in ("intensity", "depth"):
+        save_checkpoint(tmp_path / f"{modality}.pt", build_model(mcfg, 11), {"modality": modality})
+        specs.append(MemberSpec(modality, checkpoint=str(tmp_path / f"{modality}.pt"), weight=0.5))
+    write_ensemble_file(tmp_path / "ensemble.yaml", "common10", specs)
+    args = ["pseudo-label", "--scenes", str(sk_scenes[0]), "--ensemble", str(tmp_path / "ensemble.yaml"),
+            "--out", str(tmp_path / "out"), "--preset", "tiny", "--quiet", "counts.car=2", "counts.conic=0"]
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 0, r.output
+    assert "labelled 1 scene(s)" in r.output
+    res = load_result(tmp_path / "out", Scene.load(sk_scenes[0]).name)
+    assert res.votes.sum() == 2 * res.seen.sum()  # two members vote in every view that sees a point
+    np.testing.assert_allclose(res.scores.sum(1), res.seen.astype(np.float32), rtol=1e-4)  # weights 0.5 + 0.5
+    assert len(list((tmp_path / "out" / "sequences" / "00" / "predictions").glob("*.label"))) == 6
+    r = CliRunner().invoke(app, args)
+    assert "labelled 0 scene(s)" in r.output  # resume: nothing left to do
