@@ -115,3 +115,13 @@ def test_preview_mosaic_shape(scenes: Path) -> None:
     cfg = tiny()
     m = preview_mosaic([scenes / "street_x"], ["intensity", "depth"], "common10", cfg, per_family=1, tile_width=64)
     assert m.dtype == np.uint8 and m.shape == (4 * (32 + 4), 3 * (64 + 4), 3)
+
+
+def test_voxel_downsampling_keeps_points_and_labels_aligned(scenes: Path) -> None:
+    full = PC2DDataset([scenes / "street_x"], "intensity", "common10", tiny()).scene_tensors(0)
+    vox = PC2DDataset([scenes / "street_x"], "intensity", "common10", tiny(voxel_size=0.5)).scene_tensors(0)
+    assert len(full.points) == 46080 and 0 < len(vox.points) < len(full.points) // 4
+    assert len(vox.features) == len(vox.labels) == len(vox.points)
+    # every kept point is an original point with its own label (a car point is still a car)
+    car = vox.points[vox.labels == 1]
+    assert len(car) > 0 and ((car[:, 0] >= 7.9) & (car[:, 0] <= 12.1)).all()

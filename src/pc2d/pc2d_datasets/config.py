@@ -38,14 +38,13 @@ class PC2DConfig:
             raise ConfigError("length and val_length must be >= 0")
 
     def counts(self, split: str) -> dict[str, int]:
-        """Views per scene and family of ``split`` (train or val)."""
-        return {f: int(self.split_counts(split).get(f, 0)) for f in FAMILIES}
-
-    def split_counts(self, split: str) -> dict[str, int]:
+        """Views per scene and family of ``split`` (train or val), every family present."""
         check_split(split)
-        return self.views.counts if split == "train" else self.val_counts
+        counts = self.views.counts if split == "train" else self.val_counts
+        return {f: int(counts.get(f, 0)) for f in FAMILIES}
 
     def split_length(self, split: str) -> int:
+        """Samples of ``split`` drawn at random (0: enumerate counts x scenes instead)."""
         check_split(split)
         return self.length if split == "train" else self.val_length
 

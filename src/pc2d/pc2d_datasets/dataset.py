@@ -63,6 +63,7 @@ class PC2DDataset(torch.utils.data.Dataset):
         self.seed = 2 * int(seed) + (split == "val")  # train and val never share a view
         self.counts = self.cfg.counts(split)
         self.per_scene = sum(self.counts.values())
+        self.random = self.cfg.split_length(split) > 0
         self.length = self.cfg.split_length(split) or self.per_scene * len(self.scenes)
         if self.per_scene == 0 and self.length:
             raise ValueError(f"PC2DDataset: no views per scene for split {split!r}")
@@ -77,7 +78,7 @@ class PC2DDataset(torch.utils.data.Dataset):
         """The scene, family and camera of item ``i`` (cheap: no rendering)."""
         if not 0 <= i < self.length:
             raise IndexError(f"item {i} out of range for a dataset of {self.length}")
-        if self.cfg.split_length(self.split):
+        if self.random:
             rng = np.random.default_rng([self.seed, int(i)])
             scene = int(rng.integers(len(self.scenes)))
             p = np.array([self.counts[f] for f in FAMILIES], dtype=np.float64)

@@ -145,12 +145,6 @@ def _decode(keys: torch.Tensor, bits: int) -> Render:
     return Render(index=index.contiguous(), depth=depth.contiguous())
 
 
-def render_views(points: torch.Tensor, cameras: list[Camera], point_size: int = 2, near: float = 0.1,
-                 far: float = 100.0) -> list[Render]:
-    """Render several views of the same points (one call per view; kept for a batched backend later)."""
-    return [render(points, c, point_size, near, far) for c in cameras]
-
-
 def fill_holes(depth: torch.Tensor, kernel: int = 3, iterations: int = 1, only_empty: bool = True) -> torch.Tensor:
     """Densify a point depth map by a min-pool (the nearest depth in a ``kernel`` window), ``iterations`` times.
 

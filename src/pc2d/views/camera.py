@@ -60,11 +60,6 @@ class Camera:
         with np.errstate(divide="ignore", invalid="ignore"):
             return h[:, 0] / z, h[:, 1] / z, z
 
-    def scaled(self, factor: float) -> "Camera":
-        """The same view at ``factor`` times the resolution (intrinsics scaled, pixel centres kept)."""
-        S = np.diag([factor, factor, 1.0])
-        return Camera(S @ self.K, self.world_to_cam, round(self.width * factor), round(self.height * factor))
-
     def to_dict(self) -> dict[str, Any]:
         """Plain lists for JSON manifests (``from_dict`` inverts it exactly)."""
         return {"width": self.width, "height": self.height, "K": self.K.tolist(),
