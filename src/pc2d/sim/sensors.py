@@ -46,6 +46,13 @@ class Caster:
     def __init__(self, static: Mesh):
         self.static = static
         self.scene = _scene(static)
+        self._dynamic: tuple[Mesh, object] | None = None  # the last dynamic mesh and its scene
+
+    def _dynamic_scene(self, dynamic: Mesh):
+        """The raycasting scene of ``dynamic``, reused while the same mesh object is cast (LiDAR, then camera)."""
+        if self._dynamic is None or self._dynamic[0] is not dynamic:
+            self._dynamic = (dynamic, _scene(dynamic))
+        return self._dynamic[1]
 
     def cast(self, origins: np.ndarray, dirs: np.ndarray, dynamic: Mesh) -> Hits:
         """Nearest hit of each ray (origins (R, 3) or (3,), unit dirs (R, 3), world frame)."""
@@ -56,7 +63,7 @@ class Caster:
         rays_t = o3d.core.Tensor(rays)
         hits = [(self.static, self.scene.cast_rays(rays_t))]
         if dynamic.num_triangles:
-            hits.append((dynamic, _scene(dynamic).cast_rays(rays_t)))
+            hits.append((dynamic, self._dynamic_scene(dynamic).cast_rays(rays_t)))
         t_all = np.stack([h["t_hit"].numpy().astype(np.float64) for _, h in hits])
         which = np.argmin(t_all, 0)
         t = t_all[which, np.arange(len(dirs))]
@@ -96,17 +103,20 @@ class LidarScan:
 
 
 def lidar_scan(caster: Caster, dynamic: Mesh, world_from_sensor: np.ndarray, cfg: LidarConfig,
-               rng: np.random.Generator) -> LidarScan:
-    """Cast every beam, then apply range limits, dropout, range noise and the intensity response curve."""
-    dirs, ring = beam_directions(cfg)
+               rng: np.random.Generator, beams: tuple[np.ndarray, np.ndarray] | None = None) -> LidarScan:
+    """Cast every beam, then apply range limits, dropout, range noise and the intensity response curve.
+
+    ``beams`` is ``beam_directions(cfg)``, computed once per sequence by the caller.
+    """
+    dirs, ring = beams if beams is not None else beam_directions(cfg)
     R, o = world_from_sensor[:3, :3], world_from_sensor[:3, 3]
     h = caster.cast(o, dirs @ R.T, dynamic)
     cos = np.abs(np.sum(h.normal * (dirs @ R.T), 1))
     rel = np.where(np.isfinite(h.t), h.t, cfg.max_range) / cfg.max_range
     p_drop = cfg.dropout + cfg.far_dropout * rel ** 2 + cfg.grazing_dropout * (1 - cos) ** 4
     u = rng.random(len(dirs))
-    noise = rng.normal(0.0, 1.0, len(dirs)) * cfg.range_noise
-    i_noise = rng.normal(0.0, 1.0, len(dirs)) * cfg.intensity_noise
+    noise = rng.standard_normal(len(dirs), dtype=np.float32) * cfg.range_noise
+    i_noise = rng.standard_normal(len(dirs), dtype=np.float32) * cfg.intensity_noise
     keep = np.isfinite(h.t) & (h.t >= cfg.min_range) & (h.t <= cfg.max_range) & (u >= p_drop)
     t = h.t[keep] + noise[keep]
     value = (h.reflectivity[keep] ** cfg.intensity_gamma * cos[keep] ** cfg.incidence_exp
@@ -141,6 +151,6 @@ def render_camera(caster: Caster, dynamic: Mesh, K: np.ndarray, cam_from_world: 
     fog = 1 - np.exp(-np.where(hit, h.t, 0) / 400.0)
     sky = _SKY_LOW + (_SKY_HIGH - _SKY_LOW) * np.clip(dirs[:, 2:3] * 3, 0, 1)
     colour = h.colour * light[:, None] * (1 - fog[:, None]) + sky * fog[:, None]
-    colour = np.where(hit[:, None], colour, sky) + rng.normal(0, noise, colour.shape)
+    colour = np.where(hit[:, None], colour, sky) + rng.standard_normal(colour.shape, dtype=np.float32) * noise
     rgb = np.clip(np.round(colour), 0, 255).astype(np.uint8).reshape(height, width, 3)
     return CameraImage(rgb, h.cls.reshape(height, width), h.moving.reshape(height, width))

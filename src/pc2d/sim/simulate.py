@@ -22,7 +22,7 @@ from pc2d.config import to_dict
 from pc2d.io import atomic_path, write_json
 from pc2d.sim.classes import raw_ids
 from pc2d.sim.config import SimConfig
-from pc2d.sim.sensors import CameraImage, Caster, LidarScan, lidar_scan, render_camera
+from pc2d.sim.sensors import CameraImage, Caster, LidarScan, beam_directions, lidar_scan, render_camera
 from pc2d.sim.world import World, build_world
 
 # OpenCV camera axes in a frame with x forward, y left, z up (columns: camera x, y, z)
@@ -105,13 +105,14 @@ def frames(cfg: SimConfig, index: int, world: World | None = None) -> Iterator[F
     caster = Caster(world.static)
     mount, cam_mount = lidar_mount(cfg), camera_mount(cfg)
     K, w, h = intrinsics(cfg)
+    beams = beam_directions(cfg.lidar)
     for i in range(cfg.num_scans):
         t = i / cfg.lidar.rate_hz
         vehicle = world.ego_pose(t)
         lidar = vehicle @ mount
         rng = np.random.default_rng([cfg.seed, index, i])
         dynamic = world.dynamic(t, lidar[:3, 3], cfg.lidar.max_range + 20)
-        scan = lidar_scan(caster, dynamic, lidar, cfg.lidar, rng)
+        scan = lidar_scan(caster, dynamic, lidar, cfg.lidar, rng, beams)
         image = None
         if cfg.camera.enabled and i % max(cfg.camera.every, 1) == 0:
             image = render_camera(caster, dynamic, K, np.linalg.inv(vehicle @ cam_mount), w, h, rng, cfg.camera.noise)
@@ -184,7 +185,7 @@ def _write_png(path: Path, rgb: np.ndarray) -> None:
     from PIL import Image
 
     with atomic_path(path) as tmp:
-        Image.fromarray(rgb).save(tmp, format="PNG")
+        Image.fromarray(rgb).save(tmp, format="PNG", compress_level=1)  # fast; the files stay deterministic
 
 
 def _write_nuscenes(cfg: SimConfig, out: Path, progress: bool) -> None:
