@@ -1,0 +1,75 @@
+"""`prepare` on the synthetic world's tiny datasets (fixtures ``sk_tiny``, ``ns_tiny``, ``sl_tiny``)."""
+
+from pathlib import Path
+
+import numpy as np
+from pykdtree.kdtree import KDTree
+
+from pc2d.config import load_config
+from pc2d.datasets.semantickitti import Sequence, read_image_labels
+from pc2d.scenes.colour import CameraView, project_visible
+from pc2d.scenes.config import PrepareConfig
+from pc2d.scenes.prepare import prepare_dataset
+from pc2d.scenes.scene import Scene
+
+MOVING_SK = [252, 253, 254, 255, 256, 257, 258, 259]
+
+
+def prepare(dataset: str, root: Path, out: Path, *overrides: str) -> list[Path]:
+    cfg = load_config(PrepareConfig, ["tiny", {"dataset": dataset, "root": str(root), "out": str(out)}],
+                      list(overrides), group="scenes")
+    return prepare_dataset(cfg, progress=False)
+
+
+def static_registration_error(s: Scene, moving: list[int]) -> float:
+    """Median distance from the last scan's static points to the first scan's (the scene is registered)."""
+    si, lab, pts = np.asarray(s.scan_index), np.asarray(s.labels), np.asarray(s.points)
+    static = ~np.isin(lab, moving)
+    first, last = pts[(si == 0) & static], pts[(si == si.max()) & static]
+    d, _ = KDTree(first).query(last, k=1)
+    return float(np.median(d))
+
+
+def assert_normals_face_their_sensor(s: Scene) -> None:
+    n = np.asarray(s.normals)
+    assert (np.einsum("ij,ij->i", n, s.sensor_origins() - np.asarray(s.points)) >= 0).all()
+
+
+def test_semantickitti_world_scenes(sk_tiny: Path, tmp_path: Path) -> None:
+    paths = prepare("semantickitti", sk_tiny, tmp_path / "out", "colourise=true")
+    seq = Sequence(sk_tiny, "00")
+    assert [p.name for p in paths][0] == "00_000000_000003" and len(paths) == seq.num_scans // 4
+    s = Scene.load(paths[1])
+    assert static_registration_error(s, MOVING_SK) < 0.15
+    assert_normals_face_their_sensor(s)
+    assert int(np.asarray(s.scan_sizes).sum()) == s.meta["counts"]["original_points"]
+    # the camera chain (P2, Tr, poses) is right: the points a camera sees carry the labels of its mask
+    start = s.meta["frames"][0]
+    j = start + 1
+    mask = read_image_labels(seq.image_label_path(j))
+    view = CameraView(mask, seq.calib["Tr"] @ np.linalg.inv(seq.lidar_poses[j]) @ seq.lidar_poses[start],
+                      seq.calib["P2"][:3])
+    idx, u, v = project_visible(np.asarray(s.points), view, 0.5, 50.0, 3)
+    assert len(idx) > 1000 and (mask[v, u] == np.asarray(s.labels)[idx]).mean() > 0.85
+    rgb = np.asarray(s.rgb)
+    assert (rgb.max(axis=1) != rgb.min(axis=1)).mean() > 0.05  # some points took a camera colour
+
+
+def test_nuscenes_world_scene(ns_tiny: Path, tmp_path: Path) -> None:
+    (path,) = prepare("nuscenes", ns_tiny, tmp_path / "out")
+    s = Scene.load(path)
+    key = np.asarray(s.meta["key_frame"])
+    src = np.asarray(s.label_source)
+    annotated = key[np.asarray(s.scan_index)]
+    assert key.sum() >= 2 and (src[annotated] == 1).all() and (src[~annotated] == 2).all()
+    assert set(np.unique(np.asarray(s.labels)[~annotated])) <= set(np.unique(np.asarray(s.labels)[annotated]))
+    # tiny preset: 32 beams, 1 deg azimuth steps, so points lie ~0.2 m apart at 10 m (vehicles 14-23 excluded)
+    assert static_registration_error(s, list(range(14, 24))) < 0.3
+    assert_normals_face_their_sensor(s)
+
+
+def test_synlidar_world_scenes(sl_tiny: Path, tmp_path: Path) -> None:
+    paths = prepare("synlidar", sl_tiny, tmp_path / "out")
+    s = Scene.load(paths[0])
+    assert "calib" not in s.meta and s.meta["equalisation"]["passes"] == "per-scan+scene"
+    assert static_registration_error(s, [1, 2, 3, 4, 5, 6, 7, 12, 13, 14, 15, 16, 17]) < 0.15
