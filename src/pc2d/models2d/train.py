@@ -163,6 +163,8 @@ def _run(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset
          dinfo: DistInfo) -> TrainResult:
     torch.manual_seed(cfg.seed)
     model = build_model(cfg.model, num_classes).to(device)
+    if dinfo.world > 1 and device.type == "cuda":  # BatchNorm statistics over the global batch (mmseg: SyncBN)
+        model = nn.SyncBatchNorm.convert_sync_batchnorm(model)
     optimizer = torch.optim.AdamW(param_groups(model, cfg), lr=cfg.optim.lr, betas=(0.9, 0.999), eps=1e-8)
     total, power = cfg.iterations, cfg.optim.poly_power
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda it: max(0.0, 1.0 - it / total) ** power)
@@ -205,6 +207,8 @@ def _run(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset
             if writer is not None:
                 writer.add_scalar("val/miou", meta["val"]["miou"], done)
             bar.write(f"[{modality}] iteration {done}: val mIoU {100 * meta['val']['miou']:.1f}")
+        if dinfo.world > 1 and done == cfg.iterations:
+            _share_buffers(model)
         if dinfo.main and (done % cfg.checkpoint_every == 0 or done == cfg.iterations):
             meta["iteration"] = done
             save_checkpoint(out_dir / CHECKPOINT, model, meta, {
@@ -240,6 +244,12 @@ def _step(net: nn.Module, model: Segmenter2D, optimizer: torch.optim.Optimizer, 
     if not math.isfinite(value):
         log.warning("iteration %d: non-finite loss %s", it, value)
     return value
+
+
+def _share_buffers(model: nn.Module) -> None:
+    """Give every process rank 0's buffers (BatchNorm running statistics), so that all end identical."""
+    for buffer in model.buffers():
+        dist.broadcast(buffer, src=0)
 
 
 def validate(model: Segmenter2D, dataset: Dataset, num_classes: int, batch_size: int, device: torch.device,

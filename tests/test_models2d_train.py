@@ -1,0 +1,190 @@
+"""2D training: augmentations, data order, learning on a tiny PC2D problem, exact resume, DDP, the CLI."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+import socket
+from pathlib import Path
+
+import pytest
+import torch
+import torch.multiprocessing as mp
+import yaml
+from torch.utils.data import Dataset
+from typer.testing import CliRunner
+
+from pc2d.config import load_config
+from pc2d.metrics import ConfusionMatrix
+from pc2d.models2d.augment import augment_batch
+from pc2d.models2d.checkpoint import read_checkpoint
+from pc2d.models2d.config import AugmentConfig, Train2DConfig
+from pc2d.models2d.data import build_datasets
+from pc2d.models2d.ensemble import load_ensemble
+from pc2d.models2d.train import batch_indices, param_groups, train_model
+from pc2d.models2d.zoo import build_model, predict_probs
+
+
+class Boxes(Dataset):
+    """Views with learnable structure: boxes of classes 1..4 on background, class c at grey level 0.1 + 0.2c."""
+
+    def __init__(self, n: int, seed: int, fail_at: int | None = None):
+        self.n, self.seed, self.fail_at, self.calls = n, seed, fail_at, 0
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, i: int) -> dict:
+        self.calls += 1
+        if self.fail_at is not None and self.calls > self.fail_at:
+            raise RuntimeError("simulated crash")
+        g = torch.Generator().manual_seed(self.seed * 100003 + i)
+        lab = torch.zeros(32, 64, dtype=torch.long)
+        for c in range(1, 5):
+            y, x = int(torch.randint(0, 24, (), generator=g)), int(torch.randint(0, 52, (), generator=g))
+            lab[y:y + 10, x:x + 16] = c
+        grey = (0.1 + 0.2 * lab.float()) * (lab > 0) + 0.03 * torch.randn(32, 64, generator=g)
+        return {"image": grey.clamp(0, 1).expand(3, -1, -1).clone(), "label": lab}
+
+
+def tiny_cfg(*overrides: str) -> Train2DConfig:
+    return load_config(Train2DConfig, ["tiny"], list(overrides), group="models2d")
+
+
+@pytest.fixture(scope="module")
+def toy_scenes(tmp_path_factory) -> Path:
+    """Two prepared toy street scenes (road, sidewalk, terrain, a car) for the on-the-fly PC2D dataset."""
+    from pc2d.render.toy_scene import write_toy_scene
+
+    root = tmp_path_factory.mktemp("scenes")
+    for seed in range(2):
+        write_toy_scene(root, name=f"toy{seed}", seed=seed)
+    return root
+
+
+def test_augment_resize_crop_flip_exact() -> None:
+    images = torch.arange(2 * 3 * 4 * 6, dtype=torch.float32).view(2, 3, 4, 6) / 200
+    labels = torch.arange(2 * 4 * 6).view(2, 4, 6)
+    cfg = AugmentConfig(crop_height=4, crop_width=6, scale_min=1.0, scale_max=1.0, flip=1.0)
+    out_i, out_l = augment_batch(images, labels, "depth", cfg, 255, torch.Generator().manual_seed(0))
+    assert torch.equal(out_i, images.flip(-1)) and torch.equal(out_l, labels.flip(-1))
+    cfg = AugmentConfig(crop_height=6, crop_width=8, scale_min=1.0, scale_max=1.0, flip=0.0)
+    out_i, out_l = augment_batch(images, labels, "depth", cfg, 255, torch.Generator().manual_seed(0))
+    assert out_l.shape == (2, 6, 8) and torch.equal(out_l[:, :4, :6], labels)
+    assert (out_l[:, 4:] == 255).all() and (out_l[:, :, 6:] == 255).all() and (out_i[:, :, 4:] == 0).all()
+
+
+def test_photometric_jitter_only_for_colour_like_modalities() -> None:
+    images, labels = torch.full((8, 3, 4, 4), 0.5), torch.zeros(8, 4, 4, dtype=torch.long)
+    cfg = AugmentConfig(crop_height=4, crop_width=4, scale_min=1.0, scale_max=1.0, flip=0.0)
+    depth, _ = augment_batch(images, labels, "depth", cfg, 255, torch.Generator().manual_seed(0))
+    grey, _ = augment_batch(images, labels, "intensity", cfg, 255, torch.Generator().manual_seed(0))
+    assert torch.equal(depth, images)
+    assert not torch.equal(grey, images) and grey.min() >= 0 and grey.max() <= 1
+    assert torch.equal(grey[:, 0], grey[:, 2])  # a grey image stays grey
+
+
+def test_batch_indices_are_epochs_of_permutations_split_over_ranks() -> None:
+    one_epoch = [i for it in range(5) for i in batch_indices(20, it, 4, 0, 1, seed=3)]
+    assert sorted(one_epoch) == list(range(20))
+    ranks = [batch_indices(20, 0, 4, r, 2, seed=3) for r in range(2)]
+    assert ranks[0] + ranks[1] == one_epoch[:8]
+    assert batch_indices(20, 5, 4, 0, 1, seed=3) != one_epoch[:4]  # the next epoch is another permutation
+
+
+def test_param_groups_backbone_lr_and_no_decay() -> None:
+    cfg = tiny_cfg("optim.lr=1e-3", "optim.backbone_lr_mult=0.1")
+    model = build_model(cfg.model, 11)
+    groups = param_groups(model, cfg)
+    assert sorted((g["lr"], g["weight_decay"]) for g in groups) == [(1e-4, 0.0), (1e-4, 0.05), (1e-3, 0.0), (1e-3, 0.05)]
+    backbone = {id(p) for p in model.backbone().parameters()}
+    norm = model.net.segformer.stages[0].patch_embeddings.layer_norm.weight
+    group_of = {id(p): g for g in groups for p in g["params"]}
+    assert group_of[id(norm)]["weight_decay"] == 0.0 and id(norm) in backbone
+    assert sum(len(g["params"]) for g in groups) == len(list(model.parameters()))
+
+
+def _miou(model, dataset, num_classes: int) -> tuple[float, float]:
+    """(mIoU of the model, mIoU of the best constant predictor) on every item of ``dataset``."""
+    images = torch.stack([dataset[i]["image"] for i in range(len(dataset))])
+    labels = torch.stack([dataset[i]["label"] for i in range(len(dataset))])
+    model_cm, const_cm = ConfusionMatrix(num_classes), ConfusionMatrix(num_classes)
+    pred = predict_probs(model, images).argmax(dim=1)
+    model_cm.update(labels.flatten().numpy(), pred.flatten().numpy())
+    counts = torch.bincount(labels.flatten(), minlength=num_classes)
+    counts[0] = 0
+    const_cm.update(labels.flatten().numpy(), torch.full_like(labels, int(counts.argmax())).flatten().numpy())
+    return model_cm.scores()["miou"], const_cm.scores()["miou"]
+
+
+def test_tiny_preset_learns_a_pc2d_problem(tmp_path, toy_scenes) -> None:
+    cfg = tiny_cfg("data.pc2d_overrides=[length=2000,val_length=16]")
+    train_set, val_set = build_datasets(cfg, "intensity", toy_scenes)
+    result = train_model(cfg, "intensity", train_set, val_set, tmp_path, 11)
+    losses = result.losses
+    assert len(losses) == 300
+    assert sum(losses[-50:]) / 50 < 0.6 * sum(losses[:20]) / 20
+    miou, constant = _miou(result.model, val_set, 11)
+    assert miou > constant + 0.15, (miou, constant)
+    assert result.val["miou"] == pytest.approx(miou, abs=1e-6)  # the run's own validation agrees
+    assert (tmp_path / "tb").is_dir() and read_checkpoint(tmp_path / "checkpoint.pt")["meta"]["iteration"] == 300
+
+
+def test_resume_continues_exactly_after_a_crash(tmp_path) -> None:
+    cfg = tiny_cfg("iterations=30", "checkpoint_every=10")
+    straight = train_model(cfg, "intensity", Boxes(64, 0), None, tmp_path / "a", 5)
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        train_model(cfg, "intensity", Boxes(64, 0, fail_at=4 * 15), None, tmp_path / "b", 5)
+    saved = read_checkpoint(tmp_path / "b" / "checkpoint.pt")
+    assert saved["meta"]["iteration"] == 10
+    assert all(s["step"] == 10 for s in saved["train_state"]["optimizer"]["state"].values())
+    resumed = train_model(cfg, "intensity", Boxes(64, 0), None, tmp_path / "b", 5, resume=True)
+    assert resumed.losses == straight.losses[10:]
+    a, b = straight.model.state_dict(), resumed.model.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    final = read_checkpoint(tmp_path / "b" / "checkpoint.pt")["train_state"]["optimizer"]["state"]
+    assert all(s["step"] == 30 for s in final.values())
+    again = train_model(cfg, "intensity", Boxes(64, 0), None, tmp_path / "b", 5, resume=True)
+    assert again.skipped and again.losses == []  # finished runs are skipped
+
+
+def _ddp_worker(rank: int, port: int, out: str) -> None:
+    os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), WORLD_SIZE="2", RANK=str(rank),
+                      LOCAL_RANK=str(rank), HF_HUB_OFFLINE="1")
+    torch.set_num_threads(1)
+    result = train_model(tiny_cfg("iterations=12", "checkpoint_every=100"), "intensity", Boxes(64, 0), None,
+                         Path(out) / "run", 5)
+    torch.save(result.model.state_dict(), Path(out) / f"rank{rank}.pt")
+
+
+def test_ddp_two_cpu_processes_end_with_identical_weights(tmp_path) -> None:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    mp.spawn(_ddp_worker, args=(port, str(tmp_path)), nprocs=2, join=True)
+    w0, w1 = (torch.load(tmp_path / f"rank{r}.pt", weights_only=True) for r in range(2))
+    assert all(torch.equal(w0[k], w1[k]) for k in w0)
+    meta = read_checkpoint(tmp_path / "run" / "checkpoint.pt")["meta"]
+    assert (meta["iteration"], meta["world_size"]) == (12, 2)
+    start = build_model(tiny_cfg().model, 5).state_dict()  # and training moved them
+    assert not all(torch.equal(start[k], w0[k]) for k in w0)
+
+
+def test_cli_trains_an_ensemble_and_skips_finished_members(tmp_path, toy_scenes) -> None:
+    from pc2d.cli import app
+
+    args = ["train-2d", "--modality", "intensity,depth", "--scenes", str(toy_scenes), "--out", str(tmp_path),
+            "--preset", "tiny", "iterations=6", "data.pc2d_overrides=[val_length=4]"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    ensemble = yaml.safe_load((tmp_path / "ensemble.yaml").read_text())
+    assert [m["checkpoint"] for m in ensemble["members"]] == ["intensity/checkpoint.pt", "depth/checkpoint.pt"]
+    loaded = load_ensemble(tmp_path / "ensemble.yaml")
+    assert [m.modality for m in loaded.members] == ["intensity", "depth"]
+    before = (tmp_path / "depth" / "checkpoint.pt").stat().st_mtime_ns
+    assert CliRunner().invoke(app, args).exit_code == 0
+    assert (tmp_path / "depth" / "checkpoint.pt").stat().st_mtime_ns == before
+    bad = CliRunner().invoke(app, ["train-2d", "--out", str(tmp_path)])
+    assert bad.exit_code != 0 and "needs --ensemble FILE or at least one --modality" in str(bad.exception)

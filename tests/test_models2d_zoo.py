@@ -1,0 +1,122 @@
+"""The 2D zoo: official sizes, tiny models' outputs and losses, pretrained loading from a saved checkpoint."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+import pytest
+import torch
+
+from pc2d.errors import ConfigError
+from pc2d.models2d.config import Model2DConfig
+from pc2d.models2d.zoo import SEGFORMER, SWIN, ZOO, build_model, hf_config, mask_targets, predict_probs
+
+TINY_SEGFORMER = {"hidden_sizes": [8, 16, 32, 64], "depths": [1, 1, 1, 1], "num_attention_heads": [1, 1, 2, 2],
+                  "decoder_hidden_size": 32}
+TINY_M2F = {"num_queries": 6, "decoder_layers": 3, "feature_size": 32, "mask_feature_size": 32, "hidden_dim": 32,
+            "encoder_layers": 1, "dim_feedforward": 64, "encoder_feedforward_dim": 64, "num_attention_heads": 2,
+            "train_num_points": 256}
+TINY_SWIN = {"embed_dim": 8, "depths": [1, 1, 1, 1], "num_heads": [1, 1, 2, 2], "window_size": 4}
+
+
+def tiny_segformer(num_classes: int = 11) -> torch.nn.Module:
+    torch.manual_seed(0)
+    return build_model(Model2DConfig("segformer-b0", arch=TINY_SEGFORMER), num_classes)
+
+
+def tiny_mask2former(num_classes: int = 11) -> torch.nn.Module:
+    torch.manual_seed(0)
+    return build_model(Model2DConfig("mask2former-swin-tiny", arch=TINY_M2F, backbone_arch=TINY_SWIN), num_classes)
+
+
+def test_zoo_lists_every_model() -> None:
+    assert ZOO == ("segformer-b0", "segformer-b1", "segformer-b2", "segformer-b3", "segformer-b4", "segformer-b5",
+                   "mask2former-swin-tiny", "mask2former-swin-small", "mask2former-swin-base",
+                   "mask2former-swin-large")
+
+
+def test_official_segformer_sizes() -> None:
+    b0, b5 = hf_config(Model2DConfig("segformer-b0"), 11), hf_config(Model2DConfig("segformer-b5"), 11)
+    assert (b0.hidden_sizes, b0.depths, b0.decoder_hidden_size, b0.num_labels) == ([32, 64, 160, 256], [2, 2, 2, 2], 256, 11)
+    assert (b5.hidden_sizes, b5.depths, b5.decoder_hidden_size) == ([64, 128, 320, 512], [3, 6, 40, 3], 768)
+    assert [SEGFORMER[f"segformer-b{i}"]["depths"][2] for i in range(6)] == [2, 2, 6, 18, 27, 40]
+    assert b0.semantic_loss_ignore_index == 255
+
+
+def test_mask2former_config_is_the_papers() -> None:
+    c = hf_config(Model2DConfig("mask2former-swin-large"), 20)
+    assert (c.num_queries, c.decoder_layers, c.num_labels, c.ignore_value) == (100, 10, 20, 255)  # 10 = 9 layers + init
+    sw = c.backbone_config
+    assert (sw.embed_dim, sw.depths, sw.num_heads, sw.window_size) == (192, [2, 2, 18, 2], [6, 12, 24, 48], 12)
+    assert sw.out_features == ["stage1", "stage2", "stage3", "stage4"]
+    assert SWIN["mask2former-swin-tiny"]["depths"] == [2, 2, 6, 2]
+
+
+def test_unknown_model_is_a_config_error() -> None:
+    with pytest.raises(ConfigError, match="unknown 2D model 'segformer-b9'"):
+        build_model(Model2DConfig("segformer-b9"), 11)
+
+
+def test_segformer_probabilities_at_input_resolution() -> None:
+    model = tiny_segformer()
+    model.train()
+    probs = predict_probs(model, torch.rand(2, 3, 32, 64))
+    assert probs.shape == (2, 11, 32, 64)
+    assert torch.allclose(probs.sum(dim=1), torch.ones(2, 32, 64), atol=1e-5)
+    assert model.training  # predict_probs restores the mode it found
+    loss = model(torch.rand(2, 3, 32, 64), torch.randint(0, 11, (2, 32, 64)))
+    assert loss.ndim == 0 and torch.isfinite(loss)
+
+
+def test_segformer_loss_ignores_the_ignore_label() -> None:
+    model = tiny_segformer()
+    images = torch.rand(1, 3, 32, 64)
+    labels = torch.full((1, 32, 64), 3)
+    ignored = labels.clone()
+    ignored[:, :, 32:] = 255
+    probs = predict_probs(model, images)[0]
+    expected = -(probs[3, :, :32].clamp_min(1e-12).log()).mean()  # CE over the kept half only
+    model.eval()
+    with torch.no_grad():
+        assert torch.allclose(model(images, ignored), expected, atol=2e-3)
+
+
+def test_mask_targets_one_mask_per_present_class() -> None:
+    labels = torch.tensor([[[0, 2, 2], [255, 5, 5]], [[1, 1, 1], [1, 1, 1]]])
+    masks, classes = mask_targets(labels, 255)
+    assert classes[0].tolist() == [0, 2, 5] and classes[1].tolist() == [1]
+    assert masks[0].tolist() == [[[1, 0, 0], [0, 0, 0]], [[0, 1, 1], [0, 0, 0]], [[0, 0, 0], [0, 1, 1]]]
+    assert masks[1].shape == (1, 2, 3) and masks[1].sum() == 6
+
+
+def test_mask2former_loss_and_semantic_probabilities() -> None:
+    model = tiny_mask2former()
+    images, labels = torch.rand(2, 3, 32, 64), torch.randint(0, 11, (2, 32, 64))
+    loss = model(images, labels)
+    loss.backward()
+    assert loss.ndim == 0 and torch.isfinite(loss)
+    assert model.net.class_predictor.weight.grad is not None
+    probs = predict_probs(model, images)
+    assert probs.shape == (2, 11, 32, 64)
+    assert torch.allclose(probs.sum(dim=1), torch.ones(2, 32, 64), atol=1e-4)
+    assert probs.min() >= 0
+
+
+def test_pretrained_weights_load_with_a_new_head(tmp_path) -> None:
+    source = tiny_segformer(num_classes=5)
+    source.net.save_pretrained(tmp_path / "hf")
+    cfg = Model2DConfig("segformer-b0", pretrained=str(tmp_path / "hf"), arch=TINY_SEGFORMER)
+    model = build_model(cfg, 11)
+    encoder = {k: v for k, v in source.net.state_dict().items() if k.startswith("segformer.")}
+    loaded = model.net.state_dict()
+    assert all(torch.equal(loaded[k], v) for k, v in encoder.items())
+    assert model.net.decode_head.classifier.weight.shape[0] == 11  # new head for the taxonomy
+    same = build_model(Model2DConfig("segformer-b0", pretrained=str(tmp_path / "hf"), arch=TINY_SEGFORMER), 5)
+    assert all(torch.equal(same.net.state_dict()[k], v) for k, v in source.net.state_dict().items())
+
+
+def test_missing_pretrained_weights_are_a_config_error(tmp_path) -> None:
+    with pytest.raises(ConfigError, match="cannot load pretrained 2D weights"):
+        build_model(Model2DConfig("segformer-b0", pretrained=str(tmp_path / "nothing")), 11)
