@@ -133,6 +133,13 @@ def test_bad_input_is_one_clear_error_and_leaves_no_scene(sk_root: Path, tmp_pat
     assert not out.exists() or list(out.iterdir()) == []
 
 
+def test_a_split_the_root_does_not_hold_is_an_error(sk_root: Path, tmp_path: Path) -> None:
+    with pytest.raises(DataError, match="holds no semantickitti val-split sequence"):
+        prep.prepare_dataset(cfg_for(sk_root, tmp_path / "out", split="val"), progress=False)
+    assert [p.name for p in prep.prepare_dataset(cfg_for(sk_root, tmp_path / "out", split="train",
+                                                         normals=False), progress=False)][0] == "00_000000_000002"
+
+
 def test_synlidar_uses_lidar_poses_as_they_are(tmp_path: Path) -> None:
     root = write_sequence(tmp_path / "sl", "05", lidar_frame=True)
     (path,) = prep.prepare_dataset(cfg_for(root, tmp_path / "out", dataset="synlidar", scans_per_scene=7,

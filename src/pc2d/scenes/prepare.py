@@ -271,7 +271,8 @@ def nuscenes_jobs(cfg: PrepareConfig) -> list[Job]:
     names = select_sequences(cfg, sorted(known))
     unknown = [n for n in names if n not in known]
     if unknown:
-        raise DataError(Path(cfg.root), f"unknown nuScenes scenes {unknown} (known: {sorted(known)[:5]}...)")
+        raise DataError(Path(cfg.root), f"unknown nuScenes scenes {', '.join(unknown)} "
+                                        f"(it has: {', '.join(sorted(known)[:8])})")
     return [Job(n, lambda n=n: nuscenes_scene(cfg, reader, n)) for n in names]
 
 
@@ -292,7 +293,11 @@ def select_sequences(cfg: PrepareConfig, available: list[str] | None = None) -> 
     from pc2d.datasets.splits import get_split
 
     wanted = set(get_split(cfg.dataset, cfg.split))
-    return [s for s in available if s in wanted]
+    chosen = [s for s in available if s in wanted]
+    if not chosen:
+        raise DataError(Path(cfg.root), f"holds no {cfg.dataset} {cfg.split}-split sequence (it has: "
+                                        f"{', '.join(available[:8]) or 'none'}); pass --split all or --sequences")
+    return chosen
 
 
 def prepare_dataset(cfg: PrepareConfig, progress: bool = True) -> list[Path]:
