@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from pc2d.errors import DataError
+from pc2d.errors import ConfigError, DataError
 from pc2d.render.zbuffer import Render
 from pc2d.views.camera import Camera
 
@@ -84,14 +84,14 @@ def label_image(render: Render, labels: torch.Tensor, empty_value: int = 0) -> t
 def empty_label_value(name: str) -> int:
     """The label of pixels with no point: 'background' -> 0 (trained, as the authors), 'ignore' -> 255."""
     if name not in EMPTY_LABELS:
-        raise ValueError(f"empty label must be one of {sorted(EMPTY_LABELS)}, got {name!r}")
+        raise ConfigError(f"empty label must be one of {sorted(EMPTY_LABELS)}, got {name!r}")
     return EMPTY_LABELS[name]
 
 
 def check_modality(modality: str) -> None:
     """Raise a clear error for an unknown modality name."""
     if modality not in MODALITIES:
-        raise ValueError(f"unknown modality {modality!r}; choose one of {', '.join(MODALITIES)}")
+        raise ConfigError(f"unknown modality {modality!r}; choose one of {', '.join(MODALITIES)}")
 
 
 def _gather(render: Render, features: torch.Tensor) -> torch.Tensor:
