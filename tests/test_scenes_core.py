@@ -1,7 +1,6 @@
 """Scene-preparation kernels on hand-made arrays: crop, registration, equalisation, KNN, normals, voxels."""
 
 import numpy as np
-import pytest
 
 from pc2d.scenes.chunks import extended_frames, scene_ranges, sequence_scenes
 from pc2d.scenes.colour import CameraView, colourise
@@ -91,7 +90,8 @@ def test_scenes_of_a_sequence_and_their_extension() -> None:
     assert scene_ranges(130, 60) == [(0, 59), (60, 129)]  # 10 left (< 30): merged into the previous scene
     assert scene_ranges(150, 60) == [(0, 59), (60, 119), (120, 149)]  # 30 left (>= 30): own scene
     assert scene_ranges(20, 60) == [(0, 19)]
-    assert extended_frames(60, 119, 200, 20, 2) == tuple(range(40, 60, 2)) + tuple(range(60, 120)) + tuple(range(121, 140, 2))
+    assert extended_frames(60, 119, 200, 20, 2) == (tuple(range(40, 60, 2)) + tuple(range(60, 120))
+                                                     + tuple(range(121, 140, 2)))
     assert extended_frames(0, 3, 5, 4, 2) == (0, 1, 2, 3)  # clipped at the sequence ends
     s = sequence_scenes("08", 12, 6, extension=2, step=1)[1]
     assert (s.name, s.frames[:3], s.extension[:3]) == ("08_000006_000011", (4, 5, 6), (True, True, False))

@@ -26,9 +26,12 @@ def prepare(
     root: Path = typer.Option(..., help="Dataset root (SemanticKITTI/SynLiDAR: holds sequences/; nuScenes: dataroot)."),
     out: Path = typer.Option(..., help="Output folder; one sub-folder per scene."),
     split: str = typer.Option("all", help="Paper split to prepare: train, val, test or all."),
-    sequences: Optional[list[str]] = typer.Option(None, "--sequences", help="Sequences (nuScenes: scene names); repeatable, beats --split."),
-    preset: Optional[list[str]] = typer.Option(None, "--preset", help="Preset(s) of configs/scenes/ (tiny, demo, paper) or YAML paths."),
-    overrides: Optional[list[str]] = typer.Argument(None, help="key=value overrides of PrepareConfig, e.g. scans_per_scene=30."),
+    sequences: Optional[list[str]] = typer.Option(
+        None, "--sequences", help="Sequences (nuScenes: scene names), repeatable or comma-separated; beats --split."),
+    preset: Optional[list[str]] = typer.Option(
+        None, "--preset", help="Preset(s) of configs/scenes/ (tiny, demo, paper) or YAML paths, in order."),
+    overrides: Optional[list[str]] = typer.Argument(
+        None, help="key=value overrides of PrepareConfig, e.g. scans_per_scene=30 colourise=true."),
     quiet: bool = typer.Option(False, help="No progress bar."),
 ) -> None:
     from pc2d.config import load_config
@@ -61,7 +64,8 @@ def info(scene_dir: Path = typer.Argument(..., help="A prepared scene folder."))
 def export_las(
     scene_dir: Path = typer.Argument(..., help="A prepared scene folder."),
     out: Path = typer.Argument(..., help="The LAS file to write."),
-    labels: Optional[Path] = typer.Option(None, help="A (N,) .npy of per-point labels to write instead of the raw ones."),
+    labels: Optional[Path] = typer.Option(
+        None, help="A (N,) .npy of per-point labels (e.g. pseudo-labels) to write instead of the raw ones."),
 ) -> None:
     import numpy as np
 

@@ -108,8 +108,8 @@ def settings_meta(cfg: PrepareConfig) -> dict[str, Any]:
     return {
         "source_root": str(Path(cfg.root).resolve()),
         "crop": {"radius_close": radius, "box_far": box, "frame": "sensor"},
-        "equalisation": {"enabled": cfg.equalise, "method": "histogram-256",
-                         "passes": "per-scan" if cfg.dataset == "nuscenes" else "per-scan+scene", "range": [0, 245 / 255]},
+        "equalisation": {"enabled": cfg.equalise, "method": "histogram-256", "range": [0, 245 / 255],
+                         "passes": "per-scan" if cfg.dataset == "nuscenes" else "per-scan+scene"},
         "normals": {"enabled": cfg.normals, "knn": cfg.normals_knn, "radius": cfg.normals_radius,
                     "voxel": cfg.normals_voxel, "oriented": "toward sensor origin"},
         "config": to_dict(cfg),
@@ -141,7 +141,8 @@ def open_sequence(cfg: PrepareConfig, seq: str) -> Any:
     s = Sequence(cfg.root, seq)
     for i, f in enumerate(s.frames):
         if int(f) != i:
-            raise DataError(s.dir / "velodyne" / f"{i:06d}.bin", "missing from the sequence (scans must be consecutive)")
+            raise DataError(s.dir / "velodyne" / f"{i:06d}.bin",
+                            "missing from the sequence (scans must be consecutive)")
     num_poses = len(read_poses(s.dir / "poses.txt"))
     if num_poses != s.num_scans:
         raise DataError(s.dir / "poses.txt", f"has {num_poses} poses for {s.num_scans} scans")
@@ -153,7 +154,6 @@ def kitti_scene(cfg: PrepareConfig, seq: Any, span: SceneSpan) -> tuple[dict[str
     """One SemanticKITTI/SynLiDAR scene: frames of ``span`` registered into its first frame."""
     frames = list(span.frames)
     poses = relative_poses(seq.lidar_poses[frames])
-
     labelled = (seq.dir / "labels").is_dir()
 
     def load(i: int) -> tuple[np.ndarray, np.ndarray | None]:
@@ -173,8 +173,6 @@ def kitti_scene(cfg: PrepareConfig, seq: Any, span: SceneSpan) -> tuple[dict[str
         meta["calib"] = {k: np.asarray(seq.calib[k]).tolist() for k in ("Tr", "P2") if k in seq.calib}
         if cfg.colourise:
             arrays["rgb"] = kitti_colours(cfg, seq, span, arrays)
-    elif cfg.colourise:
-        raise ConfigError("colourise: SynLiDAR has no camera images")
     return arrays, finish(arrays, meta, cfg)
 
 
@@ -310,6 +308,8 @@ def prepare_dataset(cfg: PrepareConfig, progress: bool = True) -> list[Path]:
         raise ConfigError("prepare needs root and out")
     if cfg.scans_per_scene < 1 or cfg.extension_step < 1:
         raise ConfigError("scans_per_scene and extension_step must be >= 1")
+    if cfg.colourise and cfg.dataset == "synlidar":
+        raise ConfigError("colourise: SynLiDAR has no camera images")
     jobs = nuscenes_jobs(cfg) if cfg.dataset == "nuscenes" else kitti_jobs(cfg)
     out = Path(cfg.out)
     paths = []

@@ -27,7 +27,8 @@ def knn_majority(sources: np.ndarray, source_labels: np.ndarray, queries: np.nda
     return values[votes.argmax(axis=1)]
 
 
-def propagate_labels(points: np.ndarray, labels: np.ndarray, source: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+def propagate_labels(points: np.ndarray, labels: np.ndarray, source: np.ndarray,
+                     k: int) -> tuple[np.ndarray, np.ndarray]:
     """Give every non-annotated point (``source == NONE``) the K-NN majority label of the annotated ones.
 
     Returns new ``labels`` and ``source`` (propagated points flagged PROPAGATED); unchanged without annotations.
