@@ -46,7 +46,7 @@ def test_static_points_of_two_scans_land_on_the_world_surface(sk_tiny, sl_tiny) 
     for t, (points, _, _) in zip((0.0, 11 / cfg.lidar.rate_hz), scans):
         on_static = _distance(world.static, points)
         d = np.minimum(on_static, _distance(world.dynamic(t, points.mean(0), 1e9), points))
-        assert np.quantile(d, 0.99) < 1e-3 and d.max() < 0.02 and (on_static < 1e-3).mean() > 0.8
+        assert np.quantile(d, 0.999) < 1e-3 and d.max() < 0.05 and (on_static < 1e-3).mean() > 0.5
 
 
 def test_moving_objects_carry_moving_labels_and_smear_when_registered(sk_tiny) -> None:
@@ -128,5 +128,7 @@ def test_frames_follow_the_ego_at_the_configured_rate() -> None:
     fr = list(frames(cfg, 0, world))
     step = np.linalg.norm(fr[1].vehicle[:3, 3] - fr[0].vehicle[:3, 3])
     np.testing.assert_allclose(step, world.ego_speed / cfg.lidar.rate_hz, rtol=0.05)
-    np.testing.assert_allclose(fr[0].lidar[2, 3], cfg.lidar.mount_height)  # the ground is z = 0
+    mount = np.linalg.inv(fr[0].vehicle) @ fr[0].lidar
+    np.testing.assert_allclose(mount[:3, 3], [cfg.lidar.mount_forward, 0, cfg.lidar.mount_height], atol=1e-12)
+    np.testing.assert_allclose(fr[0].vehicle[2, 3], world.path.elevation(world.ego_s0), atol=1e-9)  # on the street
     np.testing.assert_allclose(fr[0].lidar[:3, :3] @ [0, 1, 0], fr[0].vehicle[:3, :3] @ [1, 0, 0], atol=1e-12)

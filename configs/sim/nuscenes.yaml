@@ -35,6 +35,8 @@ style:
   sign_spacing: 25.0
   intersection_spacing: 80.0
   curve_prob: 0.2
+  hill_amplitude: 0.4
+  terrain_roughness: 0.05
   parked_per_100m: 12.0
   driveway_cars: 0.0
   parked_mix: {car: 0.72, truck: 0.12, other_vehicle: 0.06, motorcycle: 0.06, bicycle: 0.04}

@@ -32,6 +32,8 @@ style:
   sign_spacing: 40.0
   intersection_spacing: 120.0
   curve_prob: 0.4
+  hill_amplitude: 1.0
+  terrain_roughness: 0.12
   parked_per_100m: 8.0
   driveway_cars: 0.4
   parked_mix: {car: 0.85, truck: 0.04, other_vehicle: 0.02, motorcycle: 0.04, bicycle: 0.05}

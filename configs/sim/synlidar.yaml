@@ -26,6 +26,8 @@ style:
   sign_spacing: 30.0
   intersection_spacing: 100.0
   curve_prob: 0.3
+  hill_amplitude: 0.6
+  terrain_roughness: 0.08
   parked_per_100m: 10.0
   driveway_cars: 0.2
   parked_mix: {car: 0.7, truck: 0.1, other_vehicle: 0.05, motorcycle: 0.08, bicycle: 0.07}

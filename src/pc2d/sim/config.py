@@ -85,6 +85,8 @@ class StyleConfig:
     sign_spacing: float = 40.0  # traffic signs (m), plus signs at every intersection
     intersection_spacing: float = 120.0  # mean distance between cross streets (m); 0 = none
     curve_prob: float = 0.4  # share of curved street pieces
+    hill_amplitude: float = 1.0  # amplitude of the street's elevation profile (m), wavelengths 150-400 m
+    terrain_roughness: float = 0.1  # amplitude of the bumps of verges and yards (m)
     parked_per_100m: float = 8.0  # parked vehicles per 100 m and side
     driveway_cars: float = 0.4  # mean cars parked in the front yard per lot
     parked_mix: dict[str, float] = field(

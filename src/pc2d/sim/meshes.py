@@ -55,11 +55,12 @@ def concat(meshes: list[Mesh]) -> Mesh:
                 np.concatenate([m.reflectivity for m in meshes]), np.concatenate([m.colour for m in meshes]))
 
 
-def pose(x: float, y: float, z: float = 0.0, yaw: float = 0.0) -> np.ndarray:
-    """4x4 transform: rotation ``yaw`` (rad) about z, then translation."""
+def pose(x: float, y: float, z: float = 0.0, yaw: float = 0.0, pitch: float = 0.0) -> np.ndarray:
+    """4x4 transform: rotation ``yaw`` (rad) about z after nose-up ``pitch`` about y, then translation."""
     c, s = np.cos(yaw), np.sin(yaw)
+    cp, sp = np.cos(pitch), np.sin(pitch)
     T = np.eye(4)
-    T[:2, :2] = [[c, -s], [s, c]]
+    T[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.array([[cp, 0, -sp], [0, 1, 0], [sp, 0, cp]])
     T[:3, 3] = (x, y, z)
     return T
 

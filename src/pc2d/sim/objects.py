@@ -116,7 +116,7 @@ def tree(rng: np.random.Generator, instance: int, scale: float = 1.0) -> Mesh:
     """A tree: trunk cylinder and a lumpy crown."""
     trunk_h = rng.uniform(1.8, 4.0) * scale
     r = rng.uniform(0.1, 0.25) * scale
-    trunk = cylinder((0, 0, 0), r, trunk_h + 0.5, ID["trunk"], segments=8, instance=instance,
+    trunk = cylinder((0, 0, -0.3), r, trunk_h + 0.8, ID["trunk"], segments=8, instance=instance,
                      **_look(rng, "trunk"))
     crown_r = rng.uniform(1.5, 3.5) * scale
     crown_h = crown_r * rng.uniform(0.8, 1.6)

@@ -21,11 +21,12 @@ DS = 1.0  # station spacing of the centre line (m)
 
 @dataclass
 class Path:
-    """A planar centre line sampled every ``DS`` metres: stations, positions, headings, straightness."""
+    """A centre line sampled every ``DS`` metres: stations, positions, headings, elevation, straightness."""
 
     s: np.ndarray  # (M,)
     xy: np.ndarray  # (M, 2)
     heading: np.ndarray  # (M,) unwrapped
+    z: np.ndarray  # (M,) elevation of the street (m)
     straight: np.ndarray  # (M,) bool
 
     @property
@@ -38,19 +39,25 @@ class Path:
         xy = np.stack([np.interp(s, self.s, self.xy[:, 0]), np.interp(s, self.s, self.xy[:, 1])], 1)
         return xy, np.interp(s, self.s, self.heading)
 
+    def elevation(self, s: np.ndarray) -> np.ndarray:
+        return np.interp(s, self.s, self.z)
+
     def point(self, s: np.ndarray, d: np.ndarray) -> np.ndarray:
         """World xy (n, 2) of street coordinates (s, d)."""
         xy, h = self.frame(s)
         return xy + np.asarray(d, float)[..., None] * np.stack([-np.sin(h), np.cos(h)], -1)
 
     def place(self, s: float, d: float, z: float = 0.0, yaw: float = 0.0) -> np.ndarray:
-        """4x4 pose of an object at (s, d), turned by ``yaw`` relative to the street direction."""
+        """4x4 pose of an object at (s, d), ``z`` above the street, pitched with it, turned by ``yaw``."""
         xy = self.point(np.array([s]), np.array([d]))[0]
-        return pose(xy[0], xy[1], z, float(self.frame(np.array([s]))[1][0]) + yaw)
+        slope = float(self.elevation(s + 0.5) - self.elevation(s - 0.5))  # over 1 m
+        street = pose(xy[0], xy[1], float(self.elevation(s)) + z, float(self.frame(np.array([s]))[1][0]),
+                      pitch=float(np.arctan(slope)))
+        return street @ pose(0.0, 0.0, yaw=yaw)
 
 
 def make_path(length: float, style: StyleConfig, rng: np.random.Generator) -> Path:
-    """A centre line of straight pieces and arcs (radius 60-200 m) covering ``length`` metres."""
+    """A centre line of straight pieces and arcs (radius 60-200 m) covering ``length`` metres, over gentle hills."""
     curvature: list[np.ndarray] = []
     total = 0
     n_target = int(np.ceil(length / DS)) + 1
@@ -65,7 +72,10 @@ def make_path(length: float, style: StyleConfig, rng: np.random.Generator) -> Pa
     k = np.concatenate(curvature)[:n_target]
     heading = np.concatenate([[0.0], np.cumsum(k[:-1] * DS)])
     xy = np.concatenate([[[0.0, 0.0]], np.cumsum(np.stack([np.cos(heading[:-1]), np.sin(heading[:-1])], 1) * DS, 0)])
-    return Path(np.arange(n_target) * DS, xy, heading, k == 0)
+    s = np.arange(n_target) * DS
+    wavelength, phase = rng.uniform(150, 400, 2), rng.uniform(0, 2 * np.pi, 2)
+    z = style.hill_amplitude * (np.sin(2 * np.pi * s[:, None] / wavelength + phase) - np.sin(phase)).sum(1) / 2
+    return Path(s, xy, heading, z, k == 0)
 
 
 @dataclass
@@ -152,11 +162,27 @@ def _stations(s0: float, s1: float) -> np.ndarray:
 
 
 def strip(path: Path, s0: float, s1: float, d0: float, d1: float, z0: float, z1: float, cls: int, **kw) -> Mesh:
-    """A ribbon along the street from (d0, z0) to (d1, z1) over stations s0..s1 (flat, vertical or sloped)."""
+    """A ribbon along the street from (d0, z0) to (d1, z1) above the street, over stations s0..s1."""
     s = _stations(s0, s1)
-    a = np.column_stack([path.point(s, np.full(len(s), d0)), np.full(len(s), z0)])
-    b = np.column_stack([path.point(s, np.full(len(s), d1)), np.full(len(s), z1)])
+    a = np.column_stack([path.point(s, np.full(len(s), d0)), path.elevation(s) + z0])
+    b = np.column_stack([path.point(s, np.full(len(s), d1)), path.elevation(s) + z1])
     return grid_strip(a, b, cls, **kw)
+
+
+_LAND_BANDS = np.array([0.0, 1.0, 3.0, 6.0, 10.0, 15.0, 22.0, 30.0, 40.0, 55.0, 80.0])
+
+
+def land(path: Path, s0: float, s1: float, d0: float, side: int, z: float, roughness: float, phases: np.ndarray,
+         cls: int, **kw) -> Mesh:
+    """Verge and yards from ``d0`` outward on one side: bands of ground, bumpy away from the sidewalk edge."""
+    s = _stations(s0, s1)
+    bands = []
+    for d in d0 + _LAND_BANDS:
+        xy = path.point(s, np.full(len(s), side * d))
+        ramp = min((d - d0) / 3.0, 1.0)
+        bump = np.sin(xy[:, 0] / 7.3 + phases[0]) * np.sin(xy[:, 1] / 5.1 + phases[1])
+        bands.append(np.column_stack([xy, path.elevation(s) + z + roughness * ramp * bump]))
+    return concat([grid_strip(a, b, cls, **kw) for a, b in zip(bands[:-1], bands[1:])])
 
 
 def _cls_look(cls: str) -> dict:
@@ -177,6 +203,7 @@ class _Builder:
         self.parts: list[Mesh] = []
         self.movers: list[Mover] = []
         self.next_instance = 1
+        self.phases = rng.uniform(0, 2 * np.pi, 2)  # of the terrain bumps
 
     def instance(self) -> int:
         self.next_instance += 1
@@ -242,8 +269,8 @@ def _ground(b: _Builder, cross: list[float], cross_w: float) -> None:
                                  cls=ID["sidewalk"], **_cls_look("sidewalk")))
             v = e + st.sidewalk
             b.parts.append(strip(p, a, c, side * v, side * v, st.curb, st.curb - 0.05, **curb))
-            b.parts.append(strip(p, a, c, side * v, side * (v + 80), st.curb - 0.05, st.curb - 0.05,
-                                 cls=st.ground, **_cls_look("grass" if st.ground == ID["grass"] else "soil")))
+            b.parts.append(land(p, a, c, v, side, st.curb - 0.05, b.style.terrain_roughness, b.phases,
+                                cls=st.ground, **_cls_look("grass" if st.ground == ID["grass"] else "soil")))
     for c in cross:
         _cross_street(b, c, cross_w)
 
@@ -285,14 +312,14 @@ def _lots(b: _Builder, side: int, blocked: list[tuple[float, float]]) -> None:
         r = rng.random()
         line = side * lot
         if r < sty.fence_prob:
-            b.parts.append(strip(b.path, a, c, line, line, 0, rng.uniform(1.0, 1.8), cls=ID["fence"],
+            b.parts.append(strip(b.path, a, c, line, line, -0.3, rng.uniform(1.0, 1.8), cls=ID["fence"],
                                  **_cls_look("fence")))
         elif r < sty.fence_prob + sty.wall_prob:
             h = rng.uniform(0.8, 2.5)
             look = {"cls": ID["wall"], **_cls_look("wall")}
-            b.parts += [strip(b.path, a, c, line, line, 0, h, **look),
+            b.parts += [strip(b.path, a, c, line, line, -0.3, h, **look),
                         strip(b.path, a, c, line, line + side * 0.3, h, h, **look),
-                        strip(b.path, a, c, line + side * 0.3, line + side * 0.3, 0, h, **look)]
+                        strip(b.path, a, c, line + side * 0.3, line + side * 0.3, -0.3, h, **look)]
         elif r < sty.fence_prob + sty.wall_prob + sty.hedge_prob:
             _hedge(b, a, c, line + side * 0.5)
         if rng.random() < sty.building_prob:
@@ -309,11 +336,11 @@ def _hedge(b: _Builder, a: float, c: float, d: float) -> None:
     """A hedge: a lumpy box ribbon along the lot line."""
     h, w = b.rng.uniform(0.8, 1.8), b.rng.uniform(0.6, 1.0)
     look = {"cls": ID["vegetation"], **_cls_look("vegetation")}
-    parts = [strip(b.path, a, c, d - w / 2, d - w / 2, 0, h, **look), strip(b.path, a, c, d - w / 2, d + w / 2, h, h, **look),
-             strip(b.path, a, c, d + w / 2, d + w / 2, 0, h, **look)]
+    parts = [strip(b.path, a, c, d - w / 2, d - w / 2, -0.3, h, **look),
+             strip(b.path, a, c, d - w / 2, d + w / 2, h, h, **look),
+             strip(b.path, a, c, d + w / 2, d + w / 2, -0.3, h, **look)]
     for m in parts:
-        m.vertices[:, :2] += b.rng.normal(0, 0.06, (len(m.vertices), 2))
-        m.vertices[:, 2] *= 1 + b.rng.normal(0, 0.05, len(m.vertices)) * (m.vertices[:, 2] > 0)
+        m.vertices += b.rng.normal(0, 0.06, m.vertices.shape)
     b.parts += parts
 
 
@@ -325,11 +352,13 @@ def _building(b: _Builder, s: float, d_front: float, width: float, side: int) ->
     look = {"colour": tone, "reflectivity": float(rng.uniform(0.2, 0.6))}
     inst = 0
     # local frame at the façade centre: x along the street, y away from it (side-dependent)
-    parts = [box((0, side * depth / 2, height / 2), (width, depth, height), ID["building"], instance=inst, **look)]
+    # boxes reach 1 m below the street so that hills and bumps never show a gap under them
+    parts = [box((0, side * depth / 2, (height - 1) / 2), (width, depth, height + 1), ID["building"], instance=inst,
+                 **look)]
     if rng.random() < 0.35:
         w2, d2, h2 = width * rng.uniform(0.3, 0.6), depth * rng.uniform(0.5, 1.2), height * rng.uniform(0.5, 1.4)
         x2 = rng.choice([-1, 1]) * (width - w2) / 2
-        parts.append(box((x2, side * (depth + d2 / 2 - 1.0), h2 / 2), (w2, d2, h2), ID["building"], **look))
+        parts.append(box((x2, side * (depth + d2 / 2 - 1.0), (h2 - 1) / 2), (w2, d2, h2 + 1), ID["building"], **look))
     floor = rng.uniform(2.8, 3.5)
     cols = np.arange(-width / 2 + 1.5, width / 2 - 1.0, rng.uniform(2.2, 3.5))
     rows = np.arange(1.0, height - 1.0, floor)
