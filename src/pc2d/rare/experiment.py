@@ -241,7 +241,12 @@ def table(result: dict[str, Any], rare_class: str) -> str:
 
 def run_rare(config: RareConfig | str | Path, out: str | Path, overrides: Iterable[str] = (),
              echo: Any = print) -> dict[str, Any]:
-    """Run both arms on the synthetic world; prints the table, writes ``<out>/rare.json`` and returns it."""
+    """Run both arms (on the synthetic world, or on the real datasets whose roots the config names); prints
+    progress through ``echo``, then the table; writes ``<out>/rare.json`` and returns the same dict.
+
+    ``config``: a ``RareConfig``, a YAML path or a preset name (``rare_tiny``, ``rare_demo``, ``paper``);
+    ``overrides``: ``key=value`` strings on top of it. Finished steps found under ``out`` are skipped.
+    """
     import torch
 
     from pc2d.models2d.checkpoint import read_checkpoint

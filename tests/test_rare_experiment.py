@@ -1,0 +1,58 @@
+"""`run_rare` on the tiny synthetic world: both arms end to end, the frozen stage, the rare-free source, resume."""
+
+import json
+
+import numpy as np
+import torch
+
+from pc2d.models2d.checkpoint import load_checkpoint
+from pc2d.rare.camera_data import camera_dataset
+from pc2d.rare.config import CameraDataConfig
+from pc2d.rare.experiment import check_no_rare, run_rare
+from pc2d.rare.finetune import freeze_first_stage
+
+
+def test_camera_masks_of_the_synthetic_world(sk_tiny, ns_tiny) -> None:
+    kitti = camera_dataset(CameraDataConfig(format="semantickitti", root=str(sk_tiny), height=32, width=64), "rare",
+                           train=False)
+    assert len(kitti) == 12
+    labels = torch.stack([kitti[i]["label"] for i in range(len(kitti))])
+    assert (labels == 1).any() and (labels == 2).any()  # traffic signs and road markings are in the masks
+    nusc = camera_dataset(CameraDataConfig(format="nuscenes", root=str(ns_tiny), height=32, width=64), "common10",
+                          train=False)
+    assert len(nusc) == 3  # CAM_FRONT on the 3 key frames
+    assert nusc[0]["image"].shape == (3, 32, 64) and int(nusc[0]["label"].max()) <= 10
+
+
+def test_tiny_run_prints_both_arms_and_resumes(tmp_path, sk_tiny, ns_tiny) -> None:
+    out = tmp_path / "rare"
+    overrides = [f"source.root={ns_tiny}", f"target.root={sk_tiny}"]
+    lines: list[str] = []
+    result = run_rare("rare_tiny", out, overrides, echo=lines.append)
+    table = lines[-1]
+    assert "baseline: camera-only 2D model" in table and "method: PC2D pre-training + camera fine-tuning" in table
+    saved = json.loads((out / "rare.json").read_text())
+    for arm in ("baseline", "method"):
+        assert isinstance(saved[arm]["iou"], float) and 0.0 <= saved[arm]["iou"] <= 100.0
+        assert f"{saved[arm]['iou']:>6.1f}" in table
+        assert saved[arm]["gt_points"] > 0  # the target's 3D ground truth has traffic signs (evaluation only)
+        assert saved[arm]["iterations"] == 12
+    assert saved["class"] == "traffic_sign"
+
+    clean = sorted((out / "scenes" / "source_norare").iterdir())
+    assert clean
+    check_no_rare(clean, "common10", "traffic_sign")
+
+    pre, pre_meta = load_checkpoint(out / "method" / "pretrain" / "checkpoint.pt")
+    tuned, tuned_meta = load_checkpoint(out / "method" / "finetune" / "checkpoint.pt")
+    assert (pre.num_classes, tuned.num_classes) == (11, 3)
+    assert pre_meta["taxonomy"] == "common10" and tuned_meta["taxonomy"] == "rare"
+    frozen = set(freeze_first_stage(tuned))
+    a, b = pre.state_dict(), tuned.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in frozen)
+    assert any(not torch.equal(a[k], b[k]) for k in a if k not in frozen and a[k].shape == b[k].shape)
+
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("checkpoint.pt")}
+    again = run_rare("rare_tiny", out, overrides, echo=lambda s: None)
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
+    assert np.isclose(again["method"]["iou"], result["method"]["iou"])
