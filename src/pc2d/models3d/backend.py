@@ -10,16 +10,25 @@ spconv's CPU wheel has two defects (``shared/reference/dependencies.md``), fixed
    raises "Torch not compiled with CUDA enabled" on a CPU-only torch -> return stream 0 when CUDA is absent;
 2. its compiled CPU gather / scatter-add (``SpconvOps.gather_cpu`` / ``scatter_add_cpu``, used by the native
    gather-GEMM-scatter loop of ``spconv.pytorch.ops``) intermittently return wrong numbers with 2 threads ->
-   replaced by ``torch.index_select`` / ``Tensor.index_add_`` on views of the same memory.
+   replaced by ``torch.index_select`` / ``Tensor.index_add_`` on views of the same memory, run on one thread:
+   these copies are memory-bound, and torch's 2-thread OpenMP versions become ~1000x slower when the cores are
+   shared with other processes (measured: index_add_ 0.4 ms on one thread vs 365 ms on two under load).
 
-Both only touch CPU code paths: CUDA tensors never reach ``gather_cpu``/``scatter_add_cpu``, and the stream
+3. (speed) the native gather-GEMM-scatter loop issues many small ``mm`` calls: on 2 threads they spin in
+   OpenMP barriers and, when other processes share the cores, a small U-Net step went from 0.4 s to 8 s. The
+   loop (``ops.indice_conv`` / ``indice_conv_backward`` with CPU features) therefore runs on one thread;
+   the rest of the network (BatchNorm, ReLU, the loss) keeps torch's thread count.
+
+All three only touch CPU code paths: CUDA tensors never reach ``gather_cpu``/``scatter_add_cpu``, and the stream
 patch defers to the original function whenever CUDA is available. ``tests/test_models3d_backend.py`` checks the
 result against dense ``conv3d`` / ``conv_transpose3d``, forward and backward, many times.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -36,6 +45,16 @@ def _tv_as_torch(t: Any) -> torch.Tensor:
     return torch.from_numpy(t.numpy_view())
 
 
+@contextlib.contextmanager
+def _one_thread() -> Iterator[None]:
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(n)
+
+
 class _TorchCpuOps:
     """Stands in for spconv's ``SpconvOps`` class: torch gather/scatter on CPU, everything else forwarded."""
 
@@ -50,13 +69,15 @@ class _TorchCpuOps:
         """out[:n] = inp[inds] with n = len(inds)."""
         idx = _tv_as_torch(inds).long()
         dst = _tv_as_torch(out)
-        torch.index_select(_tv_as_torch(inp), 0, idx, out=dst[: idx.numel()])
+        with _one_thread():
+            torch.index_select(_tv_as_torch(inp), 0, idx, out=dst[: idx.numel()])
 
     @staticmethod
     def scatter_add_cpu(out: Any, inp: Any, inds: Any) -> None:
         """out[inds] += inp[:n] with n = len(inds) (index_add_ accumulates repeated indices correctly)."""
         idx = _tv_as_torch(inds).long()
-        _tv_as_torch(out).index_add_(0, idx, _tv_as_torch(inp)[: idx.numel()])
+        with _one_thread():
+            _tv_as_torch(out).index_add_(0, idx, _tv_as_torch(inp)[: idx.numel()])
 
 
 def _stream_or_zero(original: Callable[[], int]) -> Callable[[], int]:
@@ -68,9 +89,20 @@ def _stream_or_zero(original: Callable[[], int]) -> Callable[[], int]:
     return get_current_stream
 
 
+def _single_threaded_on_cpu(fn: Callable[..., Any]) -> Callable[..., Any]:
+    @functools.wraps(fn)
+    def wrapper(features: torch.Tensor, *args: Any, **kwargs: Any) -> Any:
+        if features.is_cuda:
+            return fn(features, *args, **kwargs)
+        with _one_thread():
+            return fn(features, *args, **kwargs)
+
+    return wrapper
+
+
 @functools.cache
 def apply_cpu_fixes() -> None:
-    """Patch spconv's CPU defects in place (idempotent); call before running a spconv model on CPU."""
+    """Patch spconv's CPU defects in place (idempotent, also guarded by the cache); call before running a spconv model on CPU."""
     import spconv.pytorch.cppcore as cppcore
     import spconv.pytorch.hash as sphash
     import spconv.pytorch.ops as ops
@@ -81,6 +113,8 @@ def apply_cpu_fixes() -> None:
         module.get_current_stream = patched
     if not isinstance(ops.SpconvOps, _TorchCpuOps):
         ops.SpconvOps = _TorchCpuOps(ops.SpconvOps)
+        ops.indice_conv = _single_threaded_on_cpu(ops.indice_conv)
+        ops.indice_conv_backward = _single_threaded_on_cpu(ops.indice_conv_backward)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,118 @@
+"""Config of the 3D stage (``pc2d train-3d``, ``pc2d predict``): one dataclass, presets in ``configs/models3d/``.
+
+Presets: ``tiny`` (tests: seconds), ``demo`` (about a minute per training on the CPU demo data) and ``paper``
+(MinkUNet34-w32, 36 source epochs, 10k fine-tuning iterations at batch 4, AdamW as mmdet3d's 3x schedule).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from pc2d.errors import ConfigError
+
+# name -> (stem width, channels of the 4 encoder + 4 decoder stages, residual blocks per stage)
+ARCHS: dict[str, tuple[int, tuple[int, ...], tuple[int, ...]]] = {
+    # mmdetection3d minkunet34_w32 / Pointcept SpUNet-v1m1 (anchors.md §A1)
+    "minkunet34-w32": (32, (32, 64, 128, 256, 256, 128, 96, 96), (2, 3, 4, 6, 2, 2, 2, 2)),
+    "minkunet18-w16": (16, (16, 32, 64, 128, 128, 64, 48, 48), (2, 2, 2, 2, 2, 2, 2, 2)),
+    # CPU variants: the same layout, narrower and one block per stage
+    "minkunet-w16-small": (16, (16, 32, 64, 128, 128, 64, 48, 48), (1, 1, 1, 1, 1, 1, 1, 1)),
+    "minkunet-w8-tiny": (8, (8, 16, 32, 32, 32, 32, 16, 16), (1, 1, 1, 1, 1, 1, 1, 1)),
+}
+FEATURES = {"intensity": 2, "intensity_xyz": 5, "constant": 1}  # name -> input channels
+DATASETS = ("semantickitti", "synlidar", "nuscenes")
+
+
+@dataclass
+class ModelConfig:
+    arch: str = "minkunet34-w32"  # a key of ARCHS
+    backend: str = "spconv"  # spconv | minkowski (guarded optional)
+    stem_kernel: int = 5  # Pointcept SpUNet stem; 3 for the small CPU variants
+    bn_momentum: float = 0.01  # anchors' value; short CPU runs need more (0.1) for usable eval-mode statistics
+
+
+@dataclass
+class DataConfig:
+    dataset: str = "semantickitti"  # semantickitti | synlidar | nuscenes
+    root: str = ""  # dataset root (native layout)
+    labels: str = "gt"  # "gt", or the root of a pseudo-label tree written by `pc2d pseudo-label`
+    taxonomy: str = "common10"  # target class system; raw labels are mapped with pc2d.taxonomy
+    split: str = "train"  # named split of pc2d.datasets.splits, or "all"
+    sequences: list[str] = field(default_factory=list)  # explicit sequences / nuScenes scene names (override split)
+    nuscenes_version: str = ""  # empty: the single v1.0-* folder of the root
+    all_sweeps: bool = False  # nuScenes: use every sweep that has labels/predictions, not only key frames
+    voxel_size: float = 0.05  # metres
+    features: str = "intensity"  # intensity ([i, 1]) | intensity_xyz ([i, 1, x, y, z]/10 m) | constant ([1])
+    # Per-scan intensity normalisation, the same for every dataset (SK remission 0..1, nuScenes 0..255):
+    # "equalise" = the authors' per-scan histogram equalisation to [0, 245]/255 (official-facts §2.2), which
+    # removes the sensor's intensity scale and most of its distribution shape; "max" = divide by the scan max.
+    intensity: str = "equalise"
+    max_points: int = 0  # random subsample of larger scans during training (0 = keep all)
+
+
+@dataclass
+class AugmentConfig:
+    """mmdet3d's RandomFlip3D + GlobalRotScaleTrans, the paper's "basic 3D augmentations"."""
+
+    flip: bool = True  # flip x and y, each with probability 0.5
+    rotate_deg: float = 180.0  # uniform rotation about z in [-r, r]
+    scale: list[float] = field(default_factory=lambda: [0.95, 1.05])
+    translate_std: float = 0.1  # metres, per axis
+
+
+@dataclass
+class SelfTrainConfig:
+    """Peer baseline: fine-tune the source model on its own confident predictions on the target training scans."""
+
+    mode: str = "top_p"  # threshold | top_p (per class: keep the most confident fraction `top_p`)
+    threshold: float = 0.9
+    top_p: float = 0.5
+
+
+@dataclass
+class Train3DConfig:
+    data: DataConfig = field(default_factory=DataConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    augment: AugmentConfig = field(default_factory=AugmentConfig)
+    self_train: SelfTrainConfig = field(default_factory=SelfTrainConfig)
+    out: str = ""  # run folder: last.pt (resume), model.pt (final), tb/ (TensorBoard), config.json
+    init: str = ""  # checkpoint to fine-tune from (empty: train from scratch = source pre-training)
+    epochs: int = 36  # source pre-training length
+    finetune_iterations: int = 10000  # fine-tuning length (when `init` is set)
+    iterations: int = 0  # > 0: overrides both lengths
+    batch_size: int = 4  # scans per process
+    optimizer: str = "adamw"  # adamw | sgd
+    lr: float = 0.008
+    weight_decay: float = 0.01
+    momentum: float = 0.9  # sgd only
+    adam_eps: float = 5e-6  # mmdet3d's value; a larger eps also avoids fp16 NaNs (spconv#513)
+    warmup_iterations: int = 125
+    min_lr: float = 1e-5  # end of the cosine schedule
+    precision: str = "fp32"  # fp32 | bf16 | fp16 (autocast, CUDA only; spconv fp16 has known issues)
+    device: str = "auto"  # auto | cpu | cuda | cuda:N
+    num_workers: int = 0  # DataLoader worker processes
+    threads: int = 0  # torch CPU threads (0 = torch's setting); 1 is far faster when other jobs share the cores
+    seed: int = 0
+    log_every: int = 10
+    checkpoint_every: int = 500  # iterations between last.pt saves
+    stop_at: int = 0  # > 0: stop after this iteration (a time-boxed job; continue with --resume)
+
+
+def validate(cfg: Train3DConfig) -> Train3DConfig:
+    """Check the values that a typo would otherwise turn into a late, obscure failure."""
+    checks = [
+        (cfg.model.arch in ARCHS, f"model.arch {cfg.model.arch!r}; known: {', '.join(ARCHS)}"),
+        (cfg.data.dataset in DATASETS, f"data.dataset {cfg.data.dataset!r}; known: {', '.join(DATASETS)}"),
+        (cfg.data.features in FEATURES, f"data.features {cfg.data.features!r}; known: {', '.join(FEATURES)}"),
+        (cfg.data.intensity in ("equalise", "max"), f"data.intensity {cfg.data.intensity!r}; known: equalise, max"),
+        (cfg.data.voxel_size > 0, f"data.voxel_size must be > 0, got {cfg.data.voxel_size}"),
+        (cfg.optimizer in ("adamw", "sgd"), f"optimizer {cfg.optimizer!r}; known: adamw, sgd"),
+        (cfg.precision in ("fp32", "bf16", "fp16"), f"precision {cfg.precision!r}; known: fp32, bf16, fp16"),
+        (cfg.batch_size > 0, f"batch_size must be > 0, got {cfg.batch_size}"),
+        (cfg.self_train.mode in ("threshold", "top_p"), f"self_train.mode {cfg.self_train.mode!r}"),
+        (len(cfg.augment.scale) == 2, "augment.scale must be [min, max]"),
+    ]
+    for ok, problem in checks:
+        if not ok:
+            raise ConfigError(f"invalid models3d config: {problem}")
+    return cfg

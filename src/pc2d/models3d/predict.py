@@ -1,0 +1,86 @@
+"""Inference: one scan -> one label per original point; a dataset -> native prediction files.
+
+Class 0 (ignore/background) is never predicted: under the SemanticKITTI/mmdet3d rule that the paper follows,
+predicting "ignore" on a labelled point counts as an error, and the loss never trains class 0 anyway.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from pc2d.io import write_json
+from pc2d.models3d.config import DataConfig
+from pc2d.models3d.voxelize import collate, make_sample, normalise_intensity
+
+
+def _data_cfg(cfg: Any) -> DataConfig:
+    return cfg.data if hasattr(cfg, "data") else cfg
+
+
+def batch_tensors(batch: dict[str, Any], device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
+    """(feats, coords) of a collated batch on ``device``."""
+    feats = torch.from_numpy(batch["feats"]).to(device)
+    coords = torch.from_numpy(np.ascontiguousarray(batch["coords"])).to(device)
+    return feats, coords
+
+
+@torch.no_grad()
+def scan_probs(model: torch.nn.Module, points: np.ndarray, cfg: Any) -> torch.Tensor:
+    """(N, K-1) softmax over classes 1..K-1 for every original point of a scan (N, 4), on the model's device."""
+    d = _data_cfg(cfg)
+    device = next(model.parameters()).device
+    num_classes = int(getattr(model, "num_classes"))
+    sample = make_sample(points[:, :3], normalise_intensity(points[:, 3], d.intensity), None, d.voxel_size,
+                         d.features, num_classes)
+    batch = collate([sample])
+    feats, coords = batch_tensors(batch, device)
+    was_training = model.training
+    model.eval()
+    logits = model(feats, coords, 1)
+    model.train(was_training)
+    probs = torch.softmax(logits[:, 1:].float(), dim=1)
+    return probs[torch.from_numpy(sample["inverse"]).to(device)]
+
+
+def predict_scan(model: torch.nn.Module, points: np.ndarray, cfg: Any) -> np.ndarray:
+    """(N,) int64 internal ids (1..K-1), one per original point, in the scan's order."""
+    return scan_confidence(model, points, cfg)[1]
+
+
+def scan_confidence(model: torch.nn.Module, points: np.ndarray, cfg: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(confidence (N,) float32 = max softmax, internal ids (N,) int64) per original point."""
+    conf, idx = scan_probs(model, points, cfg).max(1)
+    return conf.cpu().numpy().astype(np.float32), idx.cpu().numpy().astype(np.int64) + 1
+
+
+def predict_dataset(checkpoint: str | Path, data: DataConfig, out: str | Path, device: str = "auto",
+                    overwrite: bool = False, progress: bool = True) -> int:
+    """Write native predictions of every selected scan under ``out``; skips scans already written.
+
+    ``data`` names the dataset/root/split to predict; voxel size, features, intensity normalisation and taxonomy
+    come from the checkpoint's training config. Returns the number of scans predicted now.
+    """
+    from pc2d.models3d.checkpoint import load_checkpoint
+    from pc2d.models3d.data import ScanSource
+    from pc2d.models3d.train import resolve_device
+
+    dev = resolve_device(device)
+    model, meta = load_checkpoint(checkpoint, dev)
+    trained = meta["cfg"].data
+    data = DataConfig(**{**vars(data), "voxel_size": trained.voxel_size, "features": trained.features,
+                         "intensity": trained.intensity, "taxonomy": trained.taxonomy, "labels": "gt"})
+    source = ScanSource(data, require_labels=False)
+    split = data.split if data.split != "all" else "test"
+    todo = [i for i in range(len(source)) if overwrite or not source.output_path(i, out, split).exists()]
+    for i in tqdm(todo, desc="predict", unit="scan", disable=not progress):
+        source.write_labels(i, predict_scan(model, source.points(i), data), out, split)
+    write_json(Path(out) / "predict.json", {"checkpoint": str(checkpoint), "dataset": data.dataset,
+                                            "root": data.root, "taxonomy": data.taxonomy,
+                                            "groups": sorted({r.group for r in source.refs}),
+                                            "num_scans": len(source)})
+    return len(todo)

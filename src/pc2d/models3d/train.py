@@ -1,0 +1,248 @@
+"""``train_3d``: source pre-training, or fine-tuning of a checkpoint (``init``) on pseudo-labels.
+
+One loop for both; its length is ``epochs`` over the scans (pre-training) or ``finetune_iterations`` (fine-tuning),
+``iterations`` overriding either. Multi-process with ``torchrun`` (DDP; gloo on CPU, nccl on CUDA): every rank
+reads its own shard of each iteration's batches; rank 0 writes the checkpoints, TensorBoard and the log.
+
+Run folder ``out``: ``config.json``, ``last.pt`` (everything needed by ``--resume``), ``model.pt`` (final
+weights), ``train_log.jsonl`` (one line per log step), ``tb/`` (TensorBoard).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from pc2d.config import to_dict
+from pc2d.errors import ConfigError, DataError
+from pc2d.io import write_json
+from pc2d.models3d.checkpoint import read_checkpoint, save_checkpoint
+from pc2d.models3d.config import Train3DConfig, validate
+from pc2d.models3d.data import ScanSource, TrainBatches
+from pc2d.models3d.minkunet import MinkUNet, build_model
+from pc2d.models3d.predict import batch_tensors
+
+
+def dist_env() -> tuple[int, int, int]:
+    """(rank, world size, local rank) from the torchrun environment (0, 1, 0 without it)."""
+    return int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1)), int(os.environ.get("LOCAL_RANK", 0))
+
+
+def resolve_device(name: str, local_rank: int = 0) -> torch.device:
+    """``auto`` -> this rank's GPU if there is one, else the CPU."""
+    if name == "auto":
+        return torch.device(f"cuda:{local_rank}" if torch.cuda.is_available() else "cpu")
+    if name.startswith("cuda") and not torch.cuda.is_available():
+        raise ConfigError(f"device={name} but CUDA is not available")
+    return torch.device(name)
+
+
+def total_iterations(cfg: Train3DConfig, num_scans: int, world: int) -> int:
+    """Length of the run in iterations."""
+    if cfg.iterations > 0:
+        return cfg.iterations
+    if cfg.init:
+        return cfg.finetune_iterations
+    return cfg.epochs * math.ceil(num_scans / (cfg.batch_size * world))
+
+
+def lr_factor(it: int, cfg: Train3DConfig, total: int) -> float:
+    """Linear warm-up, then cosine decay from ``lr`` to ``min_lr`` (mmdet3d's 3x schedule shape)."""
+    warm = min(1.0, (it + 1) / cfg.warmup_iterations) if cfg.warmup_iterations > 0 else 1.0
+    floor = cfg.min_lr / cfg.lr if cfg.lr > 0 else 0.0
+    cos = floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * min(it, total) / max(total, 1)))
+    return warm * cos
+
+
+def make_optimizer(model: nn.Module, cfg: Train3DConfig) -> torch.optim.Optimizer:
+    if cfg.optimizer == "sgd":
+        return torch.optim.SGD(model.parameters(), lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
+    return torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, eps=cfg.adam_eps)
+
+
+def init_model(cfg: Train3DConfig, num_classes: int) -> MinkUNet:
+    """A fresh network, or the pre-trained one of ``cfg.init`` (fine-tuning) with a compatibility check."""
+    model = build_model(cfg.model, cfg.data.features, num_classes)
+    if cfg.init:
+        state = read_checkpoint(cfg.init)
+        src = state["config"]
+        if int(state["num_classes"]) != num_classes or src["model"]["arch"] != cfg.model.arch \
+                or src["data"]["features"] != cfg.data.features:
+            raise DataError(cfg.init, f"pre-trained model ({src['model']['arch']}, {state['num_classes']} classes, "
+                                      f"features {src['data']['features']}) does not fit this run "
+                                      f"({cfg.model.arch}, {num_classes} classes, features {cfg.data.features})")
+        model.load_state_dict(state["model"])
+    return model
+
+
+def loss_fn(logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """Cross-entropy with class 0 ignored (0 when a batch has no labelled voxel, instead of NaN)."""
+    if not bool((labels > 0).any()):
+        return logits.sum() * 0.0
+    return F.cross_entropy(logits.float(), labels, ignore_index=0)
+
+
+class _Autocast:
+    """fp32 by default; bf16/fp16 autocast on CUDA only (spconv's CPU kernels are fp32)."""
+
+    def __init__(self, precision: str, device: torch.device):
+        self.enabled = precision != "fp32" and device.type == "cuda"
+        self.dtype = torch.bfloat16 if precision == "bf16" else torch.float16
+        self.scaler = torch.amp.GradScaler("cuda", enabled=self.enabled and precision == "fp16")
+
+    def __call__(self) -> Any:
+        return torch.autocast("cuda", dtype=self.dtype, enabled=self.enabled)
+
+
+def _identity(x: Any) -> Any:
+    return x
+
+
+class Run:
+    """Paths and writers of one training run (rank 0 writes, other ranks only compute)."""
+
+    def __init__(self, out: Path, rank: int):
+        self.out, self.rank = out, rank
+        self.last, self.final, self.log = out / "last.pt", out / "model.pt", out / "train_log.jsonl"
+        self.tb = None
+        if rank == 0:
+            out.mkdir(parents=True, exist_ok=True)
+            from torch.utils.tensorboard import SummaryWriter
+
+            self.tb = SummaryWriter(str(out / "tb"))
+
+    def record(self, it: int, values: dict[str, float]) -> None:
+        if self.rank != 0:
+            return
+        for k, v in values.items():
+            self.tb.add_scalar(f"train/{k}", v, it)
+        with open(self.log, "a") as f:
+            f.write(json.dumps({"iteration": it, **values}) + "\n")
+
+    def close(self) -> None:
+        if self.tb is not None:
+            self.tb.close()
+
+
+def _sync_buffers(model: nn.Module, world: int) -> None:
+    """BatchNorm statistics drift per rank between DDP's broadcasts: take rank 0's before saving/ending."""
+    if world > 1:
+        for b in model.buffers():
+            torch.distributed.broadcast(b, 0)
+
+
+def train_3d(cfg: Train3DConfig, resume: bool = False, progress: bool = True) -> Path:
+    """Train (or fine-tune) a MinkUNet; returns the checkpoint written last (``model.pt`` when finished)."""
+    from tqdm import tqdm
+
+    validate(cfg)
+    if not cfg.out:
+        raise ConfigError("train-3d needs an output folder (out=...)")
+    rank, world, local_rank = dist_env()
+    device = resolve_device(cfg.device, local_rank)
+    if world > 1 and not torch.distributed.is_initialized():
+        torch.distributed.init_process_group("nccl" if device.type == "cuda" else "gloo")
+    run = Run(Path(cfg.out), rank)
+    source = ScanSource(cfg.data, require_labels=True)
+    total = total_iterations(cfg, len(source), world)
+    if run.final.exists() and not resume:
+        done = read_checkpoint(run.final)
+        if done["config"] == to_dict(cfg):
+            return run.final  # finished with the same config: nothing to do
+    if run.last.exists() and not resume and rank == 0:
+        raise ConfigError(f"{run.last} exists: pass --resume to continue that run, or choose another --out")
+
+    if cfg.threads > 0:
+        torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    model = init_model(cfg, source.num_classes)
+    model.bk.prepare(device)
+    model.to(device).train()
+    opt = make_optimizer(model, cfg)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda it: lr_factor(it, cfg, total))
+    start = 0
+    if resume and run.last.exists():
+        state = read_checkpoint(run.last)
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        sched.load_state_dict(state["scheduler"])
+        start = int(state["iteration"])
+    if rank == 0:
+        write_json(run.out / "config.json", to_dict(cfg))
+    net: nn.Module = model
+    if world > 1:
+        net = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
+    amp = _Autocast(cfg.precision, device)
+    end = min(total, cfg.stop_at) if cfg.stop_at > 0 else total
+    loader = torch.utils.data.DataLoader(TrainBatches(source, cfg, rank, world), batch_size=None,
+                                         sampler=range(start, end), num_workers=cfg.num_workers,
+                                         collate_fn=_identity)
+
+    def state(it: int, final: bool) -> dict[str, Any]:
+        s = {"model": model.state_dict(), "config": to_dict(cfg), "num_classes": source.num_classes,
+             "taxonomy": cfg.data.taxonomy, "iteration": it, "total_iterations": total}
+        return s if final else {**s, "optimizer": opt.state_dict(), "scheduler": sched.state_dict()}
+
+    window: list[tuple[float, float]] = []
+    bar = tqdm(total=total, initial=start, desc="train-3d", unit="it", disable=not progress or rank != 0)
+    it = start
+    for it, batch in zip(range(start, end), loader):
+        feats, coords = batch_tensors(batch, device)
+        labels = torch.from_numpy(batch["labels"]).to(device)
+        with amp():
+            logits = net(feats, coords, batch["batch_size"])
+        loss = loss_fn(logits, labels)
+        opt.zero_grad(set_to_none=True)
+        amp.scaler.scale(loss).backward()
+        amp.scaler.step(opt)
+        amp.scaler.update()
+        sched.step()
+        valid = labels > 0
+        acc = float((logits.argmax(1)[valid] == labels[valid]).float().mean()) if bool(valid.any()) else float("nan")
+        window.append((float(loss.detach()), acc))
+        bar.update(1)
+        bar.set_postfix(loss=f"{window[-1][0]:.3f}")
+        if (it + 1) % cfg.log_every == 0 or it + 1 == end:
+            losses, accs = np.array(window).T
+            run.record(it + 1, {"loss": float(losses.mean()), "voxel_acc": float(np.nanmean(accs)),
+                                "lr": opt.param_groups[0]["lr"], "voxels": float(len(coords))})
+            window.clear()
+        if (it + 1) % cfg.checkpoint_every == 0 or it + 1 == end:
+            _sync_buffers(model, world)
+            if rank == 0:
+                save_checkpoint(run.last, state(it + 1, final=False))
+    bar.close()
+    done = max(it + 1, start) if end > start else start
+    _sync_buffers(model, world)
+    if rank == 0 and done >= total:
+        save_checkpoint(run.final, state(total, final=True))
+    run.close()
+    if world > 1:
+        torch.distributed.barrier()
+    return run.final if done >= total else run.last
+
+
+def main() -> None:
+    """``torchrun --nproc_per_node N -m pc2d.models3d.train <preset-or-yaml> [k=v ...]`` (DDP entry point)."""
+    import sys
+
+    from pc2d.config import load_config
+
+    args = sys.argv[1:]
+    resume = "--resume" in args
+    args = [a for a in args if a != "--resume"]
+    presets = [a for a in args if "=" not in a]
+    overrides = [a for a in args if "=" in a]
+    train_3d(load_config(Train3DConfig, presets, overrides, group="models3d"), resume=resume)
+
+
+if __name__ == "__main__":
+    main()
