@@ -4,9 +4,17 @@ Worst case for the renderer: every point lies inside the view frustum (a wedge 2
 so culling removes nothing and every point reaches the scatter. Goal on the 2-core CPU: <= 60 ms per view for
 2M points at 1024x512, point size 2. ``--quick`` runs only that size at point sizes 1 and 2.
 Run: ``python benchmarks/render.py [--quick] [--device cuda]``.
+
+Besides wall-clock ms at the harness's thread count, each CPU case records ``cpu_ms_1thread``: the process CPU
+time of one view rendered with a single torch thread (best of the repeats). On a shared machine the wall time
+of a 2-thread run is dominated by other processes (OpenMP threads wait for each other), while the one-thread
+CPU time still measures the renderer's own work. The 1-minute load average at the start is recorded too.
 """
 
 from __future__ import annotations
+
+import os
+import time
 
 import numpy as np
 from common import parser, report, time_case
@@ -19,6 +27,24 @@ def frustum_points(n: int, seed: int = 0) -> np.ndarray:
     return np.stack([d, rng.uniform(-1, 1, n) * d, rng.uniform(-0.5, 0.5, n) * d], axis=1).astype(np.float32)
 
 
+def cpu_ms_one_thread(fn, repeat: int) -> float:
+    """Best process CPU time (ms) of ``fn`` with one torch thread (robust to other processes' load)."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        fn()
+        best = float("inf")
+        for _ in range(repeat):
+            t0 = time.process_time()
+            fn()
+            best = min(best, time.process_time() - t0)
+    finally:
+        torch.set_num_threads(threads)
+    return 1000 * best
+
+
 def main() -> None:
     args = parser(__doc__.splitlines()[0]).parse_args()
     import torch
@@ -29,6 +55,7 @@ def main() -> None:
     sizes = [2_000_000] if args.quick else [1_000_000, 2_000_000, 8_000_000]
     resolutions = [(1024, 512)] if args.quick else [(512, 256), (1024, 512)]
     repeat = args.repeat or (7 if args.quick else 5)
+    load = os.getloadavg()[0]
     cases = []
     for n in sizes:
         points = torch.from_numpy(frustum_points(n)).to(args.device)
@@ -37,13 +64,14 @@ def main() -> None:
             for ps in (1, 2):
                 t = time_case(lambda: render(points, cam, ps), repeat, device=args.device)
                 cov = render(points, cam, ps).coverage()
+                cpu1 = cpu_ms_one_thread(lambda: render(points, cam, ps), repeat) if args.device == "cpu" else None
                 cases.append({"points": n, "width": w, "height": h, "point_size": ps, "device": args.device,
                               "ms_per_view": 1000 * t["median_s"], "min_ms": 1000 * t["min_s"],
-                              "max_ms": 1000 * t["max_s"], "coverage": cov,
+                              "max_ms": 1000 * t["max_s"], "cpu_ms_1thread": cpu1, "coverage": cov,
                               **{k: v for k, v in t.items() if k.startswith("peak")}})
         del points
     report("render", {"quick": args.quick, "repeat": repeat, "device": args.device,
-                      "scene": "all points inside the frustum, depth 2-60 m", "goal_ms": 60.0}, cases, args.out)
+                      "scene": "all points inside the frustum, depth 2-60 m", "goal_ms": 60.0, "load_average_1min": load}, cases, args.out)
 
 
 if __name__ == "__main__":

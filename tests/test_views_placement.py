@@ -48,7 +48,7 @@ def test_families_geometry() -> None:
                 assert -np.sin(np.radians(12.01)) <= forward[2] <= -np.sin(np.radians(3.99))
                 yaw = np.degrees(np.arctan2(forward[1], forward[0]))
                 assert abs(yaw) <= 30.0 + 1e-6
-                assert np.linalg.norm(eye[:2] - near[:2]) <= cfg.car_offset + 2.0
+                assert np.linalg.norm(eye[:2] - near[:2]) <= cfg.car_offset + 1e-6
             elif family == "conic":
                 u, v, _ = c.project(sensors)
                 assert np.isclose(np.abs(u - 512) + np.abs(v - 256), 0, atol=1e-6).any()  # looks at an apex
