@@ -13,6 +13,7 @@ its peak RSS is its own; dataset writing is not timed. All cases use the ``demo`
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -113,6 +114,7 @@ def main() -> None:
         return
     names = ["quick_20x30k"] if args.quick else ["world_demo_60", "canyon_60x120k", "canyon_10M"]
     cases = []
+    load_before = os.getloadavg()[0]  # the machine is shared: a busy one slows every case down
     for name in names:
         t0 = time.perf_counter()
         out = subprocess.run([sys.executable, __file__, "--case", name, "--repeat", str(args.repeat or 1)],
@@ -127,8 +129,9 @@ def main() -> None:
             key, limit = goals[c["case"]]
             c["goal"] = f"{key} <= {limit:g}"
             c["meets_goal"] = bool(c[key] <= limit)
-    common.report("scenes", {"preset": "demo", "quick": args.quick, "cases": {n: CASES[n] for n in names}},
-                  cases, args.out)
+    params = {"preset": "demo", "quick": args.quick, "cases": {n: CASES[n] for n in names},
+              "load_average_1min_before": load_before, "load_average_1min_after": os.getloadavg()[0]}
+    common.report("scenes", params, cases, args.out)
 
 
 if __name__ == "__main__":
