@@ -1,0 +1,132 @@
+"""The paper's ablation (Table "ablation"): pseudo-label mIoU on the target training scans, adding one ingredient
+of the method at a time.
+
+(a) base, the earlier method [Caunes IV24]: a 2D model trained on the source's camera images, applied to car
+    views of the target rendered in camera colours (the target scenes are colourised from their own cameras);
+(b) + PC2D: a 2D model trained on PC2D views (one modality), still car views only, no occlusion test;
+(c) + OCL: the occlusion test of the experiment's fusion config (mesh depth maps by default);
+(d) + VCP: the four pose families (car, conic, top, bottom) instead of car views only;
+(e) + MMods: the ensemble of every modality (the full method).
+
+Every stage uses the same total number of inference views per scene. The PC2D models of (b)-(e) are those of
+the experiment's ``train_2d`` stage (trained on views of all four families); the stages differ in what the
+pseudo-labelling does with them. Results go to ``<out>/ablation/ablation.json`` and a printed table.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+from pc2d.config import load_config, to_dict
+from pc2d.io import write_json
+from pc2d.pipeline.config import ExperimentConfig
+from pc2d.pipeline.experiment import STAGES, data_root, fusion_config, scenes_dir, units
+from pc2d.pipeline.runner import Context, Stage, run_stages
+
+TITLES = {"a": "(a) base: camera-image model, car views", "b": "(b) + PC2D", "c": "(c) + OCL",
+          "d": "(d) + VCP", "e": "(e) + MMods"}
+
+
+def _total_views(ctx: Context) -> int:
+    return int(sum(fusion_config(ctx).counts.values()))
+
+
+def stage_fusion_overrides(ctx: Context, stage: str) -> list[str]:
+    """Fusion overrides that switch the ingredients of one ablation stage."""
+    car_only = [f"counts={{car: {_total_views(ctx)}, conic: 0, top: 0, bottom: 0}}"]
+    return {"a": car_only + ["occlusion=none"], "b": car_only + ["occlusion=none"], "c": car_only,
+            "d": [], "e": []}[stage]
+
+
+def camera_model(ctx: Context) -> Path:
+    """Stage (a)'s 2D model: trained on the source dataset's camera images and their 2D masks."""
+    from pc2d.models2d.config import Train2DConfig
+    from pc2d.rare.camera_data import camera_dataset
+    from pc2d.rare.config import CameraDataConfig, FinetuneConfig
+    from pc2d.rare.finetune import finetune
+    from pc2d.taxonomy import get_system
+
+    spec = ctx.cfg.models2d
+    m2d = load_config(Train2DConfig, [*spec.presets, {"taxonomy": ctx.cfg.taxonomy}], spec.overrides,
+                      group="models2d")
+    size = fusion_config(ctx).placement
+    cam = CameraDataConfig(format=ctx.cfg.source.dataset, root=str(data_root(ctx, "source")),
+                           height=int(size.get("height", 256)), width=int(size.get("width", 512)), repeats=200)
+    iters = ctx.cfg.ablation.camera_model_iterations or m2d.iterations
+    ft = FinetuneConfig(iterations=iters, batch_size=m2d.batch_size, lr=m2d.optim.lr,
+                        backbone_lr_mult=m2d.optim.backbone_lr_mult, freeze_first_stage=False,
+                        log_every=m2d.log_every, seed=ctx.cfg.seed)
+    data = camera_dataset(cam, ctx.cfg.taxonomy, train=True, seed=ctx.cfg.seed)
+    out = ctx.stage_dir("ablation") / "a_camera_model" / "checkpoint.pt"
+    return finetune(data, ft, get_system(ctx.cfg.taxonomy).num_classes, out, model_cfg=to_dict(m2d.model),
+                    meta={"taxonomy": ctx.cfg.taxonomy, "modality": "rgb", "stage": "ablation-a"},
+                    device=ctx.device)
+
+
+def rgb_target_scenes(ctx: Context) -> Path:
+    """Target training scenes with camera colours (stage (a) renders them in RGB)."""
+    from pc2d.scenes.config import PrepareConfig
+    from pc2d.scenes.prepare import prepare_dataset
+
+    spec = ctx.cfg.target
+    seqs, split = units(spec, "train")
+    out = ctx.stage_dir("ablation") / "scenes_rgb"
+    cfg = load_config(PrepareConfig, [*ctx.cfg.prepare.presets, {
+        "dataset": spec.dataset, "root": str(data_root(ctx, "target")), "out": str(out), "split": split,
+        "sequences": seqs, "colourise": True}], ctx.cfg.prepare.overrides, group="scenes")
+    prepare_dataset(cfg)
+    return out
+
+
+def ablation_stage(ctx: Context) -> dict[str, Any]:
+    """Pseudo-label the target training scenes once per ablation stage and score each."""
+    from pc2d.datasets.evaluate import evaluate
+    from pc2d.fusion.run import find_scenes, pseudo_label_scenes
+    from pc2d.models2d.checkpoint import load_checkpoint
+    from pc2d.models2d.ensemble import Ensemble, Member, load_ensemble
+
+    full = load_ensemble(ctx.results["train_2d"]["ensemble"], ctx.device)
+    single = [m for m in full.members if m.modality == ctx.cfg.ablation.modality] or full.members[:1]
+    spec = ctx.cfg.target
+    train_units, _ = units(spec, "train")
+    rows: dict[str, Any] = {}
+    for stage in ctx.cfg.ablation.stages:
+        scenes = scenes_dir(ctx, "target")
+        if stage == "a":
+            model, _ = load_checkpoint(camera_model(ctx))
+            ensemble = Ensemble(full.taxonomy, [Member("rgb", model.to(ctx.device), 1.0)])
+            scenes = rgb_target_scenes(ctx)
+        else:
+            ensemble = Ensemble(full.taxonomy, full.members if stage == "e" else single)
+        out = ctx.stage_dir("ablation") / stage
+        pseudo_label_scenes(find_scenes(scenes), ensemble, fusion_config(ctx, stage_fusion_overrides(ctx, stage)),
+                            out, device=ctx.device)
+        rec = evaluate(spec.dataset, data_root(ctx, "target"), out, ctx.cfg.taxonomy, train_units or None,
+                       progress=False).report("semantickitti")
+        rows[stage] = {"title": TITLES[stage], "miou": rec["miou"], "iou": rec["iou"]}
+    return {"stages": rows}
+
+
+def print_table(rows: dict[str, Any]) -> None:
+    t = Table(title="Ablation: pseudo-label mIoU (%) on the target training scans")
+    t.add_column("stage")
+    t.add_column("mIoU", justify="right")
+    for r in rows.values():
+        t.add_row(r["title"], "-" if r["miou"] is None else f"{r['miou']:.1f}")
+    Console().print(t)
+
+
+def run_ablation(cfg: ExperimentConfig, out: str | Path, device: str | None = None) -> dict[str, Any]:
+    """Run (or resume) the data and 2D stages of the experiment, then the ablation; prints the table."""
+    out = Path(out)
+    ctx = Context(cfg=cfg, out=out, device=device or cfg.device)
+    shared = [s for s in STAGES if s.name in ("simulate", "prepare", "train_2d")]
+    run_stages([*shared, Stage("ablation", ablation_stage, "pseudo-labels per ablation stage")], ctx)
+    rows = ctx.results["ablation"]["stages"]
+    write_json(out / "ablation" / "ablation.json", rows)
+    print_table(rows)
+    return rows

@@ -1,0 +1,217 @@
+"""The stages of an experiment (``pc2d run`` / ``pc2d demo``): the method of the paper and its baselines.
+
+simulate -> prepare -> train_2d -> pseudo_label -> source_only -> finetuned -> self_training -> oracle ->
+evaluate -> report. Each stage calls the stage packages' Python API and writes under ``<out>/<stage>/``; the
+runner (``pipeline.runner``) skips stages that finished earlier.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from pc2d.config import load_config
+from pc2d.pipeline.config import DataSpec, ExperimentConfig
+from pc2d.pipeline.runner import Context, Stage, run_stages
+
+
+def data_root(ctx: Context, role: str) -> Path:
+    """The dataset root of ``role`` (source/target): the configured one, or the simulated one."""
+    spec: DataSpec = getattr(ctx.cfg, role)
+    return Path(spec.root) if spec.root else ctx.out / "simulate" / role
+
+
+def units(spec: DataSpec, which: str) -> tuple[list[str], str]:
+    """(explicit sequences/scenes, split name) of the train or test part of a dataset."""
+    if which == "train":
+        return list(spec.train), spec.train_split
+    return list(spec.test), spec.test_split
+
+
+# ---------------------------------------------------------------------------------------------- data stages
+def simulate_stage(ctx: Context) -> dict[str, Any]:
+    """Write the synthetic source and target datasets (roles whose root is not given)."""
+    from pc2d.sim.config import load_sim_config
+    from pc2d.sim.simulate import simulate
+
+    written = {}
+    for role in ("source", "target"):
+        spec: DataSpec = getattr(ctx.cfg, role)
+        if spec.root:
+            continue
+        presets = spec.simulate.presets or ["demo"]
+        cfg = load_sim_config(spec.dataset, presets[0], [f"seed={ctx.cfg.seed + (role == 'target')}",
+                                                         *spec.simulate.overrides])
+        written[role] = str(simulate(cfg, data_root(ctx, role)))
+    return written
+
+
+def prepare_stage(ctx: Context) -> dict[str, Any]:
+    """Register the source scans (all used for training) and the target training scans into scenes."""
+    from pc2d.scenes.config import PrepareConfig
+    from pc2d.scenes.prepare import prepare_dataset
+
+    result = {}
+    for role in ("source", "target"):
+        spec: DataSpec = getattr(ctx.cfg, role)
+        seqs, split = units(spec, "train")
+        cfg = load_config(PrepareConfig, [*ctx.cfg.prepare.presets, {
+            "dataset": spec.dataset, "root": str(data_root(ctx, role)), "out": str(scenes_dir(ctx, role)),
+            "split": split, "sequences": seqs}], ctx.cfg.prepare.overrides, group="scenes")
+        result[role] = [str(p) for p in prepare_dataset(cfg)]
+    return result
+
+
+def scenes_dir(ctx: Context, role: str) -> Path:
+    return ctx.out / "prepare" / role
+
+
+# ------------------------------------------------------------------------------------------- method stages
+def train_2d_stage(ctx: Context) -> dict[str, Any]:
+    """One 2D model per modality on PC2D views of the source scenes; writes the ensemble file."""
+    from pc2d.models2d.config import Train2DConfig
+    from pc2d.models2d.ensemble import MemberSpec
+    from pc2d.models2d.train import train_ensemble
+
+    spec = ctx.cfg.models2d
+    cfg = load_config(Train2DConfig, [*spec.presets, {"taxonomy": ctx.cfg.taxonomy, "seed": ctx.cfg.seed}],
+                      spec.overrides, group="models2d")
+    members = [MemberSpec(modality=m, model=spec.model or cfg.model.name) for m in spec.modalities]
+    path = train_ensemble(cfg, members, scenes_dir(ctx, "source"), ctx.stage_dir("train_2d"))
+    return {"ensemble": str(path)}
+
+
+def fusion_config(ctx: Context, extra: list[str] = ()) -> Any:
+    from pc2d.fusion.config import FusionConfig
+
+    return load_config(FusionConfig, [*ctx.cfg.fusion.presets, {"seed": ctx.cfg.seed}],
+                       [*ctx.cfg.fusion.overrides, *extra], group="fusion")
+
+
+def pseudo_label_stage(ctx: Context) -> dict[str, Any]:
+    """Render the target scenes, run the ensemble, back-project and vote; native pseudo-labels per scan."""
+    from pc2d.fusion.run import find_scenes, pseudo_label_scenes
+    from pc2d.models2d.ensemble import load_ensemble
+
+    ensemble = load_ensemble(ctx.results["train_2d"]["ensemble"], ctx.device)
+    out = ctx.stage_dir("pseudo_label")
+    done = pseudo_label_scenes(find_scenes(scenes_dir(ctx, "target")), ensemble, fusion_config(ctx), out,
+                               device=ctx.device)
+    return {"root": str(out), "scenes": done}
+
+
+def train3d_config(ctx: Context, role: str, out: Path, labels: str = "gt", init: str = "") -> Any:
+    from pc2d.models3d.config import Train3DConfig
+
+    spec: DataSpec = getattr(ctx.cfg, role)
+    seqs, split = units(spec, "train")
+    data = {"dataset": spec.dataset, "root": str(data_root(ctx, role)), "labels": labels,
+            "taxonomy": ctx.cfg.taxonomy, "split": split, "sequences": seqs}
+    return load_config(Train3DConfig, [*ctx.cfg.models3d.presets, {
+        "data": data, "out": str(out), "init": init, "seed": ctx.cfg.seed, "device": ctx.device}],
+        ctx.cfg.models3d.overrides, group="models3d")
+
+
+def source_only_stage(ctx: Context) -> dict[str, Any]:
+    """Pre-train the MinkUNet on the labelled source scans."""
+    from pc2d.models3d.train import train_3d
+
+    return {"checkpoint": str(train_3d(train3d_config(ctx, "source", ctx.stage_dir("source_only"))))}
+
+
+def finetuned_stage(ctx: Context) -> dict[str, Any]:
+    """Fine-tune the source model on the target pseudo-labels (the method)."""
+    from pc2d.models3d.train import train_3d
+
+    cfg = train3d_config(ctx, "target", ctx.stage_dir("finetuned"), labels=ctx.results["pseudo_label"]["root"],
+                         init=ctx.results["source_only"]["checkpoint"])
+    return {"checkpoint": str(train_3d(cfg))}
+
+
+def self_training_stage(ctx: Context) -> dict[str, Any]:
+    """Peer baseline: fine-tune the source model on its own confident target predictions."""
+    from pc2d.models3d.self_train import self_train
+
+    cfg = train3d_config(ctx, "target", ctx.stage_dir("self_training"),
+                         init=ctx.results["source_only"]["checkpoint"])
+    return {"checkpoint": str(self_train(cfg))}
+
+
+def oracle_stage(ctx: Context) -> dict[str, Any]:
+    """Upper bound: train on the target's own labelled training scans."""
+    from pc2d.models3d.train import train_3d
+
+    return {"checkpoint": str(train_3d(train3d_config(ctx, "target", ctx.stage_dir("oracle"))))}
+
+
+# ----------------------------------------------------------------------------------------- scoring stages
+MODEL_METHODS = ("source_only", "self_training", "finetuned", "oracle")
+
+
+def evaluate_stage(ctx: Context) -> dict[str, Any]:
+    """Predict the target's held-out scans with every 3D model and score them; score the pseudo-labels on the
+    target training scans (the paper's ablation is computed on pseudo-labels)."""
+    from pc2d.datasets.evaluate import evaluate
+    from pc2d.models3d.config import DataConfig
+    from pc2d.models3d.predict import predict_dataset
+
+    spec: DataSpec = ctx.cfg.target
+    root = data_root(ctx, "target")
+    test_units, test_split = units(spec, "test")
+    train_units, train_split = units(spec, "train")
+    methods: dict[str, Any] = {}
+    for method in ctx.cfg.methods:
+        if method == "pseudo_labels":
+            pred = Path(ctx.results["pseudo_label"]["root"])
+            ev = evaluate(spec.dataset, root, pred, ctx.cfg.taxonomy, train_units or None)
+        else:
+            pred = ctx.stage_dir("evaluate") / method
+            data = DataConfig(dataset=spec.dataset, root=str(root), split=test_split, sequences=test_units)
+            predict_dataset(ctx.results[method]["checkpoint"], data, pred, device=ctx.device)
+            ev = evaluate(spec.dataset, root, pred, ctx.cfg.taxonomy, test_units or None)
+        rec = ev.report("semantickitti")
+        methods[method] = {"miou": rec["miou"], "iou": rec["iou"], "acc": rec["acc"], "units": rec["units"],
+                           "num_scans": rec["num_scans"]}
+    return {"classes": rec["classes"], "methods": methods}
+
+
+def report_stage(ctx: Context) -> dict[str, Any]:
+    """summary.json, the results table and the Markdown report with figures."""
+    from pc2d.report.experiment import write_report
+
+    return write_report(ctx)
+
+
+STAGES = [
+    Stage("simulate", simulate_stage, "synthetic source and target datasets"),
+    Stage("prepare", prepare_stage, "registered scenes"),
+    Stage("train_2d", train_2d_stage, "2D ensemble on PC2D views of the source"),
+    Stage("pseudo_label", pseudo_label_stage, "multi-view pseudo-labels of the target"),
+    Stage("source_only", source_only_stage, "3D source pre-training"),
+    Stage("finetuned", finetuned_stage, "3D fine-tuning on pseudo-labels"),
+    Stage("self_training", self_training_stage, "self-training baseline"),
+    Stage("oracle", oracle_stage, "target-supervised oracle"),
+    Stage("evaluate", evaluate_stage, "scores on the target"),
+    Stage("report", report_stage, "summary.json and report.md"),
+]
+
+
+def needed_stages(cfg: ExperimentConfig) -> list[Stage]:
+    """The stages the configured methods need (e.g. no oracle training when the oracle is not asked for)."""
+    need = set(cfg.methods)
+    if need & {"self_training", "finetuned"}:
+        need.add("source_only")
+    skip = {m for m in MODEL_METHODS if m not in need}
+    if not need & {"finetuned", "pseudo_labels"}:
+        skip |= {"train_2d", "pseudo_label"}
+    return [s for s in STAGES if s.name not in skip]
+
+
+def run_experiment(cfg: ExperimentConfig, out: str | Path, force: list[str] = (), device: str | None = None) -> Context:
+    """Run (or resume) the whole experiment into ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = replace(cfg, device=device or cfg.device)
+    ctx = Context(cfg=cfg, out=out, device=cfg.device)
+    return run_stages(needed_stages(cfg), ctx, force)

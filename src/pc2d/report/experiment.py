@@ -1,0 +1,192 @@
+"""The experiment report: ``summary.json``, a results table and ``report.md`` with its figures.
+
+Written by the last stage of ``pc2d run`` / ``pc2d demo`` from what the earlier stages left on disk.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from pc2d.io import write_json, write_text
+from pc2d.report.figures import iou_chart, label_panels, timings_chart
+
+METHOD_TITLES = {
+    "source_only": "3D source-only",
+    "self_training": "3D self-training (baseline)",
+    "pseudo_labels": "pseudo-labels (target train)",
+    "finetuned": "3D fine-tuned on pseudo-labels (method)",
+    "oracle": "3D target-supervised (oracle)",
+}
+
+
+def summary(ctx: Any) -> dict[str, Any]:
+    """The numbers of the run: per method mIoU and per-class IoU (percent), seconds per stage."""
+    ev = ctx.results["evaluate"]
+    return {
+        "name": ctx.cfg.name,
+        "source": ctx.cfg.source.dataset,
+        "target": ctx.cfg.target.dataset,
+        "taxonomy": ctx.cfg.taxonomy,
+        "classes": ev["classes"],
+        "methods": {m: {"miou": r["miou"], "iou": r["iou"]} for m, r in ev["methods"].items()},
+        "timings_s": {k: round(v, 2) for k, v in ctx.timings.items()},
+    }
+
+
+def gap_closed(methods: dict[str, dict[str, Any]]) -> float | None:
+    """Fraction (percent) of the source-only -> oracle mIoU gap that the fine-tuned model closes."""
+    try:
+        lo, hi, got = (methods[m]["miou"] for m in ("source_only", "oracle", "finetuned"))
+    except KeyError:
+        return None
+    if None in (lo, hi, got) or hi - lo <= 0:
+        return None
+    return 100.0 * (got - lo) / (hi - lo)
+
+
+def results_table(s: dict[str, Any]) -> Table:
+    """A rich table: one row per method, one column per class, mIoU last."""
+    t = Table(title=f"{s['name']}: {s['source']} -> {s['target']} ({s['taxonomy']}), IoU %")
+    t.add_column("method")
+    for c in s["classes"]:
+        t.add_column(c[:10], justify="right")
+    t.add_column("mIoU", justify="right", style="bold")
+    for m, r in s["methods"].items():
+        t.add_row(METHOD_TITLES.get(m, m), *[_f(r["iou"].get(c)) for c in s["classes"]], _f(r["miou"]))
+    return t
+
+
+def markdown_table(s: dict[str, Any]) -> str:
+    head = "| method | " + " | ".join(s["classes"]) + " | mIoU |"
+    sep = "|---" * (len(s["classes"]) + 2) + "|"
+    rows = [f"| {METHOD_TITLES.get(m, m)} | " + " | ".join(_f(r["iou"].get(c)) for c in s["classes"])
+            + f" | **{_f(r['miou'])}** |" for m, r in s["methods"].items()]
+    return "\n".join([head, sep, *rows])
+
+
+def _f(v: float | None) -> str:
+    return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.1f}"
+
+
+def scene_figure(ctx: Any, path: Path) -> Path | None:
+    """One target scene coloured by ground truth, pseudo-label and (on a subset of its scans) the fine-tuned
+    model's prediction."""
+    from pc2d.fusion.outputs import load_result
+    from pc2d.scenes.scene import Scene
+    from pc2d.taxonomy import get_mapping, get_system
+
+    from pc2d.pipeline.experiment import scenes_dir
+
+    dirs = sorted(p for p in scenes_dir(ctx, "target").iterdir() if (p / "meta.json").exists())
+    if not dirs or "pseudo_label" not in ctx.results:
+        return None
+    pick = next((d for d in dirs if d.name == ctx.cfg.report_scene), dirs[0])
+    scene = Scene.load(pick)
+    system = get_system(ctx.cfg.taxonomy)
+    keep = np.asarray(scene.scan_index) % 4 == 0  # every 4th scan: readable and quick to predict
+    gt = get_mapping(scene.dataset, ctx.cfg.taxonomy)(np.asarray(scene.labels), "ignore")
+    pseudo = np.asarray(load_result(Path(ctx.results["pseudo_label"]["root"]), scene.name).label)
+    panels = {"ground truth": gt[keep], "pseudo-label": pseudo[keep]}
+    pred = _scene_prediction(ctx, scene, keep)
+    if pred is not None:
+        panels["fine-tuned 3D model"] = pred
+    return label_panels(np.asarray(scene.points)[keep], panels, system.palette, system.classes, path)
+
+
+def _scene_prediction(ctx: Any, scene: Any, keep: np.ndarray) -> np.ndarray | None:
+    """The fine-tuned model's labels of the kept scene points, predicted scan by scan as it is deployed."""
+    if "finetuned" not in ctx.results or scene.dataset == "nuscenes":
+        return None
+    from pc2d.datasets import semantickitti, synlidar
+    from pc2d.models3d.checkpoint import load_checkpoint
+    from pc2d.models3d.predict import predict_scan
+
+    from pc2d.pipeline.experiment import data_root
+
+    model, meta = load_checkpoint(ctx.results["finetuned"]["checkpoint"], ctx.device)
+    reader = (synlidar if scene.dataset == "synlidar" else semantickitti).Sequence(
+        data_root(ctx, "target"), scene.meta["sequence"])
+    frames = {f: i for i, f in enumerate(reader.frames)}
+    scan_index, point_index = np.asarray(scene.scan_index), np.asarray(scene.point_index)
+    out = np.zeros(len(scan_index), np.int64)
+    for s in np.unique(scan_index[keep]):
+        sel = scan_index == s
+        labels = predict_scan(model, reader.points(frames[scene.scans[s]]), meta["cfg"].data)
+        out[sel] = labels[point_index[sel]]
+    return out[keep]
+
+
+def write_report(ctx: Any) -> dict[str, Any]:
+    """Write summary.json, report.md and the figures; print the results table."""
+    out = Path(ctx.out)
+    s = summary(ctx)
+    figures: dict[str, Path | None] = {}
+    fig_dir = out / "report"
+    figures["iou"] = iou_chart({METHOD_TITLES.get(m, m): r["iou"] for m, r in s["methods"].items()},
+                               s["classes"], fig_dir / "iou.png")
+    figures["timings"] = timings_chart(s["timings_s"], fig_dir / "timings.png")
+    figures["scene"] = scene_figure(ctx, fig_dir / "scene.png")
+    figures["views"] = views_figure(ctx, fig_dir / "pc2d_views.png")
+    gap = gap_closed(s["methods"])
+    s["gap_closed_percent"] = None if gap is None else round(gap, 1)
+    write_json(out / "summary.json", s)
+    write_text(out / "report.md", markdown_report(s, figures, out))
+    Console().print(results_table(s))
+    if gap is not None:
+        Console().print(f"The method closes {gap:.0f}% of the source-only -> oracle gap.")
+    return {"summary": str(out / "summary.json"), "report": str(out / "report.md")}
+
+
+def views_figure(ctx: Any, path: Path) -> Path | None:
+    """Sample PC2D views of a source scene: one row per view, columns = the ensemble's modalities + labels."""
+    from pc2d.config import load_config
+    from pc2d.pc2d_datasets.config import PC2DConfig
+    from pc2d.pc2d_datasets.preview import preview_mosaic, write_preview
+
+    from pc2d.pipeline.experiment import scenes_dir
+
+    dirs = sorted(p for p in scenes_dir(ctx, "source").iterdir() if (p / "meta.json").exists())
+    if not dirs:
+        return None
+    cfg = load_config(PC2DConfig, ["demo"], group="pc2d")
+    mosaic = preview_mosaic(dirs[:1], ctx.cfg.models2d.modalities, ctx.cfg.taxonomy, cfg, per_family=1,
+                            seed=ctx.cfg.seed)
+    return write_preview(path, mosaic)
+
+
+def markdown_report(s: dict[str, Any], figures: dict[str, Path | None], out: Path) -> str:
+    """The report's Markdown text."""
+    def img(key: str, alt: str) -> str:
+        p = figures.get(key)
+        return f"![{alt}]({p.relative_to(out).as_posix()})\n" if p else ""
+
+    gap = s.get("gap_closed_percent")
+    m = s["methods"]
+    lines = [
+        f"# {s['name']}: {s['source']} -> {s['target']}",
+        "",
+        "Unsupervised domain adaptation by multi-view projection (Seg3DbyPC2D). IoU in percent on the target's "
+        "held-out scans (3D models) and on the target's training scans (pseudo-labels), SemanticKITTI/mmdet3d "
+        "ignore rule (an ignore prediction on a labelled point counts as a miss).",
+        "",
+        markdown_table(s),
+        "",
+    ]
+    if gap is not None:
+        lines += [f"Fine-tuning on the pseudo-labels moves mIoU from {_f(m['source_only']['miou'])} (source-only) "
+                  f"to {_f(m['finetuned']['miou'])}; the oracle reaches {_f(m['oracle']['miou'])}: the method closes "
+                  f"**{gap:.0f}%** of the gap.", ""]
+    lines += ["## Per-class IoU", "", img("iou", "per-class IoU"),
+              "## A target scene: ground truth, pseudo-labels, fine-tuned model", "", img("scene", "target scene"),
+              "## PC2D views of a source scene (rows: car, conic, top, bottom; columns: modalities, labels)", "",
+              img("views", "PC2D views"),
+              "## Time per stage (s)", "", img("timings", "timings"),
+              "| stage | seconds |", "|---|---|",
+              *[f"| {k} | {v:.1f} |" for k, v in s["timings_s"].items()], ""]
+    return "\n".join(lines)
