@@ -53,6 +53,7 @@ def test_knn_majority_vote_on_a_toy_cloud() -> None:
     lab = np.array([5, 5, 7, 7, 7, 9])
     q = np.array([[0.05, 0.05, 0], [10.05, 0.05, 0]], np.float32)
     assert knn_majority(src, lab, q, k=3).tolist() == [5, 7]
+    assert knn_majority(src, lab, q, k=3, chunk=1).tolist() == [5, 7]  # chunked queries: the same votes
     # k=2 tie: one vote each -> the nearest neighbour's label wins
     assert knn_majority(src, lab, np.array([[0.0, 0.19, 0]], np.float32), k=2).tolist() == [7]
     labels, source = propagate_labels(np.concatenate([src, q]), np.r_[lab, 0, 0].astype(np.int32),

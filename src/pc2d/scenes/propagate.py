@@ -7,24 +7,30 @@ import numpy as np
 NONE, ANNOTATED, PROPAGATED = 0, 1, 2
 
 
-def knn_majority(sources: np.ndarray, source_labels: np.ndarray, queries: np.ndarray, k: int = 5) -> np.ndarray:
+def knn_majority(sources: np.ndarray, source_labels: np.ndarray, queries: np.ndarray, k: int = 5,
+                 chunk: int = 1 << 18) -> np.ndarray:
     """Label each query point with the majority label of its ``k`` nearest source points (pykdtree).
 
-    Ties go to the tied label of the nearest neighbour (each vote counts 2, the nearest one gets +1).
+    Ties go to the tied label of the nearest neighbour (each vote counts 2, the nearest one gets +1). Queries
+    run in chunks so that the vote table stays small on scenes of tens of millions of points.
     """
     from pykdtree.kdtree import KDTree
 
     k = min(k, len(sources))
     values, compact = np.unique(np.asarray(source_labels), return_inverse=True)
+    compact = compact.ravel().astype(np.int32)
     tree = KDTree(np.ascontiguousarray(sources, dtype=np.float32))
-    _, nn = tree.query(np.ascontiguousarray(queries, dtype=np.float32), k=k)
-    nn = nn.reshape(len(queries), k).astype(np.int64)
-    lab = compact.ravel()[nn]  # (M, k) compact labels
-    u = len(values)
-    rows = np.repeat(np.arange(len(queries), dtype=np.int64), k) * u
-    votes = 2 * np.bincount(rows + lab.ravel(), minlength=len(queries) * u).reshape(len(queries), u)
-    votes[np.arange(len(queries)), lab[:, 0]] += 1
-    return values[votes.argmax(axis=1)]
+    queries = np.ascontiguousarray(queries, dtype=np.float32)
+    out = np.empty(len(queries), dtype=values.dtype)
+    for lo in range(0, len(queries), chunk):
+        _, nn = tree.query(queries[lo:lo + chunk], k=k)
+        lab = compact[nn.reshape(-1, k)]  # (m, k) compact labels
+        m, u = len(lab), len(values)
+        rows = np.arange(m, dtype=np.int64)
+        votes = 2 * np.bincount((rows[:, None] * u + lab).ravel(), minlength=m * u).reshape(m, u)
+        votes[rows, lab[:, 0]] += 1
+        out[lo:lo + m] = values[votes.argmax(axis=1)]
+    return out
 
 
 def propagate_labels(points: np.ndarray, labels: np.ndarray, source: np.ndarray,
