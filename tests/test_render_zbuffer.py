@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from pc2d.render import zbuffer
 from pc2d.render.zbuffer import fill_holes, project, render
 from pc2d.views.camera import Camera, look_at, pinhole
 
@@ -83,7 +84,9 @@ def test_depth_range_and_points_behind_are_culled() -> None:
     assert sorted(r.index[r.index >= 0].tolist()) == [3]
 
 
-def test_many_points_match_a_reference_zbuffer() -> None:
+@pytest.mark.parametrize("chunk", [1 << 20, 999])
+def test_many_points_match_a_reference_zbuffer(chunk: int, monkeypatch) -> None:
+    monkeypatch.setattr(zbuffer, "CHUNK", chunk)  # several chunks must give the same image as one
     g = torch.Generator().manual_seed(0)
     n = 5000
     p = torch.stack([torch.rand(n, generator=g) * 30 + 1, torch.randn(n, generator=g) * 5,
