@@ -2,13 +2,17 @@
 
     python benchmarks/simulate.py [--quick]
 
-``--quick`` times the tiny presets and one demo sequence per format (scaled to the full demo in the table).
+``--quick`` times the tiny presets and one demo sequence per format (``full_preset_s`` scales it to the whole
+demo). ``cpu_s`` is the process CPU time per run (all threads): on a machine shared with other jobs the wall
+time grows with the load average (recorded in the parameters) while the CPU time does not.
 """
 
 from __future__ import annotations
 
 import itertools
+import os
 import shutil
+import time
 import tempfile
 from pathlib import Path
 
@@ -30,10 +34,13 @@ def main() -> None:
             if args.quick and preset == "demo":
                 cfg.sequences = cfg.sequences[:1]
             last: list[Path] = []
+            cpu: list[float] = []
 
             def run() -> None:
                 out = work / f"run{next(counter)}"
+                c0 = time.process_time()
                 simulate(cfg, out, progress=False)
+                cpu.append(time.process_time() - c0)
                 last.append(out)
 
             repeat = args.repeat or (3 if preset == "tiny" else 1)
@@ -44,15 +51,16 @@ def main() -> None:
             bytes_per_point = 20 if fmt == "nuscenes" else 16
             case = {"format": fmt, "preset": preset, "sequences": len(cfg.sequences), "scans": scans,
                     "points_per_scan": round(points / bytes_per_point / scans), "mb_written":
-                    round(sum(p.stat().st_size for p in files) / 2**20, 1), **timing,
+                    round(sum(p.stat().st_size for p in files) / 2**20, 1), **timing, "cpu_s": min(cpu),
                     "s_per_scan": timing["median_s"] / scans,
-                    "full_preset_s": timing["median_s"] * full_sequences / len(cfg.sequences)}
+                    "full_preset_s": timing["median_s"] * full_sequences / len(cfg.sequences),
+                    "full_preset_cpu_s": min(cpu) * full_sequences / len(cfg.sequences)}
             cases.append(case)
             for p in work.iterdir():
                 shutil.rmtree(p, ignore_errors=True)
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    report("simulate", {"quick": args.quick}, cases, args.out)
+    report("simulate", {"quick": args.quick, "load_average_1min_at_end": os.getloadavg()[0]}, cases, args.out)
 
 
 if __name__ == "__main__":

@@ -54,3 +54,7 @@ def test_cli_rejects_an_unknown_format_and_bad_override(tmp_path) -> None:
     assert isinstance(result.exception, ConfigError)
     result = CliRunner().invoke(app, ["simulate", "--out", str(tmp_path), "--lidar", "hdl128"])
     assert isinstance(result.exception, ConfigError) and "hdl128" in str(result.exception)
+    result = CliRunner().invoke(app, ["simulate", "--out", str(tmp_path), "--sequences", "0"])
+    assert isinstance(result.exception, ConfigError) and "sequences" in str(result.exception)
+    result = CliRunner().invoke(app, ["simulate", "--out", str(tmp_path), "lidar.min_range=200"])
+    assert isinstance(result.exception, ConfigError) and "min_range" in str(result.exception)

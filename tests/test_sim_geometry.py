@@ -49,6 +49,20 @@ def test_static_points_of_two_scans_land_on_the_world_surface(sk_tiny, sl_tiny) 
         assert np.quantile(d, 0.999) < 1e-3 and d.max() < 0.05 and (on_static < 1e-3).mean() > 0.5
 
 
+def test_nuscenes_pose_chain_registers_sweeps_on_the_world_surface(ns_tiny) -> None:
+    from pc2d.datasets.nuscenes import NuScenesReader
+
+    cfg = load_sim_config("nuscenes", "tiny")
+    world = sequence_world(cfg, 0)
+    reader = NuScenesReader(ns_tiny)
+    sweeps = reader.sweeps("scene-0061")
+    for k in (0, 15):  # a key frame and a sweep: sensor -> ego -> global with the devkit's records
+        T = sweeps[k].lidar_to_world
+        p = reader.points(sweeps[k])[:, :3].astype(np.float64) @ T[:3, :3].T + T[:3, 3]
+        d = np.minimum(_distance(world.static, p), _distance(world.dynamic(k / cfg.lidar.rate_hz, p.mean(0), 1e9), p))
+        assert np.median(d) < cfg.lidar.range_noise and d.max() < 6 * cfg.lidar.range_noise
+
+
 def test_moving_objects_carry_moving_labels_and_smear_when_registered(sk_tiny) -> None:
     cfg, world, scans = _registered(sk_tiny, "semantickitti", [0, 11])
     (p0, l0, i0), (p1, l1, i1) = scans

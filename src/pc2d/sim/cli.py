@@ -17,7 +17,7 @@ def register(app: typer.Typer) -> None:
         fmt: str = typer.Option("semantickitti", "--format", "-f",
                                 help=f"Dataset format to write: {', '.join(FORMATS)}."),
         out: Path = typer.Option(..., "--out", "-o", help="Dataset root to write (created if missing)."),
-        preset: str = typer.Option("tiny", help="Size preset in configs/sim/: tiny (tests, seconds) or demo (CPU "
+        preset: str = typer.Option("demo", help="Size preset in configs/sim/: tiny (tests, seconds) or demo (CPU "
                                    "demo, < 60 s), or a YAML path with one section per format."),
         seed: int = typer.Option(0, help="Random seed; the same seed and options give byte-identical files."),
         sequences: int = typer.Option(None, help="Number of sequences (nuScenes: scenes); default: the preset's."),
@@ -34,13 +34,14 @@ def register(app: typer.Typer) -> None:
         nuScenes: v1.0-mini tables with lidarseg on key frames, CAM_FRONT, pc2d_camera_masks; SynLiDAR:
         sequences/XX/{velodyne,labels,poses.txt,times.txt}. Sequences already written are skipped.
         """
-        from pc2d.sim.config import load_sim_config
+        from pc2d.sim.config import check, load_sim_config
         from pc2d.sim.simulate import sequence_names, simulate as run
 
         extra = [f"seed={seed}"] + ([f"num_scans={scans}"] if scans is not None else [])
         cfg = load_sim_config(fmt, preset, [*extra, *(overrides or [])], lidar=lidar)
         if sequences is not None:
             cfg.sequences = sequence_names(cfg, sequences)
+            check(cfg)
         run(cfg, out, progress=progress)
         typer.echo(f"wrote {cfg.format} dataset ({len(cfg.sequences)} x {cfg.num_scans} scans, "
                    f"sequences {', '.join(cfg.sequences)}) to {out}")

@@ -135,4 +135,22 @@ def load_sim_config(fmt: str, preset: str | None = "tiny", overrides: Iterable[s
     sensor = {"lidar_model": model, "lidar": load_yaml(preset_path(model, "sim/lidar"))}
     cfg = load_config(SimConfig, [sensor, *layers, {"lidar_model": model}], overrides)
     cfg.format = fmt
+    check(cfg)
     return cfg
+
+
+def check(cfg: SimConfig) -> None:
+    """Reject configs that cannot make a dataset, with the key to fix."""
+    problems = []
+    if not cfg.sequences or len(set(cfg.sequences)) != len(cfg.sequences):
+        problems.append(f"sequences must be distinct names, at least one (got {cfg.sequences})")
+    if cfg.num_scans < 1 or cfg.keyframe_every < 1:
+        problems.append("num_scans and keyframe_every must be >= 1")
+    if cfg.lidar.beams < 1 or cfg.lidar.azimuth_steps < 1 or cfg.lidar.rate_hz <= 0:
+        problems.append("lidar.beams, lidar.azimuth_steps and lidar.rate_hz must be positive")
+    if not 0 < cfg.lidar.min_range < cfg.lidar.max_range:
+        problems.append("need 0 < lidar.min_range < lidar.max_range")
+    if cfg.style.lanes[0] < 1 or cfg.style.lanes[1] < cfg.style.lanes[0]:
+        problems.append("style.lanes must be [min, max] with 1 <= min <= max")
+    if problems:
+        raise ConfigError("sim config: " + "; ".join(problems))
