@@ -73,3 +73,27 @@ def test_synlidar_world_scenes(sl_tiny: Path, tmp_path: Path) -> None:
     s = Scene.load(paths[0])
     assert "calib" not in s.meta and s.meta["equalisation"]["passes"] == "per-scan+scene"
     assert static_registration_error(s, [1, 2, 3, 4, 5, 6, 7, 12, 13, 14, 15, 16, 17]) < 0.15
+
+
+def test_knn_propagation_recovers_a_held_out_key_frame(ns_tiny: Path, tmp_path: Path) -> None:
+    from pc2d.datasets.nuscenes import NuScenesReader
+    from pc2d.scenes.prepare import nuscenes_scene
+
+    reader = NuScenesReader(ns_tiny)
+    name = reader.scene_names()[0]
+    keys = [i for i, s in enumerate(reader.sweeps(name)) if s.is_key_frame]
+    held = reader.sweeps(name)[keys[1]]
+
+    class Hiding:  # the reader, with the middle key frame's labels hidden
+        def __getattr__(self, attr: str) -> object:
+            return getattr(reader, attr)
+
+        def labels(self, sweep: object) -> np.ndarray | None:
+            return None if sweep.token == held.token else reader.labels(sweep)
+
+    cfg = PrepareConfig(dataset="nuscenes", root=str(ns_tiny), out=str(tmp_path), normals=False)
+    arrays, _ = nuscenes_scene(cfg, Hiding(), name)
+    sel = arrays["scan_index"] == keys[1]
+    assert (arrays["label_source"][sel] == 2).all()
+    truth = reader.labels(held)[arrays["point_index"][sel]]
+    assert (arrays["labels"][sel] == truth).mean() > 0.9  # 0.977 with the tiny preset (seed 0)
