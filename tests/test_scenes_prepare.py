@@ -133,6 +133,16 @@ def test_bad_input_is_one_clear_error_and_leaves_no_scene(sk_root: Path, tmp_pat
     assert not out.exists() or list(out.iterdir()) == []
 
 
+def test_a_sequence_without_labels_gives_unlabelled_points(sk_root: Path, tmp_path: Path) -> None:
+    import shutil
+
+    shutil.rmtree(sk_root / "sequences" / "00" / "labels")  # like SemanticKITTI's test sequences 11-21
+    (path, _) = prep.prepare_dataset(cfg_for(sk_root, tmp_path / "out", normals=False), progress=False)
+    s = Scene.load(path)
+    assert (np.asarray(s.labels) == 0).all() and (np.asarray(s.label_source) == 0).all()
+    assert s.meta["counts"]["unlabelled"] == s.num_points
+
+
 def test_a_split_the_root_does_not_hold_is_an_error(sk_root: Path, tmp_path: Path) -> None:
     with pytest.raises(DataError, match="holds no semantickitti val-split sequence"):
         prep.prepare_dataset(cfg_for(sk_root, tmp_path / "out", split="val"), progress=False)
