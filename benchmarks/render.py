@@ -1,7 +1,8 @@
 """Renderer throughput: ms per view for 1M, 2M and 8M points at 512x256 and 1024x512, point size 1 and 2.
 
 Worst case for the renderer: every point lies inside the view frustum (a wedge 2-60 m in front of the camera),
-so culling removes nothing and every point reaches the scatter. Goal on the 2-core CPU: <= 60 ms per view for
+so culling removes nothing and every point reaches the scatter. A second, realistic scenario renders the toy
+street (``pc2d.render.toy_scene``, 2M points at 3 cm spacing) from one camera of each pose family. Goal on the 2-core CPU: <= 60 ms per view for
 2M points at 1024x512, point size 2. ``--quick`` runs only that size at point sizes 1 and 2.
 Run: ``python benchmarks/render.py [--quick] [--device cuda]``.
 
@@ -45,6 +46,29 @@ def cpu_ms_one_thread(fn, repeat: int) -> float:
     return 1000 * best
 
 
+def street_cases(device: str, repeat: int) -> list[dict]:
+    """2M-point toy street at 1024x512, point size 2, one view per pose family."""
+    import torch
+
+    from pc2d.render.toy_scene import toy_arrays
+    from pc2d.render.zbuffer import render
+    from pc2d.views.placement import FAMILIES, PlacementConfig, sample_cameras
+
+    arrays = toy_arrays(spacing=0.03)
+    points = torch.from_numpy(arrays["points"]).to(device)
+    cases = []
+    for family in FAMILIES:
+        cam = sample_cameras(arrays["poses"], family, 1, PlacementConfig(), seed=0, scene="bench")[0]
+        t = time_case(lambda: render(points, cam, 2), repeat, device=device)
+        cpu1 = cpu_ms_one_thread(lambda: render(points, cam, 2), repeat) if device == "cpu" else None
+        cases.append({"points": len(points), "width": cam.width, "height": cam.height, "point_size": 2,
+                      "device": device, "scenario": f"street/{family}", "ms_per_view": 1000 * t["median_s"],
+                      "min_ms": 1000 * t["min_s"], "max_ms": 1000 * t["max_s"], "cpu_ms_1thread": cpu1,
+                      "coverage": render(points, cam, 2).coverage(),
+                      **{k: v for k, v in t.items() if k.startswith("peak")}})
+    return cases
+
+
 def main() -> None:
     args = parser(__doc__.splitlines()[0]).parse_args()
     import torch
@@ -66,10 +90,12 @@ def main() -> None:
                 cov = render(points, cam, ps).coverage()
                 cpu1 = cpu_ms_one_thread(lambda: render(points, cam, ps), repeat) if args.device == "cpu" else None
                 cases.append({"points": n, "width": w, "height": h, "point_size": ps, "device": args.device,
+                              "scenario": "frustum",
                               "ms_per_view": 1000 * t["median_s"], "min_ms": 1000 * t["min_s"],
                               "max_ms": 1000 * t["max_s"], "cpu_ms_1thread": cpu1, "coverage": cov,
                               **{k: v for k, v in t.items() if k.startswith("peak")}})
         del points
+    cases += street_cases(args.device, repeat)
     report("render", {"quick": args.quick, "repeat": repeat, "device": args.device,
                       "scene": "all points inside the frustum, depth 2-60 m", "goal_ms": 60.0, "load_average_1min": load}, cases, args.out)
 
