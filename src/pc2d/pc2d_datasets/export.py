@@ -10,6 +10,10 @@ Layout of ``pc2d generate --out ROOT``::
                                    (paths relative to the split folder), width, height, K (3x3 intrinsics),
                                    world_to_cam (4x4 extrinsics, OpenCV convention, scene frame)
 
+Other frameworks read it as a plain segmentation dataset: e.g. mmsegmentation's ``BaseSegDataset`` with
+``img_suffix=".png"``, ``seg_map_suffix=".png"``, ``reduce_zero_label=False``, ``ignore_index=255`` and the class
+names of ``info.json`` (class 0 is background: train it, as the authors do, or exclude it from the metric).
+
 Resumable: every PNG is written atomically, so a view whose two files exist is finished and skipped on a re-run;
 the manifest (cheap: cameras only) is rewritten atomically at the end of each split.
 """
