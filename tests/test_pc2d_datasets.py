@@ -125,3 +125,12 @@ def test_voxel_downsampling_keeps_points_and_labels_aligned(scenes: Path) -> Non
     # every kept point is an original point with its own label (a car point is still a car)
     car = vox.points[vox.labels == 1]
     assert len(car) > 0 and ((car[:, 0] >= 7.9) & (car[:, 0] <= 12.1)).all()
+
+
+def test_label_point_size_is_separate_from_the_image_one(scenes: Path) -> None:
+    cfg = tiny(render={"image_point_size": 1, "label_point_size": 3, "empty_label": "ignore"})
+    ds = PC2DDataset([scenes / "street_x"], "intensity", "common10", cfg)
+    item = ds[4]  # top view
+    filled_image = int((item["image"].amax(0) > 0).sum())
+    filled_label = int((item["label"] != 255).sum())
+    assert filled_label > filled_image > 0
