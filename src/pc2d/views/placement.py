@@ -131,7 +131,7 @@ def camera_at(sensor: np.ndarray, heading: np.ndarray, family: str, cfg: Placeme
         r = h * np.tan(np.radians(rng.uniform(*cfg.conic_half_angle_deg)))
         az = rng.uniform(0.0, 2.0 * np.pi)
         eye = sensor + np.array([r * np.cos(az), r * np.sin(az), h])
-        T = look_at(eye, sensor, UP)
+        T = look_at(eye, sensor, UP if r > 1e-6 else heading)  # a zero half-angle looks straight down
     elif family == "top":
         eye = _offset(sensor, cfg.top_offset, rng)
         eye[2] = sensor[2] + cfg.top_height + rng.uniform(0.0, cfg.top_altitude)
