@@ -380,11 +380,13 @@ def _building(b: _Builder, s: float, d_front: float, width: float, side: int) ->
 def _furniture(b: _Builder, cross: list[float], blocked: list[tuple[float, float]]) -> None:
     """Street trees, lights, signs, bins, barriers and cones, parked vehicles and standing pedestrians."""
     st, sty, rng, L = b.street, b.style, b.rng, b.path.length
-    free = lambda s: not any(h0 - 1 < s < h1 + 1 for h0, h1 in blocked)  # noqa: E731
 
     def along(per_100m: float) -> np.ndarray:
-        s = rng.uniform(0, L, rng.poisson(per_100m * L / 100))
-        return np.sort(s[[free(x) for x in s]]) if len(s) else s
+        """Random sorted stations, ``per_100m`` on average, outside the junctions."""
+        s = np.sort(rng.uniform(0, L, rng.poisson(per_100m * L / 100)))
+        for h0, h1 in blocked:
+            s = s[(s <= h0 - 1) | (s >= h1 + 1)]
+        return s
 
     for side in (-1, 1):
         e = st.curb_d(side)
@@ -402,11 +404,11 @@ def _furniture(b: _Builder, cross: list[float], blocked: list[tuple[float, float
         for s in along(sty.standing_per_100m / 2):
             b.put(objects.person(rng, b.instance()), s, side * (e + rng.uniform(0.3, st.sidewalk)),
                   yaw=rng.uniform(-np.pi, np.pi), z=st.curb)
-        for s in along(sty.barriers_per_100m / 2):
-            d = side * (st.half - rng.uniform(0.3, 0.8))
-            for k in range(rng.integers(2, 6)):
-                b.put(objects.barrier(rng) if rng.random() < 0.5 else objects.traffic_cone(rng), s + 2.2 * k, d)
         park = st.parking[0 if side < 0 else 1]
+        for s in along(sty.barriers_per_100m / 2):  # road works: in the parking lane, else at the curb
+            d, z = (side * (st.half + park / 2), 0.0) if park > 0 else (side * (e + 0.4), st.curb)
+            for k in range(rng.integers(2, 6)):
+                b.put(objects.barrier(rng) if rng.random() < 0.5 else objects.traffic_cone(rng), s + 2.2 * k, d, z=z)
         spots = along(sty.parked_per_100m)
         for s in spots[np.diff(spots, prepend=-np.inf) > 9.0]:  # one vehicle per 9 m slot
             kind = _weighted(rng, sty.parked_mix)
