@@ -106,3 +106,30 @@ def test_mesh_is_cached_in_the_output_folder(scene, tmp_path) -> None:
     b = pseudo_label_scene(sc, oracle(), cfg(occlusion="mesh", counts={"car": 2}), cache_dir=tmp_path)
     assert (tmp_path / "mesh_vertices.npy").stat().st_mtime_ns == stamp
     assert np.array_equal(a.scores, b.scores)
+
+
+def test_culling_by_cells_changes_nothing(scene) -> None:
+    sc, _ = scene
+    on = pseudo_label_scene(sc, oracle(), cfg(cull_cell=2.0, counts={"car": 3, "conic": 2, "top": 1}))
+    off = pseudo_label_scene(sc, oracle(), cfg(cull_cell=0.0, counts={"car": 3, "conic": 2, "top": 1}))
+    assert np.array_equal(on.votes, off.votes) and np.array_equal(on.scores, off.scores)
+    assert on.seen.sum() > 0
+
+
+def test_frustum_cells_keep_every_visible_point(scene) -> None:
+    import torch
+
+    from pc2d.fusion.backproject import visible_points
+    from pc2d.fusion.cull import CellIndex
+    from pc2d.fusion.pseudo_label import inference_views
+
+    sc, _ = scene
+    pts = torch.from_numpy(np.array(sc.points))
+    cells = CellIndex(pts, 1.0)
+    for _, cam in inference_views(sc, cfg()):
+        P = torch.as_tensor(cam.projection_matrix(), dtype=torch.float32)
+        full, _ = visible_points(pts, P, cam.width, cam.height, None, 1.0, 30.0, 0.5)
+        sub, index = cells.select(cam, 1.0, 30.0)
+        part, _ = visible_points(sub, P, cam.width, cam.height, None, 1.0, 30.0, 0.5)
+        assert torch.equal(torch.sort(index[part]).values, full)
+        assert len(sub) < len(pts)

@@ -2,7 +2,8 @@
 
 Per batch of views: one z-buffer render per view (shared by every member: the geometry is the same, only the
 modality colours differ), one model forward per member, then per view the depth crop + occlusion test and the
-accumulation of the weighted ensemble scores and of each member's hard vote.
+accumulation of the weighted ensemble scores and of each member's hard vote. Rendering and back-projection
+only read the points of the spatial cells that intersect the view's frustum (``pc2d.fusion.cull``).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from torch import Tensor
 
 from pc2d.fusion.backproject import fill_depth_holes, visible_points
 from pc2d.fusion.config import FusionConfig
+from pc2d.fusion.cull import CellIndex
 from pc2d.fusion.predictors import member_predictor
 from pc2d.fusion.voting import Accumulator, FusionResult, finalize
 
@@ -100,19 +102,22 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
     members = [(member_predictor(m, scene, rcfg, device), float(m.weight)) for m in ensemble.members]
     with timer.phase("occlusion"):
         depth_of = depth_source(cfg, scene, cache_dir)
+    with timer.phase("render"):
+        cells = CellIndex(points, cfg.cull_cell) if cfg.cull_cell > 0 else None
     acc = Accumulator(len(points), num_classes_of(ensemble, cfg), device)
     bar = _progress(len(views), scene.name, progress)
     for start in range(0, len(views), cfg.batch_size):
         cams = [c for _, c in views[start:start + cfg.batch_size]]
         with timer.phase("render"):
-            renders = [render(points, c, rcfg.image_point_size, rcfg.near, rcfg.far) for c in cams]
+            renders = [_render(render, points, cells, c, rcfg) for c in cams]
         with timer.phase("model"):
             probs = [(predict(renders, cams), w) for predict, w in members]
         for b, (cam, r) in enumerate(zip(cams, renders)):
             with timer.phase("occlusion"):
                 depth = depth_of(cam, r)
             with timer.phase("backproject"):
-                _accumulate_view(acc, points, cam, depth, [(p[b], w) for p, w in probs], cfg)
+                view_points, scene_index = _candidates(points, cells, cam, cfg.near, cfg.far, 1.0)
+                _accumulate_view(acc, view_points, scene_index, cam, depth, [(p[b], w) for p, w in probs], cfg)
         bar.update(len(cams))
     bar.close()
     with timer.phase("finalize"):
@@ -123,11 +128,32 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
     return result
 
 
-def _accumulate_view(acc: Accumulator, points: Tensor, camera: Any, depth: Tensor | None,
-                     member_probs: list[tuple[Tensor, float]], cfg: FusionConfig) -> None:
+def _candidates(points: Tensor, cells: CellIndex | None, camera: Any, near: float, far: float,
+                margin_px: float) -> tuple[Tensor, Tensor | None]:
+    """The points a view may touch and their scene indices (None: all points, in scene order)."""
+    if cells is None:
+        return points, None
+    return cells.select(camera, near, far, margin_px)
+
+
+def _render(render: Callable, points: Tensor, cells: CellIndex | None, camera: Any, rcfg: Any) -> Any:
+    """Render a view from its culled candidates, with the render's point indices mapped back to the scene."""
+    margin = (rcfg.image_point_size - 1) / 2 + 1.0
+    view_points, scene_index = _candidates(points, cells, camera, rcfg.near, rcfg.far, margin)
+    r = render(view_points, camera, rcfg.image_point_size, rcfg.near, rcfg.far)
+    if scene_index is None or scene_index.numel() == 0:
+        return r  # not culled, or nothing in view (every index is already -1)
+    index = torch.where(r.index >= 0, scene_index[r.index.clamp(min=0)], r.index)
+    return type(r)(index=index, depth=r.depth)
+
+
+def _accumulate_view(acc: Accumulator, points: Tensor, scene_index: Tensor | None, camera: Any,
+                     depth: Tensor | None, member_probs: list[tuple[Tensor, float]], cfg: FusionConfig) -> None:
     """Back-project one view's member scores (C, H, W each) onto the points it sees."""
     P = torch.as_tensor(camera.projection_matrix(), dtype=torch.float32, device=points.device)
     pidx, pix = visible_points(points, P, camera.width, camera.height, depth, cfg.near, cfg.far, cfg.delta)
+    if scene_index is not None:
+        pidx = scene_index.index_select(0, pidx)
     C = member_probs[0][0].shape[0]
     flat = [p.reshape(C, -1) for p, _ in member_probs]
     combined = sum(w * f for f, (_, w) in zip(flat, member_probs)).T.contiguous()
