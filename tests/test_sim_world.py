@@ -1,0 +1,59 @@
+"""The procedural world: primitives, the centre line, the street layout, its style knobs."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pc2d.sim.classes import ID
+from pc2d.sim.config import StyleConfig, load_sim_config
+from pc2d.sim.meshes import blob, box, concat, cylinder, pose
+from pc2d.sim.world import build_world, make_path
+
+
+def test_primitives_are_closed_and_sized() -> None:
+    b = box((1.0, 2.0, 3.0), (2.0, 4.0, 6.0), ID["car"], instance=7)
+    assert b.num_triangles == 12 and np.all(b.instance == 7) and np.all(b.cls == ID["car"])
+    np.testing.assert_allclose(b.vertices.min(0), [0, 0, 0])
+    np.testing.assert_allclose(b.vertices.max(0), [2, 4, 6])
+    edges = np.sort(np.concatenate([b.triangles[:, [0, 1]], b.triangles[:, [1, 2]], b.triangles[:, [2, 0]]]), 1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    assert np.all(counts == 2)  # every edge shared by two triangles: watertight
+    s = blob((0, 0, 0), (1, 1, 1), ID["vegetation"])
+    assert s.num_triangles == 80
+    np.testing.assert_allclose(np.linalg.norm(s.vertices, axis=1), 1.0)
+    c = cylinder((0, 0, 0), 0.5, 2.0, ID["pole"], segments=8)
+    assert c.num_triangles == 2 * 8 + 2 * 6 and np.isclose(c.vertices[:, 2].max(), 2.0)
+    m = concat([b, c])
+    assert m.num_triangles == 40 and m.triangles.max() == len(m.vertices) - 1
+    moved = b.transform(pose(10.0, 0.0, 0.0, yaw=np.pi / 2))
+    np.testing.assert_allclose(moved.vertices.min(0), [6, 0, 0], atol=1e-12)
+
+
+def test_centre_line_is_continuous_with_curves_and_hills() -> None:
+    style = StyleConfig(curve_prob=0.5, hill_amplitude=1.0)
+    path = make_path(400.0, style, np.random.default_rng(1))
+    step = np.linalg.norm(np.diff(path.xy, axis=0), axis=1)
+    np.testing.assert_allclose(step, 1.0, atol=1e-9)
+    assert (~path.straight).any() and path.straight.any()
+    assert path.z[0] == 0 and np.abs(np.diff(path.z)).max() < 0.05  # gentle slopes (< 5 %)
+    T = path.place(100.0, 2.0, yaw=np.pi / 2)
+    left = np.array([-np.sin(path.heading[100]), np.cos(path.heading[100])])
+    np.testing.assert_allclose(T[:2, 3], path.xy[100] + 2 * left, atol=1e-9)
+    np.testing.assert_allclose(T[:2, 0] / np.linalg.norm(T[:2, 0]), left, atol=0.01)  # x axis turned to the left
+
+
+def test_street_layout_has_every_kind_of_thing_and_styles_differ() -> None:
+    sk = load_sim_config("semantickitti", None).style
+    ns = load_sim_config("nuscenes", None).style
+    worlds = {name: build_world(style, np.random.default_rng(5), duration=8.0) for name, style in
+              (("sk", sk), ("ns", ns))}
+    for w in worlds.values():
+        present = set(np.unique(w.static.cls).tolist()) | {c for m in w.movers for c in np.unique(m.mesh.cls).tolist()}
+        for name in ("road", "lane_marking", "sidewalk", "curb", "building", "pole", "traffic_sign", "car"):
+            assert ID[name] in present, name
+        assert w.movers and all(np.unique(m.mesh.instance).size == 1 for m in w.movers)
+    assert 2 * worlds["ns"].street.half > 2 * worlds["sk"].street.half
+    building_tris = {k: (w.static.cls == ID["building"]).sum() / w.path.length for k, w in worlds.items()}
+    veg_tris = {k: (w.static.cls == ID["vegetation"]).sum() / w.path.length for k, w in worlds.items()}
+    assert veg_tris["sk"] > veg_tris["ns"]
+    assert building_tris["ns"] > 0 and building_tris["sk"] > 0
