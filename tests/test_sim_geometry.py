@@ -9,7 +9,7 @@ from pc2d.datasets import semantickitti
 from pc2d.sim.classes import ID
 from pc2d.sim.config import load_sim_config
 from pc2d.sim.meshes import quad
-from pc2d.sim.sensors import Caster, beam_directions, lidar_scan
+from pc2d.sim.sensors import Caster, beam_directions, beam_gains, lidar_scan
 from pc2d.sim.simulate import frames, lidar_mount, sequence_world
 
 
@@ -17,7 +17,8 @@ def _distance(mesh, points: np.ndarray) -> np.ndarray:
     import open3d as o3d
 
     scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)), o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
+    scene.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)),
+                        o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
     return scene.compute_distance(o3d.core.Tensor(points.astype(np.float32))).numpy()
 
 
@@ -134,6 +135,10 @@ def test_lidar_on_a_flat_ground_hits_every_downward_beam_at_the_mount_height() -
     dirs, ring = beam_directions(cfg)
     assert dirs.shape == (cfg.beams * cfg.azimuth_steps, 3) and ring.max() == cfg.beams - 1
     assert set(np.unique(scan.ring).tolist()) == set(np.flatnonzero(elev < 0)[reach <= cfg.max_range].tolist())
+    hdl64 = load_sim_config("semantickitti", None).lidar
+    gains = beam_gains(hdl64)  # uncalibrated lasers: fixed per-beam gains of the sensor model
+    assert np.array_equal(gains, beam_gains(hdl64)) and gains.std() > 0.03
+    assert np.all(np.abs(gains - 1) <= hdl64.beam_gain_spread) and np.all(beam_gains(cfg) == 1)
 
 
 def test_frames_follow_the_ego_at_the_configured_rate() -> None:

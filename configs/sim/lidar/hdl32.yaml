@@ -19,3 +19,4 @@ intensity_gamma: 1.6
 incidence_exp: 1.2
 range_falloff: 30.0
 intensity_noise: 0.02
+beam_gain_spread: 0.08

@@ -19,3 +19,4 @@ intensity_gamma: 0.8
 incidence_exp: 0.6
 range_falloff: 90.0
 intensity_noise: 0.03
+beam_gain_spread: 0.15

@@ -18,3 +18,4 @@ intensity_gamma: 1.0
 incidence_exp: 1.0
 range_falloff: 200.0
 intensity_noise: 0.0
+beam_gain_spread: 0.0

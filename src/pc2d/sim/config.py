@@ -41,6 +41,7 @@ class LidarConfig:
     incidence_exp: float = 0.6  # ... * cos(incidence) ** incidence_exp
     range_falloff: float = 80.0  # ... / (1 + (range / range_falloff) ** 2)
     intensity_noise: float = 0.03  # std of additive intensity noise (before scaling)
+    beam_gain_spread: float = 0.0  # per-beam intensity gains in 1 +- spread (uncalibrated lasers: striping)
 
 
 @dataclass

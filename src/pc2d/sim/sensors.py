@@ -90,6 +90,12 @@ def beam_directions(cfg: LidarConfig) -> tuple[np.ndarray, np.ndarray]:
     return dirs, ring
 
 
+def beam_gains(cfg: LidarConfig) -> np.ndarray:
+    """Fixed per-beam intensity gains of a sensor model (the same for every scan and every seed)."""
+    u = np.random.default_rng(list(cfg.model.encode())).uniform(-1, 1, cfg.beams)
+    return 1 + cfg.beam_gain_spread * u
+
+
 @dataclass
 class LidarScan:
     """One scan in the sensor frame, with per-point ground truth from the world."""
@@ -119,7 +125,7 @@ def lidar_scan(caster: Caster, dynamic: Mesh, world_from_sensor: np.ndarray, cfg
     i_noise = rng.standard_normal(len(dirs), dtype=np.float32) * cfg.intensity_noise
     keep = np.isfinite(h.t) & (h.t >= cfg.min_range) & (h.t <= cfg.max_range) & (u >= p_drop)
     t = h.t[keep] + noise[keep]
-    value = (h.reflectivity[keep] ** cfg.intensity_gamma * cos[keep] ** cfg.incidence_exp
+    value = (beam_gains(cfg)[ring[keep]] * h.reflectivity[keep] ** cfg.intensity_gamma * cos[keep] ** cfg.incidence_exp
              / (1 + (h.t[keep] / cfg.range_falloff) ** 2) + i_noise[keep])
     intensity = np.clip(value, 0, 1) * cfg.intensity_scale
     if cfg.intensity_scale > 1:
