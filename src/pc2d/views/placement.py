@@ -31,10 +31,6 @@ FAMILIES = ("car", "conic", "top", "bottom")
 UP = np.array([0.0, 0.0, 1.0])
 
 
-def _counts(car: int, conic: int, top: int, bottom: int) -> dict[str, int]:
-    return {"car": car, "conic": conic, "top": top, "bottom": bottom}
-
-
 @dataclass
 class PlacementConfig:
     """Camera intrinsics, views per family and every random range of the four families (metres, degrees)."""
@@ -43,7 +39,7 @@ class PlacementConfig:
     height: int = DEFAULT_HEIGHT
     hfov_deg: float = DEFAULT_HFOV_DEG
     # views per scene and family (authors' generation config: train 80/20/20/80 car/top/bottom/conic)
-    counts: dict[str, int] = field(default_factory=lambda: _counts(80, 80, 20, 20))
+    counts: dict[str, int] = field(default_factory=lambda: {"car": 80, "conic": 80, "top": 20, "bottom": 20})
     heading_axis: str = "auto"  # auto | x | y
     sensor_height: float = 1.73  # sensor above the ground (SemanticKITTI 1.73 m, nuScenes 1.84 m)
     # car
@@ -51,7 +47,7 @@ class PlacementConfig:
     car_yaw_deg: float = 30.0  # uniform in [-yaw, yaw] around the heading
     car_pitch_deg: tuple[float, float] = (-12.0, -4.0)  # look slightly down (negative = down)
     car_offset: float = 1.0  # uniform in a horizontal disc of this radius
-    # conic: camera on the base circle of a cone with apex at the sensor, opening upward
+    # conic: camera on the base circle of a downward-pointing cone (apex at the sensor, base above it)
     conic_height: tuple[float, float] = (6.0, 14.0)  # base circle above the sensor
     conic_half_angle_deg: tuple[float, float] = (30.0, 55.0)  # from the vertical
     # top / bottom
