@@ -24,10 +24,12 @@ pc2d_preset: demo
 pc2d:
   length: 100000
   views: {width: 256, height: 128, hfov_deg: 60.0}
-  voxel_size: 0.05
-pretrain: {iterations: 250, batch_size: 8, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: false}
-baseline_train: {iterations: 250, batch_size: 8, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: false}
-finetune: {iterations: 250, batch_size: 8, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: true}
+  voxel_size: 0.1  # render one point per 10 cm voxel: views stay dense, rendering 4x cheaper
+# Measured per iteration on this CPU (batch 4, 256x128): about 1 s with rendering (pre-training), 0.7 s on
+# camera crops; the three runs take about 10 of the 15 minutes.
+pretrain: {iterations: 200, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: false}
+baseline_train: {iterations: 250, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: false}
+finetune: {iterations: 250, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: true}
 fusion_preset: demo
 baseline:
   fusion: {counts: {car: 60, conic: 0, top: 0, bottom: 0}}  # the earlier method: car views only

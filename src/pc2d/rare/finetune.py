@@ -65,13 +65,19 @@ def with_num_classes(model: Segmenter2D, num_classes: int) -> Segmenter2D:
 
 
 def _param_groups(model: Segmenter2D, cfg: FinetuneConfig) -> list[dict[str, Any]]:
+    """Trainable parameters only, in backbone / rest x decay / no-decay groups (the models2d recipe: no weight
+    decay on norms, biases, position tables and queries)."""
+    from pc2d.models2d.train import NO_DECAY_KEYS
+
     backbone = {id(p) for p in model.backbone().parameters()}
-    trainable = [p for p in model.parameters() if p.requires_grad]
-    groups = [
-        {"params": [p for p in trainable if id(p) in backbone], "lr": cfg.lr * cfg.backbone_lr_mult},
-        {"params": [p for p in trainable if id(p) not in backbone], "lr": cfg.lr},
-    ]
-    return [g for g in groups if g["params"]]
+    groups: dict[tuple[bool, bool], list[nn.Parameter]] = {}
+    for name, p in model.named_parameters():
+        if p.requires_grad:
+            no_decay = p.ndim <= 1 or any(key in name for key in NO_DECAY_KEYS)
+            groups.setdefault((id(p) in backbone, no_decay), []).append(p)
+    return [{"params": ps, "lr": cfg.lr * (cfg.backbone_lr_mult if in_backbone else 1.0),
+             "weight_decay": 0.0 if no_decay else cfg.weight_decay}
+            for (in_backbone, no_decay), ps in sorted(groups.items())]
 
 
 def train_model(model: Segmenter2D, dataset: Dataset, cfg: FinetuneConfig, device: str = "cpu",
