@@ -9,7 +9,7 @@ model:
   stem_kernel: 3
   bn_momentum: 0.1
 epochs: 3
-finetune_iterations: 60
+finetune_iterations: 40
 batch_size: 2
 lr: 0.004
 warmup_iterations: 20

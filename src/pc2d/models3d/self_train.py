@@ -25,7 +25,7 @@ from pc2d.models3d.checkpoint import load_checkpoint
 from pc2d.models3d.config import SelfTrainConfig, Train3DConfig, validate
 from pc2d.models3d.data import ScanSource
 from pc2d.models3d.predict import scan_confidence
-from pc2d.models3d.train import resolve_device, train_3d
+from pc2d.models3d.train import resolve_device, torch_threads, train_3d
 
 
 def class_thresholds(conf: np.ndarray, ids: np.ndarray, num_classes: int, cfg: SelfTrainConfig) -> np.ndarray:
@@ -84,5 +84,6 @@ def self_train(cfg: Train3DConfig, resume: bool = False, progress: bool = True) 
     validate(cfg)
     if not cfg.init or not cfg.out:
         raise ConfigError("self-training needs the source model (--init) and an output folder (--out)")
-    pseudo = make_self_labels(cfg)
+    with torch_threads(cfg.threads):
+        pseudo = make_self_labels(cfg)
     return train_3d(replace(cfg, data=replace(cfg.data, labels=str(pseudo))), resume=resume, progress=progress)

@@ -10,9 +10,11 @@ weights), ``train_log.jsonl`` (one line per log step), ``tb/`` (TensorBoard).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -139,8 +141,25 @@ def _sync_buffers(model: nn.Module, world: int) -> None:
             torch.distributed.broadcast(b, 0)
 
 
+@contextlib.contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """Run with ``n`` torch CPU threads (0: unchanged), restoring the caller's setting afterwards."""
+    before = torch.get_num_threads()
+    if n > 0:
+        torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def train_3d(cfg: Train3DConfig, resume: bool = False, progress: bool = True) -> Path:
     """Train (or fine-tune) a MinkUNet; returns the checkpoint written last (``model.pt`` when finished)."""
+    with torch_threads(cfg.threads):
+        return _train(cfg, resume, progress)
+
+
+def _train(cfg: Train3DConfig, resume: bool, progress: bool) -> Path:
     from tqdm import tqdm
 
     validate(cfg)
@@ -160,8 +179,6 @@ def train_3d(cfg: Train3DConfig, resume: bool = False, progress: bool = True) ->
     if run.last.exists() and not resume and rank == 0:
         raise ConfigError(f"{run.last} exists: pass --resume to continue that run, or choose another --out")
 
-    if cfg.threads > 0:
-        torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     model = init_model(cfg, source.num_classes)
     model.bk.prepare(device)
