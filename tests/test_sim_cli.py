@@ -25,8 +25,8 @@ def _simulate(*args: str):
 
 @pytest.mark.parametrize("fmt", ["semantickitti", "nuscenes"])
 def test_same_seed_and_options_give_byte_identical_files(tmp_path, fmt) -> None:
-    opts = ["--format", fmt, "--scans", "11" if fmt == "nuscenes" else "3", "--sequences", "1", "lidar.azimuth_steps=128",
-            "camera.scale=0.1"]
+    scans = "11" if fmt == "nuscenes" else "3"
+    opts = ["--format", fmt, "--scans", scans, "--sequences", "1", "lidar.azimuth_steps=128", "camera.scale=0.1"]
     for name, seed in (("a", "3"), ("b", "3"), ("c", "4")):
         _simulate("--out", str(tmp_path / name), "--seed", seed, *opts)
     a, b, c = (_hashes(tmp_path / n) for n in "abc")

@@ -20,7 +20,8 @@ def test_world_classes_map_to_raw_ids_of_every_format() -> None:
         for moving in (0, 1):
             assert set(raw_ids(fmt, every, np.full(len(every), moving)).tolist()) <= known
     car, person, sign = ID["car"], ID["pedestrian"], ID["traffic_sign"]
-    assert raw_ids("semantickitti", np.array([car, car, person, sign]), np.array([0, 1, 1, 0])).tolist() == [10, 252, 254, 81]
+    sk = raw_ids("semantickitti", np.array([car, car, person, sign]), np.array([0, 1, 1, 0]))
+    assert sk.tolist() == [10, 252, 254, 81]
     assert raw_ids("nuscenes", np.array([car, person, ID["bus"], ID["lane_marking"]])).tolist() == [17, 2, 16, 24]
     assert raw_ids("synlidar", np.array([car, ID["trunk"], sign, ID["pole"]])).tolist() == [1, 21, 23, 24]
 
