@@ -13,7 +13,7 @@ import numpy as np
 from pc2d.sim.config import LidarConfig
 from pc2d.sim.meshes import Mesh
 
-_SUN = np.array([0.35, 0.25, 0.9]) / np.linalg.norm([0.35, 0.25, 0.9])
+_SUN = np.array([0.35, 0.25, 0.9]) / np.linalg.norm([0.35, 0.25, 0.9])  # default direction toward the sun
 _SKY_LOW, _SKY_HIGH = np.array([205.0, 220.0, 235.0]), np.array([110.0, 150.0, 215.0])
 
 
@@ -144,8 +144,9 @@ class CameraImage:
 
 
 def render_camera(caster: Caster, dynamic: Mesh, K: np.ndarray, cam_from_world: np.ndarray, width: int, height: int,
-                  rng: np.random.Generator, noise: float = 3.0) -> CameraImage:
-    """Ray cast one ray per pixel centre (OpenCV pinhole, pixel (u, v) at integer coordinates) and shade it."""
+                  rng: np.random.Generator, noise: float = 3.0, sun: np.ndarray = _SUN) -> CameraImage:
+    """Ray cast one ray per pixel centre (OpenCV pinhole, pixel (u, v) at integer coordinates) and shade it
+    with a sun (unit vector toward it), an ambient term, distance fog and a sky gradient."""
     u, v = np.meshgrid(np.arange(width), np.arange(height))
     d_cam = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u, float)], -1).reshape(-1, 3)
     d_cam /= np.linalg.norm(d_cam, axis=1, keepdims=True)
@@ -153,7 +154,7 @@ def render_camera(caster: Caster, dynamic: Mesh, K: np.ndarray, cam_from_world: 
     dirs = d_cam @ world_from_cam[:3, :3].T
     h = caster.cast(world_from_cam[:3, 3], dirs, dynamic)
     hit = np.isfinite(h.t)
-    light = 0.45 + 0.55 * np.clip(h.normal @ _SUN, 0, 1)
+    light = 0.45 + 0.55 * np.clip(h.normal @ sun, 0, 1)
     fog = 1 - np.exp(-np.where(hit, h.t, 0) / 400.0)
     sky = _SKY_LOW + (_SKY_HIGH - _SKY_LOW) * np.clip(dirs[:, 2:3] * 3, 0, 1)
     colour = h.colour * light[:, None] * (1 - fog[:, None]) + sky * fog[:, None]

@@ -115,7 +115,8 @@ def frames(cfg: SimConfig, index: int, world: World | None = None) -> Iterator[F
         scan = lidar_scan(caster, dynamic, lidar, cfg.lidar, rng, beams)
         image = None
         if cfg.camera.enabled and i % max(cfg.camera.every, 1) == 0:
-            image = render_camera(caster, dynamic, K, np.linalg.inv(vehicle @ cam_mount), w, h, rng, cfg.camera.noise)
+            image = render_camera(caster, dynamic, K, np.linalg.inv(vehicle @ cam_mount), w, h, rng, cfg.camera.noise,
+                                  world.sun)
         yield Frame(i, t, vehicle, lidar, scan, image)
 
 

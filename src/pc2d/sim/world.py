@@ -128,6 +128,7 @@ class World:
     ego_speed: float
     ego_d: float
     intersections: list[float] = field(default_factory=list)
+    sun: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))  # unit vector toward the sun
 
     def ego_pose(self, t: float) -> np.ndarray:
         """Vehicle pose (ground below the vehicle origin, x forward) at time ``t``; gentle lane keeping sway."""
@@ -464,7 +465,9 @@ def build_world(style: StyleConfig, rng: np.random.Generator, duration: float, m
     _furniture(b, cross, blocked)
     ego_lane = float(street.lane_centres()[0])
     _traffic(b, margin, ego_speed, ego_lane)
-    return World(path, street, concat(b.parts), b.movers, margin, ego_speed, ego_lane, cross)
+    azimuth, elevation = rng.uniform(0, 2 * np.pi), rng.uniform(np.deg2rad(20), np.deg2rad(70))
+    sun = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)])
+    return World(path, street, concat(b.parts), b.movers, margin, ego_speed, ego_lane, cross, sun)
 
 
 def _intersections(path: Path, style: StyleConfig, rng: np.random.Generator, margin: float) -> list[float]:
