@@ -1,8 +1,11 @@
 # Rare classes, the CPU demo (at most 15 minutes on 2 cores): a nuScenes-format source (2 scenes) for PC2D
 # pre-training, a SemanticKITTI-format camera world (160 images + masks, the stand-in for Mapillary Vistas)
-# and one 60-scan SemanticKITTI-format target scene scored on traffic signs. 256x128 views, SegFormer-b0.
+# and one 60-scan SemanticKITTI-format target scene scored on traffic signs. 256x128 views; a half-width
+# SegFormer-b0 (0.9M parameters, 2.5x faster per step than b0 on this CPU) so that each run gets 300 steps.
 seed: 0
-model: {name: segformer-b0}
+model:
+  name: segformer-b0
+  arch: {hidden_sizes: [16, 32, 80, 128], num_attention_heads: [1, 2, 5, 8], decoder_hidden_size: 128}
 source:
   format: nuscenes
   preset: demo
@@ -25,11 +28,9 @@ pc2d:
   length: 100000
   views: {width: 256, height: 128, hfov_deg: 60.0}
   voxel_size: 0.1  # render one point per 10 cm voxel: views stay dense, rendering 4x cheaper
-# Measured per iteration on this CPU (batch 4, 256x128): about 1 s with rendering (pre-training), 0.7 s on
-# camera crops; the three runs take about 10 of the 15 minutes.
-pretrain: {iterations: 200, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: false}
-baseline_train: {iterations: 250, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: false}
-finetune: {iterations: 250, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: true}
+pretrain: {iterations: 300, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: false}
+baseline_train: {iterations: 300, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: false}
+finetune: {iterations: 300, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: true}
 fusion_preset: demo
 baseline:
   fusion: {counts: {car: 60, conic: 0, top: 0, bottom: 0}}  # the earlier method: car views only
