@@ -21,6 +21,7 @@ from pc2d.models3d.data import ScanSource
 from pc2d.models3d.predict import predict_dataset, predict_scan
 from pc2d.models3d.self_train import class_thresholds, select, self_train
 from pc2d.models3d.train import init_model, train_3d
+from pc2d.models3d.voxelize import voxelize
 
 # raw SemanticKITTI ids -> common10: road 40 -> 7, sidewalk 48 -> 8, terrain 72 -> 9, car 10 -> 1, vegetation 70 -> 10
 CLASSES = (1, 7, 8, 9, 10)
@@ -95,6 +96,19 @@ def test_small_model_learns_the_training_scans(source_run) -> None:
     assert scores["miou"] > 0.8, scores["iou"]
     assert all(scores["iou"][c] > 0.5 for c in CLASSES), scores["iou"]
     assert (Path(cfg.out) / "tb").is_dir() and (Path(cfg.out) / "train_log.jsonl").exists()
+
+
+def test_predictions_follow_the_original_point_order(source_run) -> None:
+    cfg, ckpt = source_run
+    model, _ = load_checkpoint(ckpt)
+    pts = ScanSource(cfg.data, require_labels=True).points(0)
+    perm = np.random.default_rng(0).permutation(len(pts))
+    base = predict_scan(model, pts, cfg)
+    assert np.array_equal(predict_scan(model, pts[perm], cfg), base[perm])
+    _, inverse = voxelize(pts[:, :3], cfg.data.voxel_size)  # points of one voxel share its label
+    first = np.full(inverse.max() + 1, -1)
+    first[inverse[::-1]] = base[::-1]
+    assert np.array_equal(first[inverse], base) and len(np.unique(inverse)) < len(pts)
 
 
 def test_predict_writes_native_raw_ids_one_per_point(source_run, toy, tmp_path) -> None:

@@ -102,7 +102,7 @@ def _single_threaded_on_cpu(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 @functools.cache
 def apply_cpu_fixes() -> None:
-    """Patch spconv's CPU defects in place (idempotent, also guarded by the cache); call before running a spconv model on CPU."""
+    """Patch spconv's CPU defects in place (idempotent); call before running a spconv model on CPU."""
     import spconv.pytorch.cppcore as cppcore
     import spconv.pytorch.hash as sphash
     import spconv.pytorch.ops as ops

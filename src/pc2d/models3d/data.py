@@ -1,7 +1,8 @@
 """Single scans of SemanticKITTI / SynLiDAR / nuScenes with the taxonomy applied, and the training batches.
 
 Labels come from the ground truth (``labels="gt"``) or from a pseudo-label tree in the dataset's native layout
-(``labels=<root>``: ``<root>/sequences/XX/predictions/NNNNNN.label`` or ``<root>/lidarseg/<split>/<token>_lidarseg.bin``),
+(``labels=<root>``: ``<root>/sequences/XX/predictions/NNNNNN.label`` or
+``<root>/lidarseg/<split>/<token>_lidarseg.bin``),
 as ``pc2d pseudo-label`` and ``pc2d predict`` write them.
 """
 

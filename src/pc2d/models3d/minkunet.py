@@ -52,7 +52,8 @@ class MinkUNet(nn.Module):
         enc_c, dec_c = width, channels[-1]
         for s in range(4):
             key = f"spconv{s + 1}"
-            self.down.append(bk.sequential(bk.down(enc_c, channels[s], key), _norm(channels[s], bn), nn.ReLU(inplace=True)))
+            self.down.append(bk.sequential(bk.down(enc_c, channels[s], key), _norm(channels[s], bn),
+                                           nn.ReLU(inplace=True)))
             self.enc.append(nn.Sequential(*(BasicBlock(bk, channels[s], channels[s], f"subm{s + 1}", bn)
                                             for _ in range(layers[s]))))
             # decoder stage s (run in reverse order) goes from the level below back to encoder level s
