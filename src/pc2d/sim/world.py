@@ -426,7 +426,7 @@ def _traffic(b: _Builder, ego_s0: float, ego_speed: float, ego_lane: float) -> N
     for _ in range(rng.poisson(sty.moving_per_100m * L / 100)):
         kind = _weighted(rng, sty.moving_mix)
         d = rng.choice(lanes)
-        forward = d < 0
+        forward = d <= 0  # right-hand traffic; a single or middle lane (d = 0) goes with the ego
         if kind == "bicyclist":
             d, speed = (-1 if forward else 1) * (st.half - 0.6), rng.uniform(3, 6)
         else:
