@@ -25,7 +25,7 @@ def _distance(mesh, points: np.ndarray) -> np.ndarray:
 def _registered(root, fmt: str, scans: list[int]):
     """World-frame points, raw labels and instance ids of some scans, registered with the written poses."""
     cfg = load_sim_config(fmt, "tiny")
-    world = sequence_world(cfg, 0)
+    world = sequence_world(cfg, cfg.sequences[0])
     seq = semantickitti.Sequence(root, "00", lidar_frame_poses=fmt == "synlidar")
     first = world.ego_pose(0.0) @ lidar_mount(cfg)  # world <- LiDAR of scan 0 (the sequence frame)
     out = []
@@ -54,7 +54,7 @@ def test_nuscenes_pose_chain_registers_sweeps_on_the_world_surface(ns_tiny) -> N
     from pc2d.datasets.nuscenes import NuScenesReader
 
     cfg = load_sim_config("nuscenes", "tiny")
-    world = sequence_world(cfg, 0)
+    world = sequence_world(cfg, cfg.sequences[0])
     reader = NuScenesReader(ns_tiny)
     sweeps = reader.sweeps("scene-0061")
     for k in (0, 15):  # a key frame and a sweep: sensor -> ego -> global with the devkit's records
@@ -143,8 +143,8 @@ def test_lidar_on_a_flat_ground_hits_every_downward_beam_at_the_mount_height() -
 
 def test_frames_follow_the_ego_at_the_configured_rate() -> None:
     cfg = load_sim_config("nuscenes", "tiny", ["num_scans=3", "camera.enabled=false"])
-    world = sequence_world(cfg, 0)
-    fr = list(frames(cfg, 0, world))
+    world = sequence_world(cfg, cfg.sequences[0])
+    fr = list(frames(cfg, cfg.sequences[0], world))
     step = np.linalg.norm(fr[1].vehicle[:3, 3] - fr[0].vehicle[:3, 3])
     np.testing.assert_allclose(step, world.ego_speed / cfg.lidar.rate_hz, rtol=0.05)
     mount = np.linalg.inv(fr[0].vehicle) @ fr[0].lidar

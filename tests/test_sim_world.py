@@ -57,3 +57,15 @@ def test_street_layout_has_every_kind_of_thing_and_styles_differ() -> None:
     veg_tris = {k: (w.static.cls == ID["vegetation"]).sum() / w.path.length for k, w in worlds.items()}
     assert veg_tris["sk"] > veg_tris["ns"]
     assert building_tris["ns"] > 0 and building_tris["sk"] > 0
+
+
+def test_each_sequence_name_has_its_own_world() -> None:
+    from pc2d.sim.simulate import sequence_world
+
+    cfg = load_sim_config("semantickitti", "tiny", ["num_scans=2"])
+    alone = sequence_world(cfg, "08").static
+    cfg.sequences = ["00", "01", "08"]
+    again = sequence_world(cfg, "08").static
+    other = sequence_world(cfg, "00").static
+    assert np.array_equal(alone.vertices, again.vertices) and np.array_equal(alone.cls, again.cls)
+    assert alone.vertices.shape != other.vertices.shape or not np.array_equal(alone.vertices, other.vertices)

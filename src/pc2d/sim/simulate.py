@@ -1,7 +1,8 @@
 """Drive the ego through one procedural world per sequence, scan it, photograph it, write the native format.
 
 ``simulate(cfg, out)`` writes a SemanticKITTI, nuScenes or SynLiDAR dataset root. Each sequence (scene) is its
-own street, generated from ``(seed, sequence index)`` alone, so the same config writes byte-identical files and
+own street, generated from ``(seed, sequence name)`` alone (sequence "08" is the same street whether it is
+simulated alone or beside "00"), so the same config writes byte-identical files and
 a re-run skips the sequences already written (SemanticKITTI/SynLiDAR: one atomic folder per sequence; nuScenes:
 the whole table set, complete once ``lidarseg.json`` exists).
 
@@ -92,16 +93,21 @@ def camera_mount(cfg: SimConfig) -> np.ndarray:
     return lidar_mount(cfg) @ np.linalg.inv(cam2_from_cam0 @ velo_to_cam(cfg))
 
 
-def sequence_world(cfg: SimConfig, index: int) -> World:
-    """The world of sequence ``index``: a function of (seed, index) and the style only."""
+def _seed(cfg: SimConfig, name: str, *more: int) -> list[int]:
+    """Random seed of sequence ``name``: its own world whatever the other sequences of the run are."""
+    return [cfg.seed, *name.encode(), *more]
+
+
+def sequence_world(cfg: SimConfig, name: str) -> World:
+    """The world of sequence ``name``: a function of (seed, name), the style and the duration only."""
     duration = cfg.num_scans / cfg.lidar.rate_hz
-    return build_world(cfg.style, np.random.default_rng([cfg.seed, index]), duration,
+    return build_world(cfg.style, np.random.default_rng(_seed(cfg, name)), duration,
                        margin=min(cfg.lidar.max_range, 90.0))
 
 
-def frames(cfg: SimConfig, index: int, world: World | None = None) -> Iterator[Frame]:
-    """The scans (and camera images) of sequence ``index``, one after the other."""
-    world = world or sequence_world(cfg, index)
+def frames(cfg: SimConfig, name: str, world: World | None = None) -> Iterator[Frame]:
+    """The scans (and camera images) of sequence ``name``, one after the other."""
+    world = world or sequence_world(cfg, name)
     caster = Caster(world.static)
     mount, cam_mount = lidar_mount(cfg), camera_mount(cfg)
     K, w, h = intrinsics(cfg)
@@ -110,7 +116,7 @@ def frames(cfg: SimConfig, index: int, world: World | None = None) -> Iterator[F
         t = i / cfg.lidar.rate_hz
         vehicle = world.ego_pose(t)
         lidar = vehicle @ mount
-        rng = np.random.default_rng([cfg.seed, index, i])
+        rng = np.random.default_rng(_seed(cfg, name, 1_000_000 + i))
         dynamic = world.dynamic(t, lidar[:3, 3], cfg.lidar.max_range + 20)
         scan = lidar_scan(caster, dynamic, lidar, cfg.lidar, rng, beams)
         image = None
@@ -157,13 +163,13 @@ def _write_kitti_like(cfg: SimConfig, out: Path, progress: bool) -> None:
 
     kitti = cfg.format == "semantickitti"
     calib = kitti_calib(cfg) if kitti else None
-    for index, name in enumerate(cfg.sequences):
+    for name in cfg.sequences:
         final = out / "sequences" / name
         if final.exists():
             continue
         with atomic_path(final) as seq, _bar(cfg.num_scans, f"sequence {name}", progress) as bar:
             poses = []
-            for f in frames(cfg, index):
+            for f in frames(cfg, name):
                 stem = f"{f.index:06d}"
                 labels = raw_ids(cfg.format, f.scan.cls, f.scan.moving)
                 sk.write_points(seq / "velodyne" / f"{stem}.bin", np.column_stack([f.scan.points, f.scan.intensity]))
@@ -207,7 +213,7 @@ def _nuscenes_scenes(cfg: SimConfig, progress: bool):
         base = NUSCENES_EPOCH_US + index * 100_000_000
         sweeps = []
         with _bar(cfg.num_scans, name, progress) as bar:
-            for f in frames(cfg, index):
+            for f in frames(cfg, name):
                 key = f.index % cfg.keyframe_every == 0
                 points = np.column_stack([f.scan.points, f.scan.intensity, f.scan.ring]).astype(np.float32)
                 labels = raw_ids("nuscenes", f.scan.cls).astype(np.uint8) if key else None
