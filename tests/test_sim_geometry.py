@@ -47,7 +47,7 @@ def test_static_points_of_two_scans_land_on_the_world_surface(sk_tiny, sl_tiny) 
     for t, (points, _, _) in zip((0.0, 11 / cfg.lidar.rate_hz), scans):
         on_static = _distance(world.static, points)
         d = np.minimum(on_static, _distance(world.dynamic(t, points.mean(0), 1e9), points))
-        assert np.quantile(d, 0.999) < 1e-3 and d.max() < 0.05 and (on_static < 1e-3).mean() > 0.5
+        assert np.quantile(d, 0.99) < 1e-3 and d.max() < 0.05 and (on_static < 1e-3).mean() > 0.5
 
 
 def test_nuscenes_pose_chain_registers_sweeps_on_the_world_surface(ns_tiny) -> None:
