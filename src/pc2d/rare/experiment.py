@@ -263,6 +263,7 @@ def run_rare(config: RareConfig | str | Path, out: str | Path, overrides: Iterab
         t0 = time.perf_counter()
         value = fn(*args)
         timings[name] = round(time.perf_counter() - t0, 2)
+        echo(f"[rare] {name}: {timings[name]:.1f} s")
         return value
 
     worlds = {k: step(f"simulate {k}", simulate_world, getattr(cfg, k), out / "worlds" / k)
