@@ -18,6 +18,7 @@ the unseen-point fill; also the occlusion tests (none / zbuffer / mesh) under th
 
 from __future__ import annotations
 
+import os
 import resource
 import tempfile
 import time
@@ -109,12 +110,15 @@ def speed_cases(quick: bool, device: str, tmp: Path) -> list[dict]:
             t0 = time.perf_counter()
             result = pseudo_label_scene(scene, ensemble, cfg, device, cache_dir=cache, timings=timings)
             total = time.perf_counter() - t0
-            per_view = {f"{k}_ms_per_view": 1000 * v / nviews for k, v in timings.items() if k != "finalize"}
+            per_view = {f"{k}_ms_per_view": 1000 * v / nviews for k, v in timings.items()
+                        if not k.startswith("finalize")}
             geometry = timings["render"] + timings["occlusion"] + timings["backproject"]
+            geometry_cpu = timings["render_cpu"] + timings["occlusion_cpu"] + timings["backproject_cpu"]
             cases.append({
                 "case": f"{n // 1_000_000}M_{occlusion}", "points": n, "views": nviews, **per_view,
                 "finalize_s": timings["finalize"], "mesh_build_s": mesh_build if occlusion == "mesh" else None,
-                "geometry_over_model": geometry / timings["model"], "scene_s": total,
+                "geometry_over_model": geometry / timings["model"],
+                "geometry_over_model_cpu": geometry_cpu / timings["model_cpu"], "scene_s": total,
                 "seen_fraction": float((result.seen > 0).mean()), "peak_rss_mb": rss_mb(),
             })
             print(cases[-1], flush=True)
@@ -187,7 +191,7 @@ def main() -> None:
         tmp = Path(d)
         speed = [] if args.skip_speed else speed_cases(args.quick, args.device, tmp)
         quality = [] if args.skip_quality else quality_cases(args.quick, tmp)
-    params = {"quick": args.quick, "device": args.device, "model": "segformer-b0 (random weights)",
+    params = {"load_average_1m_at_end": round(os.getloadavg()[0], 2), "quick": args.quick, "device": args.device, "model": "segformer-b0 (random weights)",
               "resolution": "512x256", "classes": 11, "oracle_noise": {"tile_probability": 0.3, "tile": 16}}
     common.report("pseudo_label", params, speed + quality, args.out)
 

@@ -146,3 +146,26 @@ def test_cli_reports_a_folder_without_scenes_in_one_line(tmp_path) -> None:
                                  "--out", str(tmp_path / "out"), "--preset", "tiny"])
     assert r.exit_code != 0
     assert "no prepared scenes" in str(r.exception)
+
+
+TORCHRUN_SCRIPT = '''
+import sys
+sys.path.insert(0, {tests!r})
+from test_fusion_scene import cfg, oracle
+from pc2d.fusion.run import process_group, pseudo_label_scenes
+with process_group("cpu"):
+    pseudo_label_scenes(sys.argv[2:], oracle(), cfg(), sys.argv[1], progress=False)
+'''
+
+
+@pytest.mark.slow
+def test_torchrun_with_two_gloo_processes_writes_the_single_process_files(scenes, reference, tmp_path) -> None:
+    import subprocess
+    import sys
+
+    script = tmp_path / "run.py"
+    script.write_text(TORCHRUN_SCRIPT.format(tests=str(Path(__file__).parent)))
+    out = tmp_path / "out"
+    subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node=2", "--master_port=29517",
+                    str(script), str(out), *[str(s.root) for s in scenes]], check=True, timeout=600)
+    assert_same_tree(out, reference)

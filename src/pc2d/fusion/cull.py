@@ -2,8 +2,8 @@
 
 A 60-scan scene spans a few hundred metres while a view sees at most ``far`` metres (30 m for back-projection,
 100 m for rendering): most points of every view are culled anyway, but the renderer and the back-projection
-would still read and project all of them. Points are sorted once into vertical columns of ``cell`` metres;
-per view, a column whose bounding sphere lies outside one of the six planes of the view's frustum (image
+would still read and project all of them. Points are sorted once into cubic cells of ``cell`` metres; per
+view, a cell whose bounding sphere lies outside one of the six planes of the view's frustum (image
 borders widened by the splat margin, depth range [near, far]) is skipped as a whole. The kept points are
 exactly a superset of those the view can draw or see, so renders and votes do not change.
 """
@@ -16,12 +16,13 @@ from torch import Tensor
 
 
 class CellIndex:
-    """Scene points grouped by xy cell, with one bounding sphere per cell."""
+    """Scene points grouped by cubic cell, with one bounding sphere per cell."""
 
-    def __init__(self, points: Tensor, cell: float = 8.0):
-        xy = torch.floor(points[:, :2] / cell).to(torch.int64)
-        xy -= xy.min(0).values
-        key = xy[:, 0] * (int(xy[:, 1].max()) + 1) + xy[:, 1]
+    def __init__(self, points: Tensor, cell: float = 4.0):
+        ijk = torch.floor(points / cell).to(torch.int64)
+        ijk -= ijk.min(0).values
+        span = ijk.max(0).values + 1
+        key = (ijk[:, 0] * span[1] + ijk[:, 1]) * span[2] + ijk[:, 2]
         self.order = torch.argsort(key, stable=True)  # sorted position -> scene index
         self.sorted = points.index_select(0, self.order)
         _, counts = torch.unique_consecutive(key.index_select(0, self.order), return_counts=True)

@@ -31,21 +31,28 @@ INFERENCE_PLACEMENT = {"top_altitude": 15.0, "bottom_altitude": 15.0}
 
 
 class Timer:
-    """Wall-clock seconds per phase (with CUDA synchronisation so GPU work is charged to its phase)."""
+    """Wall-clock and process CPU seconds per phase (CUDA synchronised so GPU work is charged to its phase).
+
+    CPU seconds (all threads) are kept beside wall seconds because on a shared machine wall time measures the
+    neighbours as much as the work.
+    """
+
+    PHASES = ("render", "model", "occlusion", "backproject")
 
     def __init__(self, device: torch.device):
         self.cuda = device.type == "cuda"
-        self.seconds: dict[str, float] = {"render": 0.0, "model": 0.0, "occlusion": 0.0, "backproject": 0.0}
+        self.seconds: dict[str, float] = {p: 0.0 for p in self.PHASES} | {f"{p}_cpu": 0.0 for p in self.PHASES}
 
     @contextmanager
     def phase(self, name: str):
         if self.cuda:
             torch.cuda.synchronize()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         yield
         if self.cuda:
             torch.cuda.synchronize()
         self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
+        self.seconds[f"{name}_cpu"] = self.seconds.get(f"{name}_cpu", 0.0) + time.process_time() - c0
 
 
 def inference_views(scene: Any, cfg: FusionConfig) -> list:
@@ -89,7 +96,8 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
     """Pseudo-label every point of ``scene`` with ``ensemble`` (members: modality, model or predict_views, weight).
 
     ``cache_dir`` keeps the scene's occlusion mesh between runs; ``timings``, when given, receives the seconds
-    spent rendering, in the models, in the occlusion depth maps and in back-projection + voting.
+    (wall, and CPU as ``<phase>_cpu``) spent rendering, in the models, in the occlusion depth maps and in
+    back-projection + voting.
     """
     from pc2d.render.config import RenderConfig
     from pc2d.render.zbuffer import render, to_tensor
@@ -155,9 +163,11 @@ def _accumulate_view(acc: Accumulator, points: Tensor, scene_index: Tensor | Non
     if scene_index is not None:
         pidx = scene_index.index_select(0, pidx)
     C = member_probs[0][0].shape[0]
-    flat = [p.reshape(C, -1) for p, _ in member_probs]
-    combined = sum(w * f for f, (_, w) in zip(flat, member_probs)).T.contiguous()
-    acc.add(pidx, pix, combined, [f.argmax(0) for f in flat])
+    flat = [p.reshape(C, -1).T.contiguous() for p, _ in member_probs]  # (H*W, C): rows gather and argmax fast
+    combined = flat[0] if member_probs[0][1] == 1.0 else flat[0] * member_probs[0][1]
+    for f, (_, w) in zip(flat[1:], member_probs[1:]):
+        combined = combined.add(f, alpha=w)
+    acc.add(pidx, pix, combined, [f.argmax(1) for f in flat])
 
 
 def _progress(total: int, name: str, enabled: bool):
