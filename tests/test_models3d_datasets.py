@@ -1,13 +1,10 @@
-"""The 3D stage reads nuScenes (devkit) and SynLiDAR scans with the taxonomy applied, and writes nuScenes lidarseg
-predictions that it can read back as pseudo-labels."""
+"""The 3D stage on the simulated datasets and SynLiDAR ids: reads scans with the taxonomy applied, writes native
+predictions that `pc2d evaluate` scores, and reads nuScenes lidarseg predictions back as pseudo-labels."""
 
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
-import pytest
 
-from pc2d.datasets import nuscenes as ns
 from pc2d.datasets import synlidar
 from pc2d.models3d.checkpoint import read_checkpoint
 from pc2d.models3d.data import ScanSource
@@ -15,8 +12,7 @@ from pc2d.models3d.predict import predict_dataset
 from pc2d.models3d.train import train_3d
 from test_models3d_train import tiny_cfg, toy_scan
 
-# SemanticKITTI raw id of the toy scans -> nuScenes lidarseg id / SynLiDAR id
-TO_NUSCENES = {10: 17, 40: 24, 48: 26, 72: 27, 70: 30}
+# SemanticKITTI raw id of the toy scans -> SynLiDAR id
 TO_SYNLIDAR = {10: 1, 40: 8, 48: 9, 72: 22, 70: 20}
 
 
@@ -26,42 +22,26 @@ def _lut(table: dict[int, int]) -> np.ndarray:
     return lut
 
 
-@pytest.fixture(scope="module")
-def toy_nuscenes(tmp_path_factory) -> Path:
-    """One scene of 3 sweeps (key frames 0 and 2), intensities on nuScenes' 0..255 scale."""
-    root = tmp_path_factory.mktemp("toy_ns")
-    rng = np.random.default_rng(5)
-    sweeps = []
-    for i in range(3):
-        pts, raw = toy_scan(rng)
-        five = np.c_[pts[:, :3], pts[:, 3] * 255.0, np.zeros(len(pts))].astype(np.float32)
-        pose = np.eye(4)
-        pose[0, 3] = 2.0 * i
-        key = i != 1
-        sweeps.append(ns.NuSweep(five, pose, 1_000_000 + 50_000 * i, key,
-                                 _lut(TO_NUSCENES)[raw].astype(np.uint8) if key else None))
-    ns.write_nuscenes(root, [ns.NuScene("scene-0001", "boston-seaport", np.eye(4), sweeps)])
-    return root
+def test_nuscenes_key_frames_train_predict_read_back_and_evaluate(ns_tiny, tmp_path) -> None:
+    from pc2d.datasets.evaluate import evaluate
 
-
-def test_nuscenes_key_frames_train_predict_and_read_back(toy_nuscenes, tmp_path) -> None:
-    cfg = tiny_cfg(toy_nuscenes, tmp_path / "run", "data.dataset=nuscenes", "iterations=2", "batch_size=1")
+    cfg = tiny_cfg(ns_tiny, tmp_path / "run", "data.dataset=nuscenes", "iterations=2", "batch_size=1")
     source = ScanSource(cfg.data, require_labels=True)
-    assert len(source) == 2  # the two key frames
+    assert len(source) == 3  # the key frames of the 21 sweeps
     pts = source.points(0)
-    labels = source.labels(0, len(pts))
     assert pts.shape[1] == 4 and pts[:, 3].max() > 1.0  # raw 0..255 intensity
-    assert set(np.unique(labels)) == {1, 7, 8, 9, 10}  # car, drivable, sidewalk, terrain, vegetation
+    assert source.labels(0, len(pts)).max() <= 10  # common10 ids
     ckpt = train_3d(cfg, progress=False)
     pred = tmp_path / "pred"
-    assert predict_dataset(ckpt, replace(cfg.data, split="all"), pred, progress=False) == 2
+    assert predict_dataset(ckpt, replace(cfg.data, split="all"), pred, progress=False) == 3
     files = sorted((pred / "lidarseg" / "test").glob("*_lidarseg.bin"))
-    assert [f.name[:-len("_lidarseg.bin")] for f in files] == sorted(r.frame for r in source.refs)
-    for f, ref in zip(files, sorted(source.refs, key=lambda r: r.frame)):
-        raw = np.fromfile(f, dtype=np.uint8)
-        assert raw.size == len(source.points(source.refs.index(ref)))
-        assert set(np.unique(raw)) <= set(TO_NUSCENES.values()) | {14, 21, 23, 2, 15}  # raw lidarseg ids
+    assert [f.name[: -len("_lidarseg.bin")] for f in files] == sorted(r.frame for r in source.refs)
+    for i, ref in enumerate(source.refs):
+        raw = np.fromfile(pred / "lidarseg" / "test" / f"{ref.frame}_lidarseg.bin", dtype=np.uint8)
+        assert raw.size == len(source.points(i)) and raw.max() <= 31  # raw lidarseg ids, one per point
+    assert evaluate("nuscenes", ns_tiny, pred, progress=False).report()["num_points"] > 0
     ft = replace(cfg, out=str(tmp_path / "ft"), init=str(ckpt), data=replace(cfg.data, labels=str(pred)))
+    assert len(ScanSource(ft.data, require_labels=True)) == 3  # predictions read back as pseudo-labels
     assert read_checkpoint(train_3d(ft, progress=False))["iteration"] == 2
 
 
@@ -75,3 +55,12 @@ def test_synlidar_scans_map_through_the_synlidar_table(tmp_path) -> None:
     got = source.labels(0, len(pts))
     expected = np.select([raw == 10, raw == 40, raw == 48, raw == 72, raw == 70], [1, 7, 8, 9, 10])
     assert np.array_equal(got, expected)
+
+
+def test_train_predict_evaluate_on_simulated_semantickitti(sk_tiny, tmp_path) -> None:
+    from pc2d.datasets.evaluate import evaluate
+
+    cfg = tiny_cfg(sk_tiny, tmp_path / "run", "iterations=3")
+    ckpt = train_3d(cfg, progress=False)
+    assert predict_dataset(ckpt, replace(cfg.data, split="all"), tmp_path / "pred", progress=False) == 12
+    assert evaluate("semantickitti", sk_tiny, tmp_path / "pred", progress=False).report()["num_points"] > 0

@@ -78,6 +78,8 @@ def predict_cmd(
     all_sweeps: bool = typer.Option(False, help="nuScenes: predict every sweep, not only the key frames."),
     device: str = typer.Option("auto", help="auto, cpu, cuda or cuda:N."),
     overwrite: bool = typer.Option(False, help="Re-predict scans whose prediction file already exists."),
+    threads: Optional[int] = typer.Option(None, help="torch CPU threads (default: the checkpoint's `threads`; "
+                                                     "0 = torch's setting)."),
 ) -> None:
     """Predict every scan of a dataset with a 3D checkpoint and write the native prediction files."""
     from pc2d.models3d.config import DataConfig, validate, Train3DConfig
@@ -86,5 +88,5 @@ def predict_cmd(
     data = DataConfig(dataset=dataset, root=str(root), split=split, sequences=_groups(sequences),
                       nuscenes_version=nuscenes_version, all_sweeps=all_sweeps)
     validate(Train3DConfig(data=data))
-    n = predict_dataset(checkpoint, data, out, device=device, overwrite=overwrite)
+    n = predict_dataset(checkpoint, data, out, device=device, overwrite=overwrite, threads=threads)
     typer.echo(f"predicted {n} scans into {out}")

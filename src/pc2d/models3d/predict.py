@@ -59,18 +59,29 @@ def scan_confidence(model: torch.nn.Module, points: np.ndarray, cfg: Any) -> tup
 
 
 def predict_dataset(checkpoint: str | Path, data: DataConfig, out: str | Path, device: str = "auto",
-                    overwrite: bool = False, progress: bool = True) -> int:
+                    overwrite: bool = False, progress: bool = True, threads: int | None = None) -> int:
     """Write native predictions of every selected scan under ``out``; skips scans already written.
 
     ``data`` names the dataset/root/split to predict; voxel size, features, intensity normalisation and taxonomy
-    come from the checkpoint's training config. Returns the number of scans predicted now.
+    come from the checkpoint's training config, and so does the CPU thread count unless ``threads`` is given.
+    Returns the number of scans predicted now.
     """
     from pc2d.models3d.checkpoint import load_checkpoint
+    from pc2d.models3d.train import torch_threads
+
+    model, meta = load_checkpoint(checkpoint, "cpu")
+    with torch_threads(meta["cfg"].threads if threads is None else threads):
+        return _predict_dataset(checkpoint, model, meta, data, out, device, overwrite, progress)
+
+
+def _predict_dataset(checkpoint: str | Path, model: torch.nn.Module, meta: dict[str, Any], data: DataConfig,
+                     out: str | Path, device: str, overwrite: bool, progress: bool) -> int:
     from pc2d.models3d.data import ScanSource
     from pc2d.models3d.train import resolve_device
 
     dev = resolve_device(device)
-    model, meta = load_checkpoint(checkpoint, dev)
+    model.bk.prepare(dev)
+    model.to(dev)
     trained = meta["cfg"].data
     data = DataConfig(**{**vars(data), "voxel_size": trained.voxel_size, "features": trained.features,
                          "intensity": trained.intensity, "taxonomy": trained.taxonomy, "labels": "gt"})
