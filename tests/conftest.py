@@ -1,7 +1,7 @@
 """Session-wide fixtures: tiny synthetic datasets in each native format, generated once per test session.
 
 ``sk_tiny`` (SemanticKITTI: sequence "00", 12 scans, image_2 + image_2_labels), ``ns_tiny`` (nuScenes
-v1.0-mini: scene-0061, 21 sweeps of which 3 key frames with lidarseg, CAM_FRONT on key frames) and
+v1.0-mini: scene-0757, 21 sweeps of which 3 key frames with lidarseg, CAM_FRONT on key frames) and
 ``sl_tiny`` (SynLiDAR: sequence "00", 12 scans) are dataset roots of ``pc2d simulate --preset tiny --seed 0``.
 Treat them as read-only: other tests share them.
 """

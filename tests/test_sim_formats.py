@@ -31,7 +31,7 @@ def test_nuscenes_devkit_iterates_scenes_samples_sweeps_and_lidarseg(ns_tiny) ->
     from nuscenes.utils.data_classes import LidarPointCloud
 
     nusc = NuScenes(version="v1.0-mini", dataroot=str(ns_tiny), verbose=False)
-    assert [s["name"] for s in nusc.scene] == ["scene-0061"]
+    assert [s["name"] for s in nusc.scene] == ["scene-0757"]
     scene = nusc.scene[0]
     sample = nusc.get("sample", scene["first_sample_token"])
     samples, sweeps = [sample], []
@@ -60,7 +60,7 @@ def test_nuscenes_devkit_iterates_scenes_samples_sweeps_and_lidarseg(ns_tiny) ->
         assert set(np.unique(raw[:, 4]).astype(int).tolist()) <= set(range(32))
     assert {r["sample_data_token"] for r in nusc.lidarseg} == {s["data"]["LIDAR_TOP"] for s in samples}
     reader = NuScenesReader(ns_tiny)
-    infos = reader.sweeps("scene-0061")
+    infos = reader.sweeps("scene-0757")
     assert len(infos) == 21 and sum(reader.labels(i) is not None for i in infos) == 3
 
 

@@ -56,7 +56,7 @@ def test_nuscenes_pose_chain_registers_sweeps_on_the_world_surface(ns_tiny) -> N
     cfg = load_sim_config("nuscenes", "tiny")
     world = sequence_world(cfg, cfg.sequences[0])
     reader = NuScenesReader(ns_tiny)
-    sweeps = reader.sweeps("scene-0061")
+    sweeps = reader.sweeps("scene-0757")
     for k in (0, 15):  # a key frame and a sweep: sensor -> ego -> global with the devkit's records
         T = sweeps[k].lidar_to_world
         p = reader.points(sweeps[k])[:, :3].astype(np.float64) @ T[:3, :3].T + T[:3, 3]

@@ -5,7 +5,7 @@ semantickitti:
   lidar: {azimuth_steps: 512}
   camera: {scale: 0.25}
 nuscenes:
-  sequences: ["scene-0061"]
+  sequences: ["scene-0757"]
   num_scans: 21  # key frames at sweeps 0, 10, 20
   lidar: {azimuth_steps: 360}
   camera: {scale: 0.15}
