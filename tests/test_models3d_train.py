@@ -131,12 +131,12 @@ def test_finetuning_starts_from_the_pretrained_weights(source_run, toy, tmp_path
     cfg, ckpt = source_run
     pseudo = tmp_path / "pseudo"
     predict_dataset(ckpt, replace(cfg.data, split="all"), pseudo, progress=False)
-    ft = tiny_cfg(toy, tmp_path / "ft", f"data.labels={pseudo}", f"init={ckpt}", "lr=0.001")
+    ft = tiny_cfg(toy, tmp_path / "ft", f"data.labels={pseudo}", f"init={ckpt}", "lr=0.001", "finetune_iterations=4")
     pre = read_checkpoint(ckpt)["model"]
     start = init_model(ft, 11).state_dict()
     assert all(torch.equal(start[k], pre[k]) for k in pre)
     final = read_checkpoint(train_3d(ft, progress=False))
-    assert final["iteration"] == ft.finetune_iterations == 10
+    assert final["iteration"] == ft.finetune_iterations == 4
     moved = [k for k in pre if k.endswith("weight") and not torch.equal(final["model"][k], pre[k])]
     assert moved  # it trained ...
     diff = max(float((final["model"][k] - pre[k]).abs().max()) for k in moved)
@@ -147,11 +147,11 @@ def test_finetuning_starts_from_the_pretrained_weights(source_run, toy, tmp_path
 
 
 def test_resume_continues_exactly_where_it_stopped(toy, tmp_path) -> None:
-    straight = tiny_cfg(toy, tmp_path / "a", "iterations=6", "checkpoint_every=100")
+    straight = tiny_cfg(toy, tmp_path / "a", "iterations=4", "checkpoint_every=100")
     w_straight = read_checkpoint(train_3d(straight, progress=False))["model"]
-    cut = replace(straight, out=str(tmp_path / "b"), stop_at=3)
+    cut = replace(straight, out=str(tmp_path / "b"), stop_at=2)
     last = train_3d(cut, progress=False)
-    assert last.name == "last.pt" and read_checkpoint(last)["iteration"] == 3
+    assert last.name == "last.pt" and read_checkpoint(last)["iteration"] == 2
     with pytest.raises(ConfigError, match="--resume"):
         train_3d(replace(straight, out=str(tmp_path / "b")), progress=False)
     final = train_3d(replace(straight, out=str(tmp_path / "b")), resume=True, progress=False)

@@ -175,6 +175,7 @@ def _train(cfg: Train3DConfig, resume: bool, progress: bool) -> Path:
     if run.final.exists() and not resume:
         done = read_checkpoint(run.final)
         if done["config"] == to_dict(cfg):
+            run.close()
             return run.final  # finished with the same config: nothing to do
     if run.last.exists() and not resume and rank == 0:
         raise ConfigError(f"{run.last} exists: pass --resume to continue that run, or choose another --out")
