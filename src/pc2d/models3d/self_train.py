@@ -73,7 +73,8 @@ def make_self_labels(cfg: Train3DConfig) -> Path:
         labels = select(s["conf"], s["ids"].astype(np.int64), thr)
         kept += int((labels > 0).sum())
         source.write_labels(i, labels, pseudo, split)
-    write_json(work / "selection.json", {"mode": cfg.self_train.mode, "thresholds": thr.tolist(),
+    thresholds = [float(t) if np.isfinite(t) else None for t in thr]  # None: class never kept
+    write_json(work / "selection.json", {"mode": cfg.self_train.mode, "thresholds": thresholds,
                                          "points": int(conf.size), "kept": kept,
                                          "kept_fraction": kept / max(conf.size, 1)})
     return pseudo
