@@ -37,7 +37,8 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises RuntimeError/EOFError/UnpicklingError/... for broken files
-        raise DataError(path, f"cannot read the checkpoint (truncated or corrupt?): {type(e).__name__}: {e}") from e
+        detail = str(e).strip().splitlines()[0][:160] if str(e).strip() else ""
+        raise DataError(path, f"cannot read the checkpoint (truncated or corrupt?): {type(e).__name__} {detail}") from e
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         raise DataError(path, f"not a pc2d 3D checkpoint (expected format {FORMAT})")
     return state
