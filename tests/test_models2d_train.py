@@ -188,3 +188,20 @@ def test_cli_trains_an_ensemble_and_skips_finished_members(tmp_path, toy_scenes)
     assert (tmp_path / "depth" / "checkpoint.pt").stat().st_mtime_ns == before
     bad = CliRunner().invoke(app, ["train-2d", "--out", str(tmp_path)])
     assert bad.exit_code != 0 and "needs --ensemble FILE or at least one --modality" in str(bad.exception)
+
+
+def test_trains_on_an_exported_pc2d_dataset(tmp_path, toy_scenes) -> None:
+    from pc2d.errors import DataError
+    from pc2d.models2d.data import scene_dirs
+    from pc2d.pc2d_datasets import PC2DConfig, generate
+
+    pc2d_cfg = load_config(PC2DConfig, ["tiny"], group="pc2d")
+    for split in ("train", "val"):
+        generate(scene_dirs(toy_scenes), tmp_path / "export", "depth", "common10", pc2d_cfg, split, progress=False)
+    cfg = tiny_cfg("iterations=4", f"data.exported={tmp_path}/export")
+    train_set, val_set = build_datasets(cfg, "depth", None)
+    assert (len(train_set), len(val_set)) == (12, 8)  # 6 + 4 views per scene, two scenes
+    result = train_model(cfg, "depth", train_set, val_set, tmp_path / "run", 11)
+    assert len(result.losses) == 4 and 0.0 <= result.val["miou"] <= 1.0
+    with pytest.raises(DataError, match="exported PC2D dataset has {'modality': 'depth'}"):
+        build_datasets(cfg, "intensity", None)

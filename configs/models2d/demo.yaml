@@ -1,9 +1,10 @@
-# The CPU demo: SegFormer-b0 (3.7M parameters, from scratch) on 256x128 views, about a minute per modality
-# on 2 cores. From scratch, so no backbone lr multiplier and a larger learning rate than the paper's.
+# The CPU demo: SegFormer-b0 (3.7M parameters, from scratch), 256x128 crops of the 512x256 demo views, 300
+# iterations: 136 s of one-thread CPU time per modality on the demo world (val mIoU about 0.16 for intensity).
+# From scratch, so no backbone lr multiplier and a larger learning rate than the paper's.
 model:
   name: segformer-b0
 optim:
-  lr: 1.0e-3
+  lr: 2.0e-3
   backbone_lr_mult: 1.0
   grad_clip: 1.0
 augment:
@@ -13,7 +14,7 @@ data:
   pc2d_preset: demo
   val_views: 32
 batch_size: 4
-iterations: 400
-checkpoint_every: 200
+iterations: 300
+checkpoint_every: 100
 val_every: 0
 log_every: 10

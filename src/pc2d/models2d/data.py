@@ -25,6 +25,16 @@ def scene_dirs(root: str | Path) -> list[Path]:
     return dirs
 
 
+def check_export(root: Path, info: dict, modality: str, taxonomy: str) -> None:
+    """An exported dataset must hold views of the modality and labels in the taxonomy being trained."""
+    from pc2d.taxonomy import get_system
+
+    wanted = {"modality": modality, "taxonomy": get_system(taxonomy).name}
+    wrong = {k: info[k] for k, v in wanted.items() if k in info and info[k] != v}
+    if wrong:
+        raise DataError(root / "info.json", f"exported PC2D dataset has {wrong}, training needs {wanted}")
+
+
 def build_datasets(cfg: Train2DConfig, modality: str, scenes: str | Path | None) -> tuple[Dataset, Dataset]:
     """(train, val) views of ``modality``; ``cfg.data.exported`` wins over ``scenes`` when set."""
     if cfg.data.exported:
@@ -32,6 +42,7 @@ def build_datasets(cfg: Train2DConfig, modality: str, scenes: str | Path | None)
 
         root = Path(cfg.data.exported.format(modality=modality))
         train, val = ExportedPC2D(root, "train"), ExportedPC2D(root, "val")
+        check_export(root, train.info, modality, cfg.taxonomy)
     else:
         if scenes is None:
             raise DataError(None, "train-2d needs --scenes DIR (prepared scenes) or data.exported=DIR")
