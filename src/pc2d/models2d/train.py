@@ -180,7 +180,9 @@ def _run(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset
         start = int(record["meta"]["iteration"])
     net: nn.Module = model
     if dinfo.world > 1:
-        net = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
+        # Mask2Former's Swin keeps a final LayerNorm that its pixel decoder never uses
+        net = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None,
+                                                  find_unused_parameters=model.kind == "mask2former")
     loader = DataLoader(train_set, batch_sampler=IterationBatches(len(train_set), start, cfg.iterations,
                                                                   cfg.batch_size, dinfo.rank, dinfo.world, cfg.seed),
                         num_workers=cfg.data.num_workers, pin_memory=device.type == "cuda")
