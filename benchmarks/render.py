@@ -10,12 +10,16 @@ Besides wall-clock ms at the harness's thread count, each CPU case records ``cpu
 time of one view rendered with a single torch thread (best of the repeats). On a shared machine the wall time
 of a 2-thread run is dominated by other processes (OpenMP threads wait for each other), while the one-thread
 CPU time still measures the renderer's own work. The 1-minute load average at the start is recorded too.
+``OMP_WAIT_POLICY`` defaults to PASSIVE here (recorded): on a loaded machine OpenMP's default spin-waiting
+makes a 2-thread op wait for a descheduled peer (seen: 1 s instead of 40 ms per view); idle, it changes little.
 """
 
 from __future__ import annotations
 
 import os
 import time
+
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch loads OpenMP
 
 import numpy as np
 from common import parser, report, time_case
@@ -97,7 +101,8 @@ def main() -> None:
         del points
     cases += street_cases(args.device, repeat)
     report("render", {"quick": args.quick, "repeat": repeat, "device": args.device,
-                      "scene": "all points inside the frustum, depth 2-60 m", "goal_ms": 60.0, "load_average_1min": load}, cases, args.out)
+                      "scene": "all points inside the frustum, depth 2-60 m", "goal_ms": 60.0, "load_average_1min": load,
+                      "omp_wait_policy": os.environ["OMP_WAIT_POLICY"]}, cases, args.out)
 
 
 if __name__ == "__main__":
