@@ -110,8 +110,9 @@ def test_mesh_is_cached_in_the_output_folder(scene, tmp_path) -> None:
 
 def test_culling_by_cells_changes_nothing(scene) -> None:
     sc, _ = scene
-    on = pseudo_label_scene(sc, oracle(), cfg(cull_cell=2.0, counts={"car": 3, "conic": 2, "top": 1}))
-    off = pseudo_label_scene(sc, oracle(), cfg(cull_cell=0.0, counts={"car": 3, "conic": 2, "top": 1}))
+    kw = {"counts": {"car": 3, "conic": 2, "top": 1}, "render": {"image_point_size": 3}}  # splats cross borders
+    on = pseudo_label_scene(sc, oracle(), cfg(cull_cell=2.0, **kw))
+    off = pseudo_label_scene(sc, oracle(), cfg(cull_cell=0.0, **kw))
     assert np.array_equal(on.votes, off.votes) and np.array_equal(on.scores, off.scores)
     assert on.seen.sum() > 0
 

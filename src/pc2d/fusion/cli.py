@@ -27,7 +27,8 @@ def register(app: typer.Typer) -> None:
         ensemble: Path = typer.Option(..., "--ensemble", help="ensemble YAML (taxonomy + members) from `pc2d train-2d`"),
         out: Path = typer.Option(..., "--out", help="output folder (scenes/, sequences/ or lidarseg/)"),
         preset: Optional[list[str]] = typer.Option(
-            None, "--preset", help="fusion preset(s) of configs/fusion/ (tiny, demo, paper, authors) or YAML paths"),
+            None, "--preset", help="fusion preset(s) of configs/fusion/ (tiny, demo, paper, authors) or YAML paths; none: the paper's "
+                     "settings"),
         device: str = typer.Option("cpu", "--device", help="torch device: cpu, cuda (under torchrun: the rank's GPU)"),
         quiet: bool = typer.Option(False, "--quiet", help="no progress bars"),
         overrides: Optional[list[str]] = typer.Argument(None, help="config overrides key=value"),

@@ -3,7 +3,8 @@
 The paper ray-casts NKSR meshes. Poisson takes ~24 s on 300k points and ball pivoting far longer, so here the
 surface is a *surfel mesh*: one square (two triangles) per occupied voxel, centred on the voxel's mean point and
 lying in the plane of its mean normal, with a half-size of ``splat`` voxels so that neighbouring squares
-overlap and leave no cracks. It is built in one vectorised pass (about a second for millions of points), it is
+overlap and leave no cracks. It is built in one vectorised pass (under a second for 2M points, plus ~2 s for Open3D's BVH on the first
+cast), it is
 exact on planes seen at grazing angles (where voxel cubes would stick out by their height), and it is cached
 per scene as two ``.npy`` arrays.
 """

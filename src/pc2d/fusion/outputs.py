@@ -18,13 +18,12 @@ Layout under ``--out``::
     pseudo_internal/<token>.npy, pseudo_confidence/<token>.npy   nuScenes internal ids and confidences
 
 Raw ids go through ``LabelMap.inverse`` of the taxonomy; points cropped away during scene preparation and
-points no view saw get the raw "unlabelled" id 0 (internal 0, confidence 0). Extension scans of a scene
+points no view saw get the raw "unlabelled" id 0 (internal 0, confidence 0; unless ``fill_unseen_k`` fills them). Extension scans of a scene
 (``meta["extension"]``) belong to a neighbouring scene and are not written.
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -106,7 +105,3 @@ def write_native(out: Path, scene: Any, result: FusionResult, taxonomy: str, cfg
         write_npy(base / "pseudo_confidence" / f"{scan}.npy", confidence.astype(np.float32))
     return paths
 
-
-def read_meta(out: Path, scene_name: str) -> dict[str, Any]:
-    """A finished scene's meta.json."""
-    return json.loads((scene_dir(out, scene_name) / "meta.json").read_text())
