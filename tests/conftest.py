@@ -8,7 +8,12 @@ Treat them as read-only: other tests share them.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+
+# OpenMP threads that spin while waiting make 2-thread torch 10-40x slower whenever another process shares the
+# cores (tests spawn DDP workers); passive waiting costs nothing when the cores are free. Set before torch loads.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import pytest
 

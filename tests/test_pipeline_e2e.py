@@ -12,15 +12,15 @@ import pytest
 from pc2d.config import load_config
 from pc2d.pipeline.config import ExperimentConfig
 
-FAST = [
-    "models2d.overrides=[iterations=20,data.val_views=4]",
-    "models3d.overrides=[epochs=1,finetune_iterations=4]",
-    "fusion.overrides=[counts={car:2,conic:2,top:1,bottom:1}]",
-]
+FAST = {
+    "models2d": {"overrides": ["iterations=20", "data.val_views=4"]},
+    "models3d": {"overrides": ["epochs=1", "finetune_iterations=4"]},
+    "fusion": {"overrides": ["counts={car: 2, conic: 2, top: 1, bottom: 1}"]},
+}
 
 
 def tiny_config(*extra: str) -> ExperimentConfig:
-    return load_config(ExperimentConfig, ["tiny"], [*FAST, *extra], group="experiments")
+    return load_config(ExperimentConfig, ["tiny", FAST], extra, group="experiments")
 
 
 @pytest.fixture(scope="module")
