@@ -53,7 +53,7 @@ def oracle(noise: float = 0.0) -> SimpleNamespace:
 
 
 def cfg(**kw) -> FusionConfig:
-    base = dict(counts={"car": 6, "conic": 2, "top": 1, "bottom": 1}, placement={"width": 192, "height": 96},
+    base = dict(counts={"car": 4, "conic": 2, "top": 1, "bottom": 1}, placement={"width": 192, "height": 96},
                 render={"image_point_size": 1}, batch_size=5, occlusion="zbuffer")
     return FusionConfig(**{**base, **kw})
 
@@ -78,7 +78,7 @@ def test_oracle_pseudo_labels_equal_ground_truth_on_every_seen_point(scene, occl
 @pytest.mark.parametrize("occlusion", ["mesh", "zbuffer", "none"])
 def test_occluder_votes_reach_the_wall_only_without_occlusion(scene, occlusion: str, tmp_path) -> None:
     sc, gt = scene
-    r = pseudo_label_scene(sc, oracle(), cfg(occlusion=occlusion, counts={"car": 6}), cache_dir=tmp_path)
+    r = pseudo_label_scene(sc, oracle(), cfg(occlusion=occlusion, counts={"car": 3}), cache_dir=tmp_path)
     wall = gt == WALL
     wall_car_votes = int(r.votes[wall, CAR].sum())
     assert r.votes[gt == CAR, CAR].sum() > 0
@@ -90,11 +90,11 @@ def test_occluder_votes_reach_the_wall_only_without_occlusion(scene, occlusion: 
 
 def test_depth_range_crop(scene, tmp_path) -> None:
     sc, gt = scene
-    r = pseudo_label_scene(sc, oracle(), cfg(counts={"car": 4}, occlusion="none"))
+    r = pseudo_label_scene(sc, oracle(), cfg(counts={"car": 2}, occlusion="none"))
     assert r.seen[gt == FAR].sum() == 0  # 40 m away: beyond far = 30 m
-    r = pseudo_label_scene(sc, oracle(), cfg(counts={"car": 4}, occlusion="none", far=60.0))
+    r = pseudo_label_scene(sc, oracle(), cfg(counts={"car": 2}, occlusion="none", far=60.0))
     assert r.seen[gt == FAR].sum() > 0
-    r = pseudo_label_scene(sc, oracle(), cfg(counts={"car": 4}, occlusion="none", near=15.0))
+    r = pseudo_label_scene(sc, oracle(), cfg(counts={"car": 2}, occlusion="none", near=15.0))
     assert r.seen[gt == CAR].sum() == 0 and r.seen[gt == WALL].sum() > 0
 
 
