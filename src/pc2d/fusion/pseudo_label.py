@@ -93,7 +93,7 @@ def num_classes_of(ensemble: Any, cfg: FusionConfig) -> int:
 def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str | torch.device = "cpu",
                        cache_dir: Path | None = None, progress: bool = False,
                        timings: dict[str, float] | None = None) -> FusionResult:
-    """Pseudo-label every point of ``scene`` with ``ensemble`` (members: modality, model or predict_views, weight).
+    """Pseudo-label every point of ``scene`` with ``ensemble`` (members: modality + model, or predictor_for; weight).
 
     ``cache_dir`` keeps the scene's occlusion mesh between runs; ``timings``, when given, receives the seconds
     (wall, and CPU as ``<phase>_cpu``) spent rendering, in the models, in the occlusion depth maps and in
