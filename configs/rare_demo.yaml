@@ -1,6 +1,7 @@
-# Rare classes, the CPU demo (at most 15 minutes on 2 cores): a nuScenes-format source (2 scenes) for PC2D
-# pre-training, a SemanticKITTI-format camera world (160 images + masks, the stand-in for Mapillary Vistas)
-# and one 60-scan SemanticKITTI-format target scene scored on traffic signs. 256x128 views; a half-width
+# Rare classes, the CPU demo, sized for 15 minutes on 2 free cores (a full run used 909 s of CPU time; its
+# wall time was 28 min on a machine shared with other jobs at load 6-17). A nuScenes-format source (2 scenes)
+# for PC2D pre-training, a SemanticKITTI-format camera world (160 images + masks, the stand-in for Mapillary
+# Vistas) and one 60-scan SemanticKITTI-format target scene scored on traffic signs. 256x128 views; a half-width
 # SegFormer-b0 (0.9M parameters, 2.5x faster per step than b0 on this CPU) so that each run gets 300 steps.
 seed: 0
 model:
