@@ -78,10 +78,11 @@ def register(app: typer.Typer) -> None:
     @app.command("rare")
     def rare(
         config: str = typer.Argument("rare_demo", help="Rare-class experiment YAML (configs/rare_demo.yaml, configs/rare_tiny.yaml)."),
-        out: Path = typer.Option(..., help="Output folder; writes rare.json."),
+        out: Path = typer.Option(..., help="Output folder; writes rare.json (finished steps are skipped on a re-run)."),
+        overrides: Optional[list[str]] = typer.Argument(None, help="key=value overrides of the rare-class config, e.g. finetune.iterations=500."),
     ) -> None:
         """Rare classes (paper §4.6): traffic signs with 2D labels only, baseline (camera-only 2D model on
         car views) vs the method (PC2D pre-training, then camera fine-tuning with the first stage frozen)."""
         from pc2d.rare.experiment import run_rare
 
-        run_rare(config, out)
+        run_rare(config, out, overrides or [])
