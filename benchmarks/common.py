@@ -82,6 +82,25 @@ def time_case(fn: Callable[[], Any], repeat: int, warmup: int = 1, device: str =
     return out
 
 
+def cpu_seconds_one_thread(fn: Callable[[], Any], repeat: int) -> float:
+    """Best process CPU time (s) of ``fn`` with one torch thread: a figure that other processes' load on a
+    shared machine barely moves, unlike wall time."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        fn()
+        best = float("inf")
+        for _ in range(repeat):
+            t0 = time.process_time()
+            fn()
+            best = min(best, time.process_time() - t0)
+    finally:
+        torch.set_num_threads(threads)
+    return best
+
+
 def report(name: str, params: dict[str, Any], cases: list[dict[str, Any]], out: Path | None = None) -> Path:
     """Print the cases as a table and write the JSON record; returns its path."""
     keys = list(dict.fromkeys(k for c in cases for k in c))

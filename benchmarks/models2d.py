@@ -14,30 +14,10 @@ own work while the 2-thread wall time also measures the other processes. The 1-m
 from __future__ import annotations
 
 import os
-import time
-from collections.abc import Callable
 
-from common import parser, report, time_case
+from common import cpu_seconds_one_thread, parser, report, time_case
 
 NUM_CLASSES = 11
-
-
-def cpu_s_one_thread(fn: Callable[[], object], repeat: int) -> float:
-    """Best process CPU time (s) of ``fn`` with one torch thread."""
-    import torch
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        fn()
-        best = float("inf")
-        for _ in range(repeat):
-            t0 = time.process_time()
-            fn()
-            best = min(best, time.process_time() - t0)
-    finally:
-        torch.set_num_threads(threads)
-    return best
 
 
 def cases_for(name: str, width: int, height: int, batch: int, repeat: int, device: str) -> list[dict]:
@@ -74,7 +54,7 @@ def cases_for(name: str, width: int, height: int, batch: int, repeat: int, devic
         else:
             case["images_per_s"] = batch / t["median_s"]
         if device == "cpu":
-            case["cpu_s_1thread"] = cpu_s_one_thread(fn, max(1, repeat // 2))
+            case["cpu_s_1thread"] = cpu_seconds_one_thread(fn, max(1, repeat // 2))
         out.append(case)
     return out
 

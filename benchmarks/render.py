@@ -17,12 +17,11 @@ makes a 2-thread op wait for a descheduled peer (seen: 1 s instead of 40 ms per 
 from __future__ import annotations
 
 import os
-import time
 
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch loads OpenMP
 
 import numpy as np
-from common import parser, report, time_case
+from common import cpu_seconds_one_thread, parser, report, time_case
 
 
 def frustum_points(n: int, seed: int = 0) -> np.ndarray:
@@ -30,24 +29,6 @@ def frustum_points(n: int, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     d = rng.uniform(2.0, 60.0, n)
     return np.stack([d, rng.uniform(-1, 1, n) * d, rng.uniform(-0.5, 0.5, n) * d], axis=1).astype(np.float32)
-
-
-def cpu_ms_one_thread(fn, repeat: int) -> float:
-    """Best process CPU time (ms) of ``fn`` with one torch thread (robust to other processes' load)."""
-    import torch
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        fn()
-        best = float("inf")
-        for _ in range(repeat):
-            t0 = time.process_time()
-            fn()
-            best = min(best, time.process_time() - t0)
-    finally:
-        torch.set_num_threads(threads)
-    return 1000 * best
 
 
 def street_cases(device: str, repeat: int) -> list[dict]:
@@ -64,7 +45,7 @@ def street_cases(device: str, repeat: int) -> list[dict]:
     for family in FAMILIES:
         cam = sample_cameras(arrays["poses"], family, 1, PlacementConfig(), seed=0, scene="bench")[0]
         t = time_case(lambda: render(points, cam, 2), repeat, device=device)
-        cpu1 = cpu_ms_one_thread(lambda: render(points, cam, 2), repeat) if device == "cpu" else None
+        cpu1 = 1000 * cpu_seconds_one_thread(lambda: render(points, cam, 2), repeat) if device == "cpu" else None
         cases.append({"points": len(points), "width": cam.width, "height": cam.height, "point_size": 2,
                       "device": device, "scenario": f"street/{family}", "ms_per_view": 1000 * t["median_s"],
                       "min_ms": 1000 * t["min_s"], "max_ms": 1000 * t["max_s"], "cpu_ms_1thread": cpu1,
@@ -92,7 +73,7 @@ def main() -> None:
             for ps in (1, 2):
                 t = time_case(lambda: render(points, cam, ps), repeat, device=args.device)
                 cov = render(points, cam, ps).coverage()
-                cpu1 = cpu_ms_one_thread(lambda: render(points, cam, ps), repeat) if args.device == "cpu" else None
+                cpu1 = 1000 * cpu_seconds_one_thread(lambda: render(points, cam, ps), repeat) if args.device == "cpu" else None
                 cases.append({"points": n, "width": w, "height": h, "point_size": ps, "device": args.device,
                               "scenario": "frustum",
                               "ms_per_view": 1000 * t["median_s"], "min_ms": 1000 * t["min_s"],

@@ -77,3 +77,33 @@ def _json_default(o: Any) -> Any:
 def temp_dir(prefix: str = "pc2d-") -> Path:
     """A fresh temporary directory (caller removes it)."""
     return Path(tempfile.mkdtemp(prefix=prefix))
+
+
+def save_torch(path: str | Path, record: dict[str, Any]) -> None:
+    """``torch.save`` a record atomically (an interrupted save leaves the previous file)."""
+    import torch
+
+    with atomic_path(path) as tmp:
+        torch.save(record, tmp)
+
+
+def load_torch(path: str | Path, fmt: str, what: str = "checkpoint") -> dict[str, Any]:
+    """Load a record saved by ``save_torch`` with ``weights_only=True`` and check its ``format`` tag.
+
+    A missing, truncated, corrupt or foreign file is one ``DataError`` naming the file.
+    """
+    import torch
+
+    from pc2d.errors import DataError
+
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(path, f"{what} not found")
+    try:
+        record = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # torch raises RuntimeError, EOFError, UnpicklingError, BadZipFile... for broken files
+        detail = str(e).strip().splitlines()[0][:160] if str(e).strip() else type(e).__name__
+        raise DataError(path, f"not a readable {what} (truncated or corrupt?): {detail}") from e
+    if not isinstance(record, dict) or record.get("format") != fmt:
+        raise DataError(path, f"not a pc2d {what} (expected format {fmt!r})")
+    return record

@@ -7,16 +7,12 @@ scores) and, for runs that can resume, the training state (optimizer, scheduler,
 
 from __future__ import annotations
 
-import io
-import pickle
-import zipfile
 from pathlib import Path
 from typing import Any
 
-import torch
 
 from pc2d.errors import DataError
-from pc2d.io import write_bytes
+from pc2d.io import load_torch, save_torch
 from pc2d.models2d.zoo import Segmenter2D, network_class
 
 FORMAT = "pc2d-model2d"
@@ -34,22 +30,12 @@ def save_checkpoint(path: str | Path, model: Segmenter2D, meta: dict[str, Any],
         "meta": meta,
         "train_state": train_state,
     }
-    buffer = io.BytesIO()
-    torch.save(record, buffer)
-    write_bytes(path, buffer.getvalue())
+    save_torch(path, record)
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
     """The raw checkpoint record; a missing, truncated or foreign file is a ``DataError`` naming it."""
-    path = Path(path)
-    if not path.is_file():
-        raise DataError(path, "2D checkpoint not found")
-    try:
-        record = torch.load(path, map_location="cpu", weights_only=True)
-    except (RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, ValueError) as e:
-        raise DataError(path, f"not a readable 2D checkpoint (truncated or corrupt?): {e}") from e
-    if not isinstance(record, dict) or record.get("format") != FORMAT:
-        raise DataError(path, f"not a pc2d 2D checkpoint (expected format {FORMAT!r})")
+    record = load_torch(path, FORMAT, "2D checkpoint")
     if record.get("version") != VERSION:
         raise DataError(path, f"2D checkpoint version {record.get('version')} is not supported (expected {VERSION})")
     return record

@@ -15,7 +15,7 @@ import torch
 
 from pc2d.config import load_config
 from pc2d.errors import DataError
-from pc2d.io import atomic_path
+from pc2d.io import load_torch, save_torch
 from pc2d.models3d.config import Train3DConfig, validate
 from pc2d.models3d.minkunet import MinkUNet, build_model
 
@@ -24,24 +24,13 @@ FORMAT = "pc2d-models3d-v1"
 
 def save_checkpoint(path: str | Path, state: dict[str, Any]) -> Path:
     """Write ``state`` atomically (an interrupted save leaves the previous file)."""
-    with atomic_path(path) as tmp:
-        torch.save({"format": FORMAT, **state}, tmp)
+    save_torch(path, {"format": FORMAT, **state})
     return Path(path)
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
     """The raw checkpoint dict; a clear DataError for a missing, truncated or foreign file."""
-    path = Path(path)
-    if not path.is_file():
-        raise DataError(path, "checkpoint not found")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # torch raises RuntimeError/EOFError/UnpicklingError/... for broken files
-        detail = str(e).strip().splitlines()[0][:160] if str(e).strip() else ""
-        raise DataError(path, f"cannot read the checkpoint (truncated or corrupt?): {type(e).__name__} {detail}") from e
-    if not isinstance(state, dict) or state.get("format") != FORMAT:
-        raise DataError(path, f"not a pc2d 3D checkpoint (expected format {FORMAT})")
-    return state
+    return load_torch(path, FORMAT, "3D checkpoint")
 
 
 def checkpoint_config(state: dict[str, Any]) -> Train3DConfig:
