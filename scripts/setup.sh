@@ -17,4 +17,5 @@ if ! $PY -c "import torch" >/dev/null 2>&1; then
   $PY -m pip install -q "torch==${PC2D_TORCH_VERSION:-2.13.0}"
 fi
 $PY -m pip install -q -e ".[dev]"
+if command -v pyenv >/dev/null 2>&1; then pyenv rehash; fi  # make the new `pc2d` console script visible
 $PY -c "import pc2d, torch, open3d, spconv, transformers; print('pc2d', pc2d.__version__, '| torch', torch.__version__)"
