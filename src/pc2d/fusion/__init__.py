@@ -4,9 +4,9 @@
 ``pc2d pseudo-label`` runs it over a folder of scenes and writes the files described in ``pc2d.fusion.outputs``.
 """
 
-from pc2d.fusion.config import FusionConfig
-from pc2d.fusion.predictors import OracleMember
-from pc2d.fusion.pseudo_label import pseudo_label_scene
-from pc2d.fusion.voting import FusionResult
+from pc2d.lazy import lazy_exports
 
-__all__ = ["FusionConfig", "FusionResult", "OracleMember", "pseudo_label_scene"]
+_EXPORTS = {"FusionConfig": "config", "FusionResult": "voting", "OracleMember": "predictors",
+            "pseudo_label_scene": "pseudo_label"}
+__all__ = sorted(_EXPORTS)
+__getattr__ = lazy_exports(__name__, _EXPORTS)

@@ -11,8 +11,7 @@ Public API (imported lazily, so that ``pc2d --help`` does not import torch):
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from pc2d.lazy import lazy_exports
 
 _EXPORTS = {
     "Model2DConfig": "config", "Train2DConfig": "config",
@@ -24,9 +23,4 @@ _EXPORTS = {
 }
 
 __all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    if name not in _EXPORTS:
-        raise AttributeError(f"module 'pc2d.models2d' has no attribute {name!r}")
-    return getattr(importlib.import_module(f"pc2d.models2d.{_EXPORTS[name]}"), name)
+__getattr__ = lazy_exports(__name__, _EXPORTS)

@@ -6,23 +6,17 @@
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import Any
+from pc2d.lazy import lazy_exports
 
 _EXPORTS = {
-    "PC2DConfig": "pc2d.pc2d_datasets.config",
-    "PC2DDataset": "pc2d.pc2d_datasets.dataset",
-    "ExportedPC2D": "pc2d.pc2d_datasets.export",
-    "generate": "pc2d.pc2d_datasets.export",
-    "preview_mosaic": "pc2d.pc2d_datasets.preview",
-    "write_preview": "pc2d.pc2d_datasets.preview",
+    "PC2DConfig": "config",
+    "PC2DDataset": "dataset",
+    "ExportedPC2D": "export",
+    "generate": "export",
+    "preview_mosaic": "preview",
+    "write_preview": "preview",
 }
 
 
-def __getattr__(name: str) -> Any:
-    if name not in _EXPORTS:
-        raise AttributeError(f"module 'pc2d.pc2d_datasets' has no attribute {name!r}")
-    return getattr(import_module(_EXPORTS[name]), name)
-
-
+__getattr__ = lazy_exports(__name__, _EXPORTS)
 __all__ = list(_EXPORTS)
