@@ -11,7 +11,8 @@ import torch
 
 from pc2d.errors import ConfigError
 from pc2d.models2d.config import Model2DConfig
-from pc2d.models2d.zoo import SEGFORMER, SWIN, ZOO, build_model, hf_config, mask_targets, predict_probs
+from pc2d.models2d.zoo import (SEGFORMER, SWIN, ZOO, balanced_weights, build_model, hf_config, mask_targets,
+                               predict_probs)
 
 TINY_SEGFORMER = {"hidden_sizes": [8, 16, 32, 64], "depths": [1, 1, 1, 1], "num_attention_heads": [1, 1, 2, 2],
                   "decoder_hidden_size": 32}
@@ -81,6 +82,29 @@ def test_segformer_loss_ignores_the_ignore_label() -> None:
     model.eval()
     with torch.no_grad():
         assert torch.allclose(model(images, ignored), expected, atol=2e-3)
+
+
+def test_balanced_weights_by_inverse_square_root_of_pixel_counts() -> None:
+    labels = torch.tensor([[0] * 16 + [2] * 4 + [255] * 5])  # 16 px of class 0, 4 px of class 2, 5 ignored
+    w = balanced_weights(labels, num_classes=4, ignore_index=255)
+    # raw weights 1/4 and 1/2, scaled so that 16 w0 + 4 w2 = 20 pixels: w0 = 20/6 * 1/4, w2 = 20/6 * 1/2
+    assert torch.allclose(w, torch.tensor([5 / 6, 0.0, 5 / 3, 0.0]))
+
+
+def test_class_balanced_loss_weights_the_rare_class_up() -> None:
+    model = tiny_segformer()
+    model.eval()
+    images = torch.rand(1, 3, 32, 64)
+    labels = torch.zeros((1, 32, 64), dtype=torch.long)
+    labels[:, :4, :4] = 5  # a rare class: 16 of 2048 pixels
+    probs = predict_probs(model, images)[0]
+    nll = -probs.clamp_min(1e-12).log()
+    w = balanced_weights(labels, 11, 255)
+    rare, common = labels[0] == 5, labels[0] == 0
+    expected = (w[5] * nll[5][rare].sum() + w[0] * nll[0][common].sum()) / (w[5] * 16 + w[0] * 2032)
+    model.class_balance = True
+    with torch.no_grad():
+        assert torch.allclose(model(images, labels), expected, atol=2e-3)
 
 
 def test_mask_targets_one_mask_per_present_class() -> None:

@@ -14,6 +14,7 @@ data:
   pc2d_preset: demo
   val_views: 32
 batch_size: 4
+class_balance: true  # short from-scratch runs on mostly-road views learn little else (see Train2DConfig)
 iterations: 300
 checkpoint_every: 100
 val_every: 0

@@ -79,6 +79,7 @@ class Train2DConfig:
     data: DataConfig = field(default_factory=DataConfig)
     taxonomy: str = "common10"
     batch_size: int = 8  # per process
+    class_balance: bool = False  # SegFormer: class weights 1/sqrt(batch pixel count) (the authors: plain CE)
     iterations: int = 90000
     checkpoint_every: int = 5000
     val_every: int = 5000  # 0: validate only at the end

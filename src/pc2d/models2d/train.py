@@ -163,6 +163,7 @@ def _run(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset
          dinfo: DistInfo) -> TrainResult:
     torch.manual_seed(cfg.seed)
     model = build_model(cfg.model, num_classes).to(device)
+    model.class_balance = cfg.class_balance
     if dinfo.world > 1 and device.type == "cuda":  # BatchNorm statistics over the global batch (mmseg: SyncBN)
         model = nn.SyncBatchNorm.convert_sync_batchnorm(model)
     optimizer = torch.optim.AdamW(param_groups(model, cfg), lr=cfg.optim.lr, betas=(0.9, 0.999), eps=1e-8)

@@ -116,6 +116,7 @@ class Segmenter2D(nn.Module):
     def __init__(self, net: nn.Module):
         super().__init__()
         self.net = net
+        self.class_balance = False  # SegFormer loss: weight classes by 1/sqrt(pixel count) of each batch
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
 
@@ -159,11 +160,21 @@ class Segmenter2D(nn.Module):
     def _segformer_loss(self, x: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
         logits = self.net(pixel_values=x).logits
         logits = F.interpolate(logits, size=labels.shape[-2:], mode="bilinear", align_corners=False)
-        return F.cross_entropy(logits.float(), labels, ignore_index=self.ignore_index)
+        weight = balanced_weights(labels, logits.shape[1], self.ignore_index) if self.class_balance else None
+        return F.cross_entropy(logits.float(), labels, weight=weight, ignore_index=self.ignore_index)
 
     def _mask2former_loss(self, x: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
         mask_labels, class_labels = mask_targets(labels, self.ignore_index)
         return self.net(pixel_values=x, mask_labels=mask_labels, class_labels=class_labels).loss
+
+
+def balanced_weights(labels: torch.Tensor, num_classes: int, ignore_index: int) -> torch.Tensor:
+    """Per-class loss weights 1/sqrt(pixel count) in this batch, scaled so that the weighted pixel count equals
+    the plain one: rendered views are mostly road and background, and a short from-scratch run otherwise
+    learns little else."""
+    counts = torch.bincount(labels[labels != ignore_index].flatten(), minlength=num_classes)[:num_classes].float()
+    weight = torch.where(counts > 0, counts.clamp_min(1.0).rsqrt(), torch.zeros_like(counts))
+    return weight * counts.sum() / (weight * counts).sum().clamp_min(1e-12)
 
 
 def mask_targets(labels: torch.Tensor, ignore_index: int) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
