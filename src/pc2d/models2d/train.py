@@ -116,16 +116,23 @@ class IterationBatches:
 
 
 def param_groups(model: Segmenter2D, cfg: Train2DConfig) -> list[dict[str, Any]]:
-    """Four groups: backbone / rest x decay / no decay (norms, biases, position tables, queries)."""
+    """The optimizer groups of ``cfg.optim`` (see ``optimizer_groups``)."""
+    o = cfg.optim
+    return optimizer_groups(model, o.lr, o.backbone_lr_mult, o.weight_decay)
+
+
+def optimizer_groups(model: Segmenter2D, lr: float, backbone_lr_mult: float, weight_decay: float
+                     ) -> list[dict[str, Any]]:
+    """Trainable parameters in four groups: backbone / rest x decay / no decay (norms, biases, position
+    tables, queries), the authors' mmseg recipe."""
     backbone = {id(p) for p in model.backbone().parameters()}
     groups: dict[tuple[bool, bool], list[nn.Parameter]] = {}
     for name, p in model.named_parameters():
         if p.requires_grad:
             no_decay = p.ndim <= 1 or any(key in name for key in NO_DECAY_KEYS)
             groups.setdefault((id(p) in backbone, no_decay), []).append(p)
-    o = cfg.optim
-    return [{"params": ps, "lr": o.lr * (o.backbone_lr_mult if in_backbone else 1.0),
-             "weight_decay": 0.0 if no_decay else o.weight_decay}
+    return [{"params": ps, "lr": lr * (backbone_lr_mult if in_backbone else 1.0),
+             "weight_decay": 0.0 if no_decay else weight_decay}
             for (in_backbone, no_decay), ps in sorted(groups.items())]
 
 

@@ -20,6 +20,7 @@ from torch import nn
 from torch.utils.data import DataLoader, Dataset, RandomSampler
 
 from pc2d.errors import ConfigError
+from pc2d.models2d.train import optimizer_groups
 from pc2d.models2d.zoo import Segmenter2D, network_class
 from pc2d.rare.config import FinetuneConfig
 
@@ -64,22 +65,6 @@ def with_num_classes(model: Segmenter2D, num_classes: int) -> Segmenter2D:
     return new
 
 
-def _param_groups(model: Segmenter2D, cfg: FinetuneConfig) -> list[dict[str, Any]]:
-    """Trainable parameters only, in backbone / rest x decay / no-decay groups (the models2d recipe: no weight
-    decay on norms, biases, position tables and queries)."""
-    from pc2d.models2d.train import NO_DECAY_KEYS
-
-    backbone = {id(p) for p in model.backbone().parameters()}
-    groups: dict[tuple[bool, bool], list[nn.Parameter]] = {}
-    for name, p in model.named_parameters():
-        if p.requires_grad:
-            no_decay = p.ndim <= 1 or any(key in name for key in NO_DECAY_KEYS)
-            groups.setdefault((id(p) in backbone, no_decay), []).append(p)
-    return [{"params": ps, "lr": cfg.lr * (cfg.backbone_lr_mult if in_backbone else 1.0),
-             "weight_decay": 0.0 if no_decay else cfg.weight_decay}
-            for (in_backbone, no_decay), ps in sorted(groups.items())]
-
-
 def train_model(model: Segmenter2D, dataset: Dataset, cfg: FinetuneConfig, device: str = "cpu",
                 desc: str = "train 2D") -> list[float]:
     """Train ``model`` in place for ``cfg.iterations`` batches drawn with replacement; returns the loss per step.
@@ -97,7 +82,8 @@ def train_model(model: Segmenter2D, dataset: Dataset, cfg: FinetuneConfig, devic
     if frozen:
         for m in first_stage(model):
             m.eval()
-    optimizer = torch.optim.AdamW(_param_groups(model, cfg), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    optimizer = torch.optim.AdamW(optimizer_groups(model, cfg.lr, cfg.backbone_lr_mult, cfg.weight_decay),
+                                  lr=cfg.lr, weight_decay=cfg.weight_decay)
     schedule = torch.optim.lr_scheduler.LambdaLR(
         optimizer, lambda t: max(0.0, 1.0 - t / cfg.iterations) ** cfg.poly_power)
     sampler = RandomSampler(dataset, replacement=True, num_samples=cfg.iterations * cfg.batch_size,
