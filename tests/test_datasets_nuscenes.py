@@ -8,15 +8,13 @@ import pytest
 
 from pc2d.datasets import nuscenes as ns
 from pc2d.errors import DataError
+from pc2d.sim.meshes import pose
 from pc2d.taxonomy import get_raw_system
 
 
 def _rz(deg: float, t: tuple[float, float, float]) -> np.ndarray:
-    a = np.deg2rad(deg)
-    m = np.eye(4)
-    m[:2, :2] = [[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]
-    m[:3, 3] = t
-    return m
+    """Rotation of ``deg`` degrees about z, then translation ``t``."""
+    return pose(*t, yaw=np.deg2rad(deg))
 
 
 KEYS = (0, 3)  # 5 sweeps at 20 Hz-ish, key frames 0 and 3

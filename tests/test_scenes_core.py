@@ -8,14 +8,12 @@ from pc2d.scenes.geometry import crop_mask, relative_poses, transform, voxel_dow
 from pc2d.scenes.intensity import equalise, equalise_scans
 from pc2d.scenes.normals import orient_toward, scene_normals
 from pc2d.scenes.propagate import ANNOTATED, NONE, PROPAGATED, knn_majority, propagate_labels
+from pc2d.sim.meshes import pose as rigid
 
 
 def pose(yaw_deg: float, t: tuple[float, float, float]) -> np.ndarray:
-    a = np.deg2rad(yaw_deg)
-    T = np.eye(4)
-    T[:2, :2] = [[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]
-    T[:3, 3] = t
-    return T
+    """Rotation of ``yaw_deg`` degrees about z, then translation ``t``."""
+    return rigid(*t, yaw=np.deg2rad(yaw_deg))
 
 
 def test_registration_puts_a_static_point_of_two_scans_at_one_place() -> None:
