@@ -24,7 +24,7 @@ from rich.table import Table
 from pc2d.config import load_config, to_dict
 from pc2d.io import write_json
 from pc2d.pipeline.config import ExperimentConfig
-from pc2d.pipeline.experiment import STAGES, data_root, fusion_config, scenes_dir, units
+from pc2d.pipeline.experiment import STAGES, data_root, fusion_config, scenes_dir, train2d_config, units
 from pc2d.pipeline.runner import Context, Stage, run_stages
 
 TITLES = {"a": "(a) base: camera-image model, car views", "b": "(b) + PC2D", "c": "(c) + OCL",
@@ -44,15 +44,12 @@ def stage_fusion_overrides(ctx: Context, stage: str) -> list[str]:
 
 def camera_model(ctx: Context) -> Path:
     """Stage (a)'s 2D model: trained on the source dataset's camera images and their 2D masks."""
-    from pc2d.models2d.config import Train2DConfig
     from pc2d.rare.camera_data import camera_dataset
     from pc2d.rare.config import CameraDataConfig, FinetuneConfig
     from pc2d.rare.finetune import finetune
     from pc2d.taxonomy import get_system
 
-    spec = ctx.cfg.models2d
-    m2d = load_config(Train2DConfig, [*spec.presets, {"taxonomy": ctx.cfg.taxonomy}], spec.overrides,
-                      group="models2d")
+    m2d = train2d_config(ctx)
     size = fusion_config(ctx).placement
     cam = CameraDataConfig(format=ctx.cfg.source.dataset, root=str(data_root(ctx, "source")),
                            height=int(size.get("height", 256)), width=int(size.get("width", 512)), repeats=200)

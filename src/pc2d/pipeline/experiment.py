@@ -68,15 +68,22 @@ def scenes_dir(ctx: Context, role: str) -> Path:
 
 
 # ------------------------------------------------------------------------------------------- method stages
+def train2d_config(ctx: Context) -> Any:
+    """The experiment's 2D training config (its presets and overrides, its taxonomy and seed)."""
+    from pc2d.models2d.config import Train2DConfig
+
+    spec = ctx.cfg.models2d
+    return load_config(Train2DConfig, [*spec.presets, {"taxonomy": ctx.cfg.taxonomy, "seed": ctx.cfg.seed}],
+                       spec.overrides, group="models2d")
+
+
 def train_2d_stage(ctx: Context) -> dict[str, Any]:
     """One 2D model per modality on PC2D views of the source scenes; writes the ensemble file."""
-    from pc2d.models2d.config import Train2DConfig
     from pc2d.models2d.ensemble import MemberSpec
     from pc2d.models2d.train import train_ensemble
 
     spec = ctx.cfg.models2d
-    cfg = load_config(Train2DConfig, [*spec.presets, {"taxonomy": ctx.cfg.taxonomy, "seed": ctx.cfg.seed}],
-                      spec.overrides, group="models2d")
+    cfg = train2d_config(ctx)
     members = [MemberSpec(modality=m, model=spec.model or cfg.model.name) for m in spec.modalities]
     path = train_ensemble(cfg, members, scenes_dir(ctx, "source"), ctx.stage_dir("train_2d"))
     return {"ensemble": str(path)}

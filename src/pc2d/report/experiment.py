@@ -144,17 +144,19 @@ def write_report(ctx: Any) -> dict[str, Any]:
 
 
 def views_figure(ctx: Any, path: Path) -> Path | None:
-    """Sample PC2D views of a source scene: one row per view, columns = the ensemble's modalities + labels."""
+    """Sample PC2D views of a source scene: one row per view, columns = the ensemble's modalities + labels;
+    rendered with the PC2D settings the 2D models were trained on."""
     from pc2d.config import load_config
     from pc2d.pc2d_datasets.config import PC2DConfig
     from pc2d.pc2d_datasets.preview import preview_mosaic, write_preview
 
-    from pc2d.pipeline.experiment import scenes_dir
+    from pc2d.pipeline.experiment import scenes_dir, train2d_config
 
     dirs = sorted(p for p in scenes_dir(ctx, "source").iterdir() if (p / "meta.json").exists())
     if not dirs:
         return None
-    cfg = load_config(PC2DConfig, ["demo"], group="pc2d")
+    data = train2d_config(ctx).data
+    cfg = load_config(PC2DConfig, [data.pc2d_preset], data.pc2d_overrides, group="pc2d")
     mosaic = preview_mosaic(dirs[:1], ctx.cfg.models2d.modalities, ctx.cfg.taxonomy, cfg, per_family=1,
                             seed=ctx.cfg.seed)
     return write_preview(path, mosaic)
