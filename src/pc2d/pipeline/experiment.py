@@ -180,7 +180,9 @@ def evaluate_stage(ctx: Context) -> dict[str, Any]:
         rec = ev.report("semantickitti")
         methods[method] = {"miou": rec["miou"], "iou": rec["iou"], "acc": rec["acc"], "units": rec["units"],
                            "num_scans": rec["num_scans"]}
-    return {"classes": rec["classes"], "methods": methods}
+    from pc2d.taxonomy import get_system
+
+    return {"classes": get_system(ctx.cfg.taxonomy).classes[1:], "methods": methods}
 
 
 def report_stage(ctx: Context) -> dict[str, Any]:
