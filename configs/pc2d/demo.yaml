@@ -5,3 +5,4 @@ views:
   counts: {car: 8, conic: 8, top: 2, bottom: 2}
 val_counts: {car: 2, conic: 2, top: 1, bottom: 1}
 voxel_size: 0.05
+cache_scenes: 8  # every demo source scene stays in memory: random batches would reload them otherwise

@@ -1,6 +1,7 @@
 # nuScenes-like domain: HDL-32 LiDAR at 20 Hz (key frames every 10th sweep = 2 Hz), CAM_FRONT on key frames,
-# dense downtown streets (wide multi-lane roads, tall buildings at the sidewalk, few trees, buses, trucks,
-# crowds of pedestrians, road works with barriers and cones).
+# dense downtown streets (wide multi-lane roads, tall buildings close to the sidewalk, buses, trucks, crowds of
+# pedestrians, road works with barriers and cones), with the street trees, planted verges and small front
+# yards of Boston and Singapore (vegetation and terrain are among nuScenes' largest classes).
 lidar_model: hdl32
 sequences: ["scene-0061", "scene-0553", "scene-0655", "scene-0757", "scene-0103"]
 keyframe_every: 10
@@ -18,19 +19,19 @@ style:
   lanes: [2, 4]
   parking_lane_prob: 0.6
   sidewalk_width: [2.5, 4.5]
-  verge_width: [0.0, 1.2]
-  soil_prob: 0.1
+  verge_width: [0.5, 2.5]
+  soil_prob: 0.2
   lot_width: [15.0, 35.0]
   building_prob: 0.95
-  setback: [0.0, 2.0]
+  setback: [0.0, 5.0]
   building_depth: [12.0, 25.0]
   building_height: [10.0, 30.0]
   fence_prob: 0.05
   wall_prob: 0.2
-  hedge_prob: 0.05
-  tree_spacing: 25.0
-  yard_trees: 0.1
-  bushes: 0.3
+  hedge_prob: 0.15
+  tree_spacing: 15.0
+  yard_trees: 0.5
+  bushes: 1.0
   light_spacing: 25.0
   sign_spacing: 25.0
   intersection_spacing: 80.0

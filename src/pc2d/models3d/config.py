@@ -79,7 +79,7 @@ class Train3DConfig:
     init: str = ""  # checkpoint to fine-tune from (empty: train from scratch = source pre-training)
     epochs: int = 36  # source pre-training length
     finetune_iterations: int = 10000  # fine-tuning length (when `init` is set)
-    iterations: int = 0  # > 0: overrides both lengths
+    iterations: int = 0  # > 0: pre-training length in iterations instead of epochs
     batch_size: int = 4  # scans per process
     optimizer: str = "adamw"  # adamw | sgd
     lr: float = 0.008

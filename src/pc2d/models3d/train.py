@@ -1,7 +1,7 @@
 """``train_3d``: source pre-training, or fine-tuning of a checkpoint (``init``) on pseudo-labels.
 
 One loop for both; its length is ``epochs`` over the scans (pre-training) or ``finetune_iterations`` (fine-tuning),
-``iterations`` overriding either. Multi-process with ``torchrun`` (DDP; gloo on CPU, nccl on CUDA): every rank
+``iterations`` > 0 replacing the epochs of pre-training. Multi-process with ``torchrun`` (DDP; gloo on CPU, nccl on CUDA): every rank
 reads its own shard of each iteration's batches; rank 0 writes the checkpoints, TensorBoard and the log.
 
 Run folder ``out``: ``config.json``, ``last.pt`` (everything needed by ``--resume``), ``model.pt`` (final
@@ -48,11 +48,11 @@ def resolve_device(name: str, local_rank: int = 0) -> torch.device:
 
 
 def total_iterations(cfg: Train3DConfig, num_scans: int, world: int) -> int:
-    """Length of the run in iterations."""
-    if cfg.iterations > 0:
-        return cfg.iterations
+    """Length of the run in iterations: fine-tuning or pre-training (in iterations when set, else epochs)."""
     if cfg.init:
         return cfg.finetune_iterations
+    if cfg.iterations > 0:
+        return cfg.iterations
     return cfg.epochs * math.ceil(num_scans / (cfg.batch_size * world))
 
 
