@@ -1,11 +1,13 @@
 """Pseudo-labelling speed and memory, and the quality of the fusion variants on the synthetic world.
 
-Speed (issue 7 goals, this machine): per-scene time split into rendering, model inference, occlusion depth maps
+Speed (issue 7 goals, this machine): per-view time split into rendering, model inference, occlusion depth maps
 and back-projection + voting for a 2M- and a 10M-point scene, SegFormer-b0 (random weights, built from its
-config) at 512x256, 11 classes; goal: render + occlusion + back-projection <= half the model time, and peak
-memory <= 8 GB for 10M points. The scenes are synthetic street canyons (road, sidewalks, facades, parked
-boxes) written as prepared scene folders. Per-view times are the scene's phase times over its views; a real
-run has 1000 views per scene and member (paper), so multiply.
+config) at 512x256, 11 classes; goal: render + occlusion + back-projection <= half the model time per view
+(``geometry_over_model`` <= 0.5, as wall time and as one-thread CPU time, the reliable figure on a shared
+machine), and peak memory <= 8 GB for 10M points. The scenes are synthetic street canyons (road, sidewalks,
+facades, parked boxes; 200 m long) written as prepared scene folders. Per-view times are the scene's phase
+times over its views; the once-per-scene setup (cell index, mesh BVH, accumulators) and the final voting are
+given per scene: a real run has 1000 views per scene and member (paper).
 
 Quality (beyond the paper): on two prepared scenes of the synthetic world (``pc2d simulate --preset tiny``,
 SemanticKITTI format), a noisy oracle member (the rendered ground truth with 30% of its 16x16 tiles relabelled
@@ -88,14 +90,45 @@ def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+PHASES = ("render", "model", "occlusion", "backproject")
+GEOMETRY = ("render", "occlusion", "backproject")
+
+
+def timed_run(scene, ensemble, cfg, device: str, cache: Path, threads: int) -> tuple[dict[str, float], object]:
+    """``pseudo_label_scene`` with ``threads`` torch threads; its phase timings (wall and process CPU)."""
+    import torch
+
+    from pc2d.fusion import pseudo_label_scene
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        timings: dict[str, float] = {}
+        t0 = time.perf_counter()
+        result = pseudo_label_scene(scene, ensemble, cfg, device, cache_dir=cache, timings=timings)
+        timings["scene"] = time.perf_counter() - t0
+    finally:
+        torch.set_num_threads(before)
+    return timings, result
+
+
 def speed_cases(quick: bool, device: str, tmp: Path) -> list[dict]:
-    """Phase times per view for each (points, occlusion) case."""
-    from pc2d.fusion import FusionConfig, pseudo_label_scene
+    """Per-view phase times and the geometry / model ratio for each (points, occlusion) case.
+
+    Each case runs twice: with the default torch threads for wall time, and with one thread for CPU time (the
+    figure that the neighbours' load on a shared machine barely moves). The once-per-scene setup (cell index,
+    mesh BVH, accumulators) and the final voting are reported per scene, not per view: a real scene has 1000
+    views per member (paper), these runs only 16.
+    """
+    import torch
+
+    from pc2d.fusion import FusionConfig
     from pc2d.fusion.mesh import load_or_build_mesh
 
     views = {"car": 4, "conic": 2, "top": 1, "bottom": 1} if quick else {"car": 8, "conic": 4, "top": 2, "bottom": 2}
     nviews = sum(views.values())
     ensemble = segformer_ensemble(device)
+    threads = torch.get_num_threads()
     cases = []
     for n in ([2_000_000] if quick else [2_000_000, 10_000_000]):
         scene = write_canyon(tmp / f"canyon_{n}", n)
@@ -106,23 +139,33 @@ def speed_cases(quick: bool, device: str, tmp: Path) -> list[dict]:
         for occlusion in ("zbuffer", "mesh"):
             cfg = FusionConfig(counts=views, placement={"width": 512, "height": 256}, batch_size=8,
                                occlusion=occlusion)
-            timings: dict[str, float] = {}
-            t0 = time.perf_counter()
-            result = pseudo_label_scene(scene, ensemble, cfg, device, cache_dir=cache, timings=timings)
-            total = time.perf_counter() - t0
-            per_view = {f"{k}_ms_per_view": 1000 * v / nviews for k, v in timings.items()
-                        if not k.startswith("finalize")}
-            geometry = timings["render"] + timings["occlusion"] + timings["backproject"]
-            geometry_cpu = timings["render_cpu"] + timings["occlusion_cpu"] + timings["backproject_cpu"]
-            cases.append({
-                "case": f"{n // 1_000_000}M_{occlusion}", "points": n, "views": nviews, **per_view,
-                "finalize_s": timings["finalize"], "mesh_build_s": mesh_build if occlusion == "mesh" else None,
-                "geometry_over_model": geometry / timings["model"],
-                "geometry_over_model_cpu": geometry_cpu / timings["model_cpu"], "scene_s": total,
-                "seen_fraction": float((result.seen > 0).mean()), "peak_rss_mb": rss_mb(),
-            })
-            print(cases[-1], flush=True)
+            wall, result = timed_run(scene, ensemble, cfg, device, cache, threads)
+            cpu1, _ = timed_run(scene, ensemble, cfg, device, cache, 1) if device == "cpu" else (None, None)
+
+            def ratio(t: dict | None, suffix: str) -> float | None:
+                return None if t is None else sum(t[p + suffix] for p in GEOMETRY) / t["model" + suffix]
+
+            case = {"case": f"{n // 1_000_000}M_{occlusion}", "geometry_over_model_wall": ratio(wall, ""),
+                    "geometry_over_model_cpu1": ratio(cpu1, "_cpu"),
+                    "goal_met_cpu1": None if cpu1 is None else ratio(cpu1, "_cpu") <= 0.5,
+                    "points": n, "views": nviews}
+            case |= {f"{p}_ms": 1000 * wall[p] / nviews for p in PHASES}
+            if cpu1 is not None:
+                case |= {f"{p}_cpu1_ms": 1000 * cpu1[f"{p}_cpu"] / nviews for p in PHASES}
+            case |= {"setup_s": wall["setup"], "setup_cpu1_s": None if cpu1 is None else cpu1["setup_cpu"],
+                     "finalize_s": wall["finalize"], "mesh_build_s": mesh_build if occlusion == "mesh" else None,
+                     "scene_s": wall["scene"], "seen_fraction": float((result.seen > 0).mean()),
+                     "peak_rss_mb": rss_mb()}
+            cases.append(case)
+            print(case, flush=True)
             del result
+    print(f"\ngeometry (render + occlusion + back-projection) / model, per view; goal <= 0.5 "
+          f"(wall: {threads} threads; cpu1: one-thread CPU time)")
+    for c in cases:
+        cpu = c["geometry_over_model_cpu1"]
+        print(f"  {c['case']:<12} wall {c['geometry_over_model_wall']:.2f}   cpu1 "
+              f"{'-' if cpu is None else f'{cpu:.2f}'}   goal {'met' if c['goal_met_cpu1'] else 'not met'}")
+    print(flush=True)
     return cases
 
 

@@ -127,10 +127,28 @@ def test_frustum_cells_keep_every_visible_point(scene) -> None:
     sc, _ = scene
     pts = torch.from_numpy(np.array(sc.points))
     cells = CellIndex(pts, 1.0)
+    assert torch.equal(cells.points, pts[cells.order])
     for _, cam in inference_views(sc, cfg()):
         P = torch.as_tensor(cam.projection_matrix(), dtype=torch.float32)
-        full, _ = visible_points(pts, P, cam.width, cam.height, None, 1.0, 30.0, 0.5)
-        sub, index = cells.select(cam, 1.0, 30.0)
-        part, _ = visible_points(sub, P, cam.width, cam.height, None, 1.0, 30.0, 0.5)
-        assert torch.equal(torch.sort(index[part]).values, full)
-        assert len(sub) < len(pts)
+        full, full_pix = visible_points(pts, P, cam.width, cam.height, None, 1.0, 30.0, 0.5)
+        ranges = cells.ranges(cam, 1.0, 30.0, gap=0)
+        part, part_pix = visible_points(cells.points, P, cam.width, cam.height, None, 1.0, 30.0, 0.5, ranges)
+        scene_index, by_scene = torch.sort(cells.order[part])
+        assert torch.equal(scene_index, full) and torch.equal(part_pix[by_scene], full_pix)
+        assert int((ranges[:, 1] - ranges[:, 0]).sum()) < len(pts)
+        assert (ranges[1:, 0] > ranges[:-1, 1]).all()  # disjoint, ascending, separated runs
+
+
+def test_runs_closer_than_the_gap_merge(scene) -> None:
+    import torch
+
+    from pc2d.fusion.cull import CellIndex
+    from pc2d.fusion.pseudo_label import inference_views
+
+    sc, _ = scene
+    cells = CellIndex(torch.from_numpy(np.array(sc.points)), 1.0)
+    runs = [(cells.ranges(cam, 1.0, 30.0, gap=0), cam) for _, cam in inference_views(sc, cfg())]
+    exact, cam = max(runs, key=lambda rc: len(rc[0]))
+    merged = cells.ranges(cam, 1.0, 30.0, gap=len(sc.points))
+    assert len(exact) > 1
+    assert merged.tolist() == [[exact[0, 0].item(), exact[-1, 1].item()]]

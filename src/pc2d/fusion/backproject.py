@@ -11,6 +11,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from pc2d.render.zbuffer import chunk_bounds
+
 
 def as_tensor(a, device: torch.device | str, dtype: torch.dtype = torch.float32) -> Tensor:
     """A numpy array or tensor on ``device`` with ``dtype`` (no copy when it already is)."""
@@ -25,28 +27,44 @@ def pixel_centres(K: Tensor, width: int, height: int) -> Tensor:
     return uv1 @ torch.linalg.inv(K).T
 
 
-def visible_points(points: Tensor, projection: Tensor, width: int, height: int,
-                   depth_map: Tensor | None, near: float, far: float, delta: float) -> tuple[Tensor, Tensor]:
+def visible_points(points: Tensor, projection: Tensor, width: int, height: int, depth_map: Tensor | None,
+                   near: float, far: float, delta: float, ranges: Tensor | None = None) -> tuple[Tensor, Tensor]:
     """Indices of the points a view sees and of the pixel each falls in.
 
     Keeps points whose camera depth lies in ``[near, far]``, that fall inside the image and, when a
-    ``depth_map`` (H, W) is given, pass ``depth <= depth_map[pixel] + delta``. The depth crop runs first on
-    one dot product per point, so the rest of the work is on the (much smaller) kept set. ``projection`` is
-    the (3, 4) matrix ``K @ world_to_cam[:3]`` (world point -> homogeneous pixel ``(u z, v z, z)``).
-    Returns ``(point_index, pixel_index)``, both (P,) int64, pixel index = row * width + col.
+    ``depth_map`` (H, W) is given, pass ``depth <= depth_map[pixel] + delta``. ``projection`` is the (3, 4)
+    matrix ``K @ world_to_cam[:3]`` (world point -> homogeneous pixel ``(u z, v z, z)``). ``ranges`` (R, 2)
+    ``[start, stop)`` rows, when given, restrict the test to those slices of ``points`` (a culled superset of
+    what the view sees, read in place). Returns ``(point_index, pixel_index)``, both (P,) int64, ascending in
+    the point index; pixel index = row * width + col.
     """
     P = projection.to(device=points.device, dtype=points.dtype)
+    flat_depth = None if depth_map is None else depth_map.reshape(-1)
+    parts = [_visible_chunk(points[a:b], a, P, width, height, flat_depth, near, far, delta)
+             for a, b in chunk_bounds(points.shape[0], ranges)]
+    if not parts:
+        empty = torch.zeros(0, dtype=torch.int64, device=points.device)
+        return empty, empty
+    return torch.cat([i for i, _ in parts]), torch.cat([p for _, p in parts])
+
+
+def _visible_chunk(points: Tensor, offset: int, P: Tensor, width: int, height: int, depth: Tensor | None,
+                   near: float, far: float, delta: float) -> tuple[Tensor, Tensor]:
+    """``visible_points`` on one contiguous slice whose first point has index ``offset``.
+
+    The depth crop runs first on one dot product per point, so the rest of the work is on the (much
+    smaller) kept set.
+    """
     z = torch.mv(points, P[2, :3]).add_(P[2, 3])
     idx = torch.nonzero((z >= near) & (z <= far)).squeeze(1)
     z = z.index_select(0, idx)
     uv = torch.addmm(P[:2, 3:], P[:2, :3], points.index_select(0, idx).T).div_(z).floor_()  # (2, M) col, row
     keep = (uv[0] >= 0) & (uv[0] < width) & (uv[1] >= 0) & (uv[1] < height)
     pix = (uv[1] * width + uv[0]).long()
-    if depth_map is not None:
-        d = depth_map.reshape(-1).index_select(0, pix.clamp_(0, width * height - 1))
-        keep &= z <= d + delta
+    if depth is not None:
+        keep &= z <= depth.index_select(0, pix.clamp_(0, width * height - 1)) + delta
     keep = torch.nonzero(keep).squeeze(1)
-    return idx.index_select(0, keep), pix.index_select(0, keep)
+    return idx.index_select(0, keep).add_(offset), pix.index_select(0, keep)
 
 
 def fill_depth_holes(depth: Tensor, window: int) -> Tensor:

@@ -3,10 +3,10 @@
 The paper ray-casts NKSR meshes. Poisson takes ~24 s on 300k points and ball pivoting far longer, so here the
 surface is a *surfel mesh*: one square (two triangles) per occupied voxel, centred on the voxel's mean point and
 lying in the plane of its mean normal, with a half-size of ``splat`` voxels so that neighbouring squares
-overlap and leave no cracks. It is built in one vectorised pass (under a second for 2M points, plus ~2 s for Open3D's BVH on the first
-cast), it is
-exact on planes seen at grazing angles (where voxel cubes would stick out by their height), and it is cached
-per scene as two ``.npy`` arrays.
+overlap and leave no cracks. It is built in one vectorised pass (under a second for 2M points, plus ~1 s for
+Open3D's BVH, once per scene), it is exact on planes seen at grazing angles (where voxel cubes would stick out
+by their height), and it is cached per scene as two ``.npy`` arrays. A 512x256 depth map then costs ~30 ms of
+one core.
 """
 
 from __future__ import annotations
@@ -97,6 +97,8 @@ class MeshDepth:
         if len(triangles):
             self.scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(vertices, np.float32)),
                                      o3d.core.Tensor(np.ascontiguousarray(triangles, np.uint32)))
+            # Open3D builds the BVH lazily on the first cast: build it now, once per scene, not in a view
+            self.scene.cast_rays(o3d.core.Tensor(np.array([[0, 0, 0, 0, 0, 1]], np.float32)))
         self._grids: dict[tuple, Tensor] = {}
 
     def depth(self, K: Tensor, world_to_cam: Tensor, width: int, height: int) -> Tensor:

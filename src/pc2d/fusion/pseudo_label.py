@@ -3,7 +3,7 @@
 Per batch of views: one z-buffer render per view (shared by every member: the geometry is the same, only the
 modality colours differ), one model forward per member, then per view the depth crop + occlusion test and the
 accumulation of the weighted ensemble scores and of each member's hard vote. Rendering and back-projection
-only read the points of the spatial cells that intersect the view's frustum (``pc2d.fusion.cull``).
+only read the runs of spatial cells that intersect the view's frustum (``pc2d.fusion.cull``), in place.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from pc2d.fusion.config import FusionConfig
 from pc2d.fusion.cull import CellIndex
 from pc2d.fusion.predictors import member_predictor
 from pc2d.fusion.voting import Accumulator, FusionResult, finalize
+from pc2d.render.zbuffer import Render, render, to_tensor
 
 DepthSource = Callable[[Any, Any], "Tensor | None"]
 
@@ -37,7 +38,7 @@ class Timer:
     neighbours as much as the work.
     """
 
-    PHASES = ("render", "model", "occlusion", "backproject")
+    PHASES = ("setup", "render", "model", "occlusion", "backproject")
 
     def __init__(self, device: torch.device):
         self.cuda = device.type == "cuda"
@@ -96,11 +97,12 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
     """Pseudo-label every point of ``scene`` with ``ensemble`` (members: modality + model, or predictor_for; weight).
 
     ``cache_dir`` keeps the scene's occlusion mesh between runs; ``timings``, when given, receives the seconds
-    (wall, and CPU as ``<phase>_cpu``) spent rendering, in the models, in the occlusion depth maps and in
-    back-projection + voting.
+    (wall, and CPU as ``<phase>_cpu``) of the once-per-scene setup (cell index, occlusion mesh, accumulators)
+    and of the per-view phases: rendering, the models, the occlusion depth maps and back-projection + voting.
+    With culling on, the points are processed in cell order and the accumulators put back in scene order at
+    the end.
     """
     from pc2d.render.config import RenderConfig
-    from pc2d.render.zbuffer import render, to_tensor
 
     device = torch.device(device)
     rcfg = RenderConfig(**cfg.render)
@@ -108,27 +110,30 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
     points = to_tensor(np.array(scene.points, dtype=np.float32), device)  # a writable copy of the memory map
     timer = Timer(device)
     members = [(member_predictor(m, scene, rcfg, device), float(m.weight)) for m in ensemble.members]
-    with timer.phase("occlusion"):
-        depth_of = depth_source(cfg, scene, cache_dir)
-    with timer.phase("render"):
+    with timer.phase("setup"):
         cells = CellIndex(points, cfg.cull_cell) if cfg.cull_cell > 0 else None
-    acc = Accumulator(len(points), num_classes_of(ensemble, cfg), device)
+        if cells is not None:
+            points = cells.points
+        depth_of = depth_source(cfg, scene, cache_dir)
+        acc = Accumulator(len(points), num_classes_of(ensemble, cfg), device)
     bar = _progress(len(views), scene.name, progress)
     for start in range(0, len(views), cfg.batch_size):
         cams = [c for _, c in views[start:start + cfg.batch_size]]
         with timer.phase("render"):
-            renders = [_render(render, points, cells, c, rcfg) for c in cams]
+            renders = [_render(points, cells, c, rcfg) for c in cams]
         with timer.phase("model"):
             probs = [(predict(renders, cams), w) for predict, w in members]
         for b, (cam, r) in enumerate(zip(cams, renders)):
             with timer.phase("occlusion"):
                 depth = depth_of(cam, r)
             with timer.phase("backproject"):
-                view_points, scene_index = _candidates(points, cells, cam, cfg.near, cfg.far, 1.0)
-                _accumulate_view(acc, view_points, scene_index, cam, depth, [(p[b], w) for p, w in probs], cfg)
+                ranges = _ranges(cells, cam, cfg.near, cfg.far, 1.0)
+                _accumulate_view(acc, points, ranges, cam, depth, [(p[b], w) for p, w in probs], cfg)
         bar.update(len(cams))
     bar.close()
     with timer.phase("finalize"):
+        if cells is not None:
+            acc.scatter_rows(cells.order)
         result = finalize(acc, np.asarray(scene.points), cfg.label_from, cfg.fill_unseen_k, cfg.smooth_k,
                           cfg.smooth_radius, cfg.smooth_self)
     if timings is not None:
@@ -136,32 +141,30 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
     return result
 
 
-def _candidates(points: Tensor, cells: CellIndex | None, camera: Any, near: float, far: float,
-                margin_px: float) -> tuple[Tensor, Tensor | None]:
-    """The points a view may touch and their scene indices (None: all points, in scene order)."""
-    if cells is None:
-        return points, None
-    return cells.select(camera, near, far, margin_px)
+def _ranges(cells: CellIndex | None, camera: Any, near: float, far: float, margin_px: float) -> Tensor | None:
+    """The runs of (cell-sorted) points a view may touch; None: all points."""
+    return None if cells is None else cells.ranges(camera, near, far, margin_px)
 
 
-def _render(render: Callable, points: Tensor, cells: CellIndex | None, camera: Any, rcfg: Any) -> Any:
-    """Render a view from its culled candidates, with the render's point indices mapped back to the scene."""
+def _render(points: Tensor, cells: CellIndex | None, camera: Any, rcfg: Any) -> Any:
+    """Render a view from its culled runs, with the render's point indices mapped back to scene indices (the
+    members' per-point features are in scene order)."""
     margin = (rcfg.image_point_size - 1) / 2 + 1.0
-    view_points, scene_index = _candidates(points, cells, camera, rcfg.near, rcfg.far, margin)
-    r = render(view_points, camera, rcfg.image_point_size, rcfg.near, rcfg.far)
-    if scene_index is None or scene_index.numel() == 0:
-        return r  # not culled, or nothing in view (every index is already -1)
-    index = torch.where(r.index >= 0, scene_index[r.index.clamp(min=0)], r.index)
-    return type(r)(index=index, depth=r.depth)
+    r = render(points, camera, rcfg.image_point_size, rcfg.near, rcfg.far,
+               ranges=_ranges(cells, camera, rcfg.near, rcfg.far, margin))
+    if cells is None:
+        return r
+    index = torch.where(r.index >= 0, cells.order.index_select(0, r.index.clamp(min=0).reshape(-1)).view_as(r.index),
+                        r.index)
+    return Render(index=index, depth=r.depth)
 
 
-def _accumulate_view(acc: Accumulator, points: Tensor, scene_index: Tensor | None, camera: Any,
+def _accumulate_view(acc: Accumulator, points: Tensor, ranges: Tensor | None, camera: Any,
                      depth: Tensor | None, member_probs: list[tuple[Tensor, float]], cfg: FusionConfig) -> None:
     """Back-project one view's member scores (C, H, W each) onto the points it sees."""
     P = torch.as_tensor(camera.projection_matrix(), dtype=torch.float32, device=points.device)
-    pidx, pix = visible_points(points, P, camera.width, camera.height, depth, cfg.near, cfg.far, cfg.delta)
-    if scene_index is not None:
-        pidx = scene_index.index_select(0, pidx)
+    pidx, pix = visible_points(points, P, camera.width, camera.height, depth, cfg.near, cfg.far, cfg.delta,
+                               ranges)
     C = member_probs[0][0].shape[0]
     flat = [p.reshape(C, -1).T.contiguous() for p, _ in member_probs]  # (H*W, C): rows gather and argmax fast
     combined = flat[0] if member_probs[0][1] == 1.0 else flat[0] * member_probs[0][1]

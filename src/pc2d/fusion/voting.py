@@ -36,14 +36,25 @@ class Accumulator:
         self.seen = torch.zeros(num_points, dtype=torch.int32, device=device)
 
     def add(self, point_index: Tensor, pixel_index: Tensor, scores: Tensor, argmaxes: list[Tensor]) -> None:
-        """Add one view: ``scores`` (H*W, C) weighted ensemble scores, ``argmaxes`` one (H*W,) per member."""
+        """Add one view: ``scores`` (H*W, C) weighted ensemble scores, ``argmaxes`` one (H*W,) per member.
+
+        ``point_index`` holds each seen point once (a point falls in one pixel per view), so every point's
+        sums take one term per view in view order, whatever order the points come in.
+        """
         if point_index.numel() == 0:
             return
         self.scores.index_add_(0, point_index, scores.index_select(0, pixel_index))
         ones = torch.ones_like(point_index, dtype=torch.int32)
         for am in argmaxes:
-            self.votes.index_add_(0, point_index * self.num_classes + am[pixel_index], ones)
-        self.seen[point_index] += 1
+            self.votes.index_add_(0, point_index * self.num_classes + am.index_select(0, pixel_index), ones)
+        self.seen.index_add_(0, point_index, ones)
+
+    def scatter_rows(self, order: Tensor) -> None:
+        """Move row ``i`` of every accumulator to row ``order[i]`` (a permutation: cell order -> scene order)."""
+        self.scores = torch.empty_like(self.scores).index_copy_(0, order, self.scores)
+        votes = self.votes.view(-1, self.num_classes)
+        self.votes = torch.empty_like(votes).index_copy_(0, order, votes).view(-1)
+        self.seen = torch.empty_like(self.seen).index_copy_(0, order, self.seen)
 
 
 def normalised(scores: Tensor) -> Tensor:

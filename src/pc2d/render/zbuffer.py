@@ -5,7 +5,8 @@ How it stays fast (2M points at 1024x512 in a few tens of ms on 2 CPU cores):
 1. one (3, 3) x (3, N) product maps world points to homogeneous pixels ``(u*z, v*z, z)`` (``K`` folded into
    the extrinsics), in float32, written as three contiguous rows;
 2. the frustum and depth range are culled on those rows; everything after runs on the kept points only
-   (points go through in chunks of 1M so the temporaries stay in cache);
+   (points go through in chunks of 256k so the temporaries stay in cache); a caller that knows where the
+   visible points lie (``pc2d.fusion.cull``) passes ``ranges`` of the array to read, and nothing else is read;
 3. one ``scatter_reduce_(..., "amin")`` on an int64 key per point that packs the depth in the high bits and the
    point index in the low bits. A positive float32's bit pattern orders like the float, so the key is exact:
    the winner's depth and index come back from the same reduction, with no quantisation and no second pass;
@@ -29,7 +30,7 @@ import torch
 from pc2d.views.camera import Camera
 
 EMPTY_KEY = torch.iinfo(torch.int64).max
-CHUNK = 1 << 20  # points per pass, so that a pass's temporaries (tens of MB) stay in cache
+CHUNK = 1 << 18  # points per pass, so that a pass's temporaries (a few MB) stay in cache
 
 
 @dataclass
@@ -74,36 +75,50 @@ def _homogeneous(points: torch.Tensor, P: torch.Tensor) -> torch.Tensor:
 
 @torch.inference_mode()
 def render(points: torch.Tensor, camera: Camera, point_size: int = 2, near: float = 0.1,
-           far: float = 100.0) -> Render:
-    """Render ``points`` (N, 3) float32 world coordinates: nearest point per pixel within [near, far] m."""
+           far: float = 100.0, ranges: torch.Tensor | None = None) -> Render:
+    """Render ``points`` (N, 3) float32 world coordinates: nearest point per pixel within [near, far] m.
+
+    ``ranges`` (R, 2) ``[start, stop)`` rows, when given, restrict the render to those slices of ``points``
+    (a culled superset of what the camera sees); the Render's indices stay positions in ``points``.
+    """
     if point_size < 1:
         raise ValueError(f"point_size must be >= 1, got {point_size}")
     if not 0.0 < near < far:
         raise ValueError(f"need 0 < near < far, got near={near}, far={far}")
     if points.shape[0] >= 2**31:
         raise ValueError("render: at most 2**31 - 1 points per call")
-    keys = _base_keys(points, camera, point_size, near, far)
+    keys = _base_keys(points, camera, point_size, near, far, ranges)
     keys = _spread(keys, point_size)
     return _decode(keys, _index_bits(points.shape[0]))
+
+
+def chunk_bounds(num_points: int, ranges: torch.Tensor | None = None, size: int | None = None
+                 ) -> list[tuple[int, int]]:
+    """``[start, stop)`` pieces of at most ``size`` (default ``CHUNK``) points covering ``ranges`` ((R, 2) rows;
+    None = all ``num_points``), in order: the passes of a kernel whose temporaries should stay in cache."""
+    size = CHUNK if size is None else size
+    spans = [(0, num_points)] if ranges is None else ranges.tolist()
+    return [(s, min(s + size, e)) for a, e in spans for s in range(a, e, size)]
 
 
 def _index_bits(n: int) -> int:
     return max(1, int(n).bit_length())
 
 
-def _base_keys(points: torch.Tensor, camera: Camera, k: int, near: float, far: float) -> torch.Tensor:
+def _base_keys(points: torch.Tensor, camera: Camera, k: int, near: float, far: float,
+               ranges: torch.Tensor | None) -> torch.Tensor:
     """(H + k - 1, W + k - 1) int64 min key of the points whose k x k block starts at each pixel.
 
     The canvas has k - 1 extra rows/columns above and left so that blocks partly outside the image keep the
     part that falls inside; ``_spread`` then crops back to H x W. Points go through in chunks of ``CHUNK`` so
-    that the temporaries stay in cache (8M points: 1.7x faster, and a fraction of the memory).
+    that the temporaries stay in cache (8M points: 1M-point chunks 1.7x faster than one pass, 256k another 1.15x).
     """
     W, H, pad = camera.width, camera.height, k - 1
     P = projection_tensor(camera, points.device)
     bits = _index_bits(points.shape[0])
     canvas = torch.full(((H + pad) * (W + pad),), EMPTY_KEY, dtype=torch.int64, device=points.device)
-    for start in range(0, points.shape[0], CHUNK):
-        chunk = points[start:start + CHUNK].to(torch.float32)
+    for start, stop in chunk_bounds(points.shape[0], ranges):
+        chunk = points[start:stop].to(torch.float32)
         pixel, key = _chunk_keys(chunk, start, bits, P, W, H, pad, near, far)
         canvas.scatter_reduce_(0, pixel, key, reduce="amin", include_self=True)
     return canvas.view(H + pad, W + pad)
