@@ -101,8 +101,14 @@ class MeshDepth:
             self.scene.cast_rays(o3d.core.Tensor(np.array([[0, 0, 0, 0, 0, 1]], np.float32)))
         self._grids: dict[tuple, Tensor] = {}
 
-    def depth(self, K: Tensor, world_to_cam: Tensor, width: int, height: int) -> Tensor:
-        """(H, W) float32 camera depth (z) of the first surface hit per pixel centre; inf where none."""
+    def depth(self, K: Tensor, world_to_cam: Tensor, width: int, height: int,
+              pixels: Tensor | None = None) -> Tensor:
+        """(H, W) float32 camera depth (z) of the first surface hit per pixel centre; inf where none.
+
+        With ``pixels`` (flat indices row * width + col, repeats allowed), rays are cast only through those
+        pixels (the same rays, so the same depths) and the others stay inf: a view's points often cover
+        half of its image, and the cast is the cost.
+        """
         key = (tuple(K.reshape(-1).tolist()), width, height)
         if key not in self._grids:
             self._grids[key] = pixel_centres(K.double().cpu(), width, height)
@@ -111,6 +117,17 @@ class MeshDepth:
         R, t = w2c[:3, :3], w2c[:3, 3]
         dirs = dirs_cam @ R  # R^T d for every row: camera -> world directions, still z_cam = 1 per unit t
         origin = (-R.T @ t).expand_as(dirs)
-        rays = torch.cat([origin, dirs], 1).float().numpy()
-        t_hit = self.scene.cast_rays(self._o3d.core.Tensor(rays))["t_hit"].numpy()
-        return torch.from_numpy(t_hit.reshape(height, width)).to(K.device)
+        rays = torch.cat([origin, dirs], 1).float()
+        if pixels is None:
+            return self._cast(rays).view(height, width).to(K.device)
+        need = torch.zeros(width * height, dtype=torch.bool)
+        need[pixels.cpu()] = True
+        cast = torch.nonzero(need).squeeze(1)
+        depth = torch.full((width * height,), float("inf"))
+        depth[cast] = self._cast(rays.index_select(0, cast))
+        return depth.view(height, width).to(K.device)
+
+    def _cast(self, rays: Tensor) -> Tensor:
+        """(R,) distance along each (origin, direction) ray to the first hit (inf: none)."""
+        t_hit = self.scene.cast_rays(self._o3d.core.Tensor(rays.numpy()))["t_hit"].numpy()
+        return torch.from_numpy(t_hit)

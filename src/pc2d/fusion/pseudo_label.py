@@ -18,14 +18,14 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from pc2d.fusion.backproject import fill_depth_holes, visible_points
+from pc2d.fusion.backproject import fill_depth_holes, in_view, occlusion_test
 from pc2d.fusion.config import FusionConfig
 from pc2d.fusion.cull import CellIndex
 from pc2d.fusion.predictors import member_predictor
 from pc2d.fusion.voting import Accumulator, FusionResult, finalize
 from pc2d.render.zbuffer import Render, render, to_tensor
 
-DepthSource = Callable[[Any, Any], "Tensor | None"]
+DepthSource = Callable[[Any, Any, Tensor], "Tensor | None"]
 
 # Inference views go up to 15 m of extra altitude (top/bottom), 10 m in training (views/placement.py).
 INFERENCE_PLACEMENT = {"top_altitude": 15.0, "bottom_altitude": 15.0}
@@ -66,19 +66,20 @@ def inference_views(scene: Any, cfg: FusionConfig) -> list:
 
 
 def depth_source(cfg: FusionConfig, scene: Any, cache_dir: Path | None) -> DepthSource:
-    """``(camera, render) -> depth map (H, W) or None`` for the configured occlusion test."""
+    """``(camera, render, pixels) -> depth map (H, W) or None`` for the configured occlusion test; ``pixels``
+    are those of the view's candidate points, the only ones the test reads (the mesh casts rays there only)."""
     if cfg.occlusion == "none":
-        return lambda camera, render: None
+        return lambda camera, render, pixels: None
     if cfg.occlusion == "zbuffer":
-        return lambda camera, render: fill_depth_holes(render.depth, cfg.zbuffer_fill)
+        return lambda camera, render, pixels: fill_depth_holes(render.depth, cfg.zbuffer_fill)
     from pc2d.fusion.mesh import MeshDepth, load_or_build_mesh
 
     normals = scene.normals if scene.has("normals") else None
     mesh = MeshDepth(*load_or_build_mesh(cache_dir, scene.points, normals, cfg.mesh_voxel, cfg.mesh_splat))
 
-    def mesh_depth(camera: Any, render: Any) -> Tensor:
+    def mesh_depth(camera: Any, render: Any, pixels: Tensor) -> Tensor:
         K = torch.as_tensor(camera.K, dtype=torch.float64)
-        return mesh.depth(K, torch.as_tensor(camera.world_to_cam), camera.width, camera.height).to(
+        return mesh.depth(K, torch.as_tensor(camera.world_to_cam), camera.width, camera.height, pixels).to(
             render.depth.device)
 
     return mesh_depth
@@ -124,11 +125,16 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
         with timer.phase("model"):
             probs = [(predict(renders, cams), w) for predict, w in members]
         for b, (cam, r) in enumerate(zip(cams, renders)):
-            with timer.phase("occlusion"):
-                depth = depth_of(cam, r)
             with timer.phase("backproject"):
-                ranges = _ranges(cells, cam, cfg.near, cfg.far, 1.0)
-                _accumulate_view(acc, points, ranges, cam, depth, [(p[b], w) for p, w in probs], cfg)
+                P = torch.as_tensor(cam.projection_matrix(), dtype=torch.float32, device=device)
+                pidx, pix, z = in_view(points, P, cam.width, cam.height, cfg.near, cfg.far,
+                                       _ranges(cells, cam, cfg.near, cfg.far, 1.0))
+            with timer.phase("occlusion"):
+                depth = depth_of(cam, r, pix)
+            with timer.phase("backproject"):
+                if depth is not None:
+                    pidx, pix = occlusion_test(pidx, pix, z, depth, cfg.delta)
+                _accumulate_view(acc, pidx, pix, [(p[b], w) for p, w in probs])
         bar.update(len(cams))
     bar.close()
     with timer.phase("finalize"):
@@ -159,18 +165,15 @@ def _render(points: Tensor, cells: CellIndex | None, camera: Any, rcfg: Any) -> 
     return Render(index=index, depth=r.depth)
 
 
-def _accumulate_view(acc: Accumulator, points: Tensor, ranges: Tensor | None, camera: Any,
-                     depth: Tensor | None, member_probs: list[tuple[Tensor, float]], cfg: FusionConfig) -> None:
-    """Back-project one view's member scores (C, H, W each) onto the points it sees."""
-    P = torch.as_tensor(camera.projection_matrix(), dtype=torch.float32, device=points.device)
-    pidx, pix = visible_points(points, P, camera.width, camera.height, depth, cfg.near, cfg.far, cfg.delta,
-                               ranges)
+def _accumulate_view(acc: Accumulator, point_index: Tensor, pixel_index: Tensor,
+                     member_probs: list[tuple[Tensor, float]]) -> None:
+    """Add one view's member scores (C, H, W each) to the points it sees (indices from the occlusion test)."""
     C = member_probs[0][0].shape[0]
     flat = [p.reshape(C, -1).T.contiguous() for p, _ in member_probs]  # (H*W, C): rows gather and argmax fast
     combined = flat[0] if member_probs[0][1] == 1.0 else flat[0] * member_probs[0][1]
     for f, (_, w) in zip(flat[1:], member_probs[1:]):
         combined = combined.add(f, alpha=w)
-    acc.add(pidx, pix, combined, [f.argmax(1) for f in flat])
+    acc.add(point_index, pixel_index, combined, [f.argmax(1) for f in flat])
 
 
 def _progress(total: int, name: str, enabled: bool):
