@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from pc2d.fusion.backproject import fill_depth_holes, visible_points
+from pc2d.fusion.backproject import fill_depth_holes, in_view, occlusion_test, visible_points
 from pc2d.fusion.mesh import MeshDepth, surfel_mesh, voxel_means
 from pc2d.fusion.voting import Accumulator, finalize, normalised, smooth_scores
 
@@ -62,6 +62,43 @@ def test_surfel_mesh_depth_of_a_plane() -> None:
     assert verts.shape == (4 * 3600, 3) and tris.shape == (2 * 3600, 3)
     depth = MeshDepth(verts, tris).depth(K.double(), W2C.double(), 8, 4)
     np.testing.assert_allclose(depth.numpy(), 4.0, atol=1e-5)
+
+
+def test_in_view_on_ranges_reads_only_those_slices_and_keeps_scene_positions() -> None:
+    pts = torch.tensor([[0.0, 0.0, 5.0], [0.0, 0.0, 0.5], [0.15, -0.1, 2.0], [0.0, 0.0, 5.4], [0.0, 0.0, 5.6]])
+    idx, pix, z = in_view(pts, P, 8, 4, near=1.0, far=30.0)
+    assert idx.tolist() == [0, 2, 3, 4] and pix.tolist() == [20, 12, 20, 20]
+    assert z.tolist() == pytest.approx([5.0, 2.0, 5.4, 5.6])
+    idx, pix, z = in_view(pts, P, 8, 4, 1.0, 30.0, ranges=torch.tensor([[1, 3], [4, 5]]))
+    assert idx.tolist() == [2, 4] and pix.tolist() == [12, 20]
+    depth = torch.full((4, 8), float("inf"))
+    depth[2, 4], depth[1, 4] = 5.0, 1.0
+    assert [t.tolist() for t in occlusion_test(idx, pix, z, depth, 0.5)] == [[], []]
+    idx, pix = visible_points(pts, P, 8, 4, depth, 1.0, 30.0, 0.5, ranges=torch.tensor([[0, 5]]))
+    assert idx.tolist() == [0, 3] and pix.tolist() == [20, 20]
+
+
+def test_mesh_depth_cast_through_some_pixels_equals_the_full_map_there() -> None:
+    xs, ys = np.meshgrid(np.arange(-3, 3, 0.05), np.arange(0, 3, 0.05))  # a plane covering the lower rows only
+    pts = np.stack([xs.ravel(), ys.ravel(), 4.0 + xs.ravel()], 1).astype(np.float32)
+    normals = np.tile([[0.7071, 0.0, -0.7071]], (len(pts), 1)).astype(np.float32)
+    mesh = MeshDepth(*surfel_mesh(*voxel_means(pts, normals, 0.1), 0.1))
+    full = mesh.depth(K.double(), W2C.double(), 8, 4)
+    pixels = torch.tensor([3, 27, 27, 30, 0])
+    part = mesh.depth(K.double(), W2C.double(), 8, 4, pixels)
+    cast = torch.zeros(32, dtype=torch.bool)
+    cast[pixels] = True
+    assert torch.isfinite(full.reshape(-1)[27]) and torch.isinf(full.reshape(-1)[3])
+    assert torch.equal(part.reshape(-1)[cast], full.reshape(-1)[cast])
+    assert torch.isinf(part.reshape(-1)[~cast]).all()
+
+
+def test_accumulator_rows_move_to_scene_order() -> None:
+    acc = _acc_with([([0, 2], [[0.1, 0.9], [0.8, 0.2]])], n=3, c=2)
+    acc.scatter_rows(torch.tensor([2, 0, 1]))  # row i -> row order[i]
+    assert acc.scores.tolist() == [pytest.approx([0.0, 0.0]), pytest.approx([0.8, 0.2]), pytest.approx([0.1, 0.9])]
+    assert acc.votes.view(3, 2).tolist() == [[0, 0], [1, 0], [0, 1]]
+    assert acc.seen.tolist() == [0, 1, 1]
 
 
 def _acc_with(view_scores: list[tuple[list[int], list[list[float]]]], n: int, c: int) -> Accumulator:

@@ -108,13 +108,16 @@ def test_mesh_is_cached_in_the_output_folder(scene, tmp_path) -> None:
     assert np.array_equal(a.scores, b.scores)
 
 
-def test_culling_by_cells_changes_nothing(scene) -> None:
+@pytest.mark.parametrize("occlusion", ["zbuffer", "mesh"])
+def test_culling_by_cells_changes_nothing(scene, occlusion: str, tmp_path) -> None:
     sc, _ = scene
-    kw = {"counts": {"car": 3, "conic": 2, "top": 1}, "render": {"image_point_size": 3}}  # splats cross borders
-    on = pseudo_label_scene(sc, oracle(), cfg(cull_cell=2.0, **kw))
-    off = pseudo_label_scene(sc, oracle(), cfg(cull_cell=0.0, **kw))
+    kw = {"counts": {"car": 3, "conic": 2, "top": 1}, "render": {"image_point_size": 3},  # splats cross borders
+          "occlusion": occlusion}
+    on = pseudo_label_scene(sc, oracle(0.3), cfg(cull_cell=2.0, **kw), cache_dir=tmp_path)
+    off = pseudo_label_scene(sc, oracle(0.3), cfg(cull_cell=0.0, **kw), cache_dir=tmp_path)
     assert np.array_equal(on.votes, off.votes) and np.array_equal(on.scores, off.scores)
-    assert on.seen.sum() > 0
+    assert np.array_equal(on.seen, off.seen) and np.array_equal(on.label, off.label)
+    assert on.seen.sum() > 0 and len(np.unique(on.label)) > 3  # noisy oracle: many classes, all in place
 
 
 def test_frustum_cells_keep_every_visible_point(scene) -> None:

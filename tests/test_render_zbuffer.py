@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from pc2d.render import zbuffer
-from pc2d.render.zbuffer import fill_holes, project, render
+from pc2d.render.zbuffer import chunk_bounds, fill_holes, project, render
 from pc2d.views.camera import Camera, look_at, pinhole
 
 W, H = 16, 8
@@ -102,6 +102,27 @@ def test_many_points_match_a_reference_zbuffer(chunk: int, monkeypatch) -> None:
             ref[y, x], idx[y, x] = z[i], i
     assert np.array_equal(r.index.numpy(), idx)
     assert np.array_equal(r.depth.numpy(), ref.astype(np.float32))
+
+
+def test_chunks_cover_the_ranges_in_order() -> None:
+    assert chunk_bounds(10, size=4) == [(0, 4), (4, 8), (8, 10)]
+    assert chunk_bounds(100, torch.tensor([[2, 9], [20, 21], [30, 30]]), size=4) == [(2, 6), (6, 9), (20, 21)]
+
+
+@pytest.mark.parametrize("k", [1, 2])
+def test_render_of_ranges_equals_the_render_of_those_points(k: int, monkeypatch) -> None:
+    monkeypatch.setattr(zbuffer, "CHUNK", 700)
+    g = torch.Generator().manual_seed(1)
+    n = 4000
+    p = torch.stack([torch.rand(n, generator=g) * 30 + 1, torch.randn(n, generator=g) * 5,
+                     torch.randn(n, generator=g) * 2], 1)
+    ranges = torch.tensor([[0, 1000], [1500, 1501], [2600, 4000]])
+    keep = torch.cat([torch.arange(a, b) for a, b in ranges.tolist()])
+    part = render(p, camera(64, 32), point_size=k, ranges=ranges)
+    ref = render(p[keep], camera(64, 32), point_size=k)
+    assert torch.equal(part.index, torch.where(ref.index >= 0, keep[ref.index.clamp(min=0)], ref.index))
+    assert torch.equal(part.depth, ref.depth)
+    assert (part.index >= 0).any() and not torch.isin(part.index, torch.arange(1000, 1500)).any()
 
 
 def test_fill_holes_takes_the_nearest_neighbour_depth() -> None:
