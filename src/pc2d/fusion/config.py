@@ -25,7 +25,9 @@ class FusionConfig:
     render: dict[str, Any] = field(default_factory=dict)
     seed: int = 0  # views of a scene are seeded by (seed, scene name): same views on any rank
     batch_size: int = 8  # views per model forward pass
-    cull_cell: float = 4.0  # per-view culling by cubic cells of this size (m) before rendering / back-projection; 0 = off
+    # per-view culling by cubic cells of this size (m) before rendering / back-projection; 0 = off (same
+    # results). 2 m: 10M-point canyon views 5% faster than 4 m; the per-view test is one plane check per cell
+    cull_cell: float = 2.0
     # Back-projection: a point takes the scores of the pixel it projects into when its camera depth lies in
     # [near, far] and it passes the occlusion test depth <= D(pixel) + delta (paper §4.2: [1, 30] m, 0.5 m).
     near: float = 1.0

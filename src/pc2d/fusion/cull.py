@@ -27,7 +27,7 @@ class CellIndex:
     """Scene points sorted by cubic cell (``points``; ``order`` maps a sorted position to the scene index),
     with each cell's slice ``[starts, ends)`` and bounding box (``centres`` +- ``half``)."""
 
-    def __init__(self, points: Tensor, cell: float = 4.0):
+    def __init__(self, points: Tensor, cell: float = 2.0):
         ijk = torch.floor(points / cell).to(torch.int64)
         ijk -= ijk.min(0).values
         span = ijk.max(0).values + 1
