@@ -30,6 +30,7 @@ from types import SimpleNamespace
 import numpy as np
 
 import common
+import pc2d  # noqa: F401  (first: it sets passive OpenMP waiting, which must precede the torch import)
 
 
 def canyon(n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -140,7 +141,9 @@ def speed_cases(quick: bool, device: str, tmp: Path) -> list[dict]:
             cfg = FusionConfig(counts=views, placement={"width": 512, "height": 256}, batch_size=8,
                                occlusion=occlusion)
             wall, result = timed_run(scene, ensemble, cfg, device, cache, threads)
-            cpu1, _ = timed_run(scene, ensemble, cfg, device, cache, 1) if device == "cpu" else (None, None)
+            seen = float((result.seen > 0).mean())
+            del result  # not held through the second run: peak memory is one run's
+            cpu1 = timed_run(scene, ensemble, cfg, device, cache, 1)[0] if device == "cpu" else None
 
             def ratio(t: dict | None, suffix: str) -> float | None:
                 return None if t is None else sum(t[p + suffix] for p in GEOMETRY) / t["model" + suffix]
@@ -154,11 +157,10 @@ def speed_cases(quick: bool, device: str, tmp: Path) -> list[dict]:
                 case |= {f"{p}_cpu1_ms": 1000 * cpu1[f"{p}_cpu"] / nviews for p in PHASES}
             case |= {"setup_s": wall["setup"], "setup_cpu1_s": None if cpu1 is None else cpu1["setup_cpu"],
                      "finalize_s": wall["finalize"], "mesh_build_s": mesh_build if occlusion == "mesh" else None,
-                     "scene_s": wall["scene"], "seen_fraction": float((result.seen > 0).mean()),
+                     "scene_s": wall["scene"], "seen_fraction": seen,
                      "peak_rss_mb": rss_mb()}
             cases.append(case)
             print(case, flush=True)
-            del result
     print(f"\ngeometry (render + occlusion + back-projection) / model, per view; goal <= 0.5 "
           f"(wall: {threads} threads; cpu1: one-thread CPU time)")
     for c in cases:
@@ -230,12 +232,15 @@ def main() -> None:
     p.add_argument("--skip-quality", action="store_true", help="only the speed cases")
     p.add_argument("--skip-speed", action="store_true", help="only the fusion-quality cases")
     args = p.parse_args()
+    load_at_start = round(os.getloadavg()[0], 2)
     with tempfile.TemporaryDirectory(prefix="pc2d-bench-pl-") as d:
         tmp = Path(d)
         speed = [] if args.skip_speed else speed_cases(args.quick, args.device, tmp)
         quality = [] if args.skip_quality else quality_cases(args.quick, tmp)
-    params = {"load_average_1m_at_end": round(os.getloadavg()[0], 2), "quick": args.quick, "device": args.device, "model": "segformer-b0 (random weights)",
-              "resolution": "512x256", "classes": 11, "oracle_noise": {"tile_probability": 0.3, "tile": 16}}
+    params = {"load_average_1m_at_start": load_at_start, "load_average_1m_at_end": round(os.getloadavg()[0], 2),
+              "quick": args.quick, "device": args.device, "model": "segformer-b0 (random weights)",
+              "resolution": "512x256", "classes": 11, "goal": "geometry_over_model <= 0.5 per view",
+              "oracle_noise": {"tile_probability": 0.3, "tile": 16}}
     common.report("pseudo_label", params, speed + quality, args.out)
 
 

@@ -1,7 +1,8 @@
 """Accumulating back-projected scores into per-point votes, and turning them into labels.
 
-Per point: the summed class scores of every view and ensemble member (fp32, ``index_put_`` accumulate), the hard votes
-(per view and member, one vote for the class of the pixel's argmax), and the number of views that saw it.
+Per point: the summed class scores of every view and ensemble member (fp32, accumulated by ``index_put_``), the
+hard votes (per view and member, one vote for the class of the pixel's argmax), and the number of views that
+saw it.
 The label is the argmax of the summed scores (the paper's "most voted" on accumulated scores) or, by option,
 of the votes; confidence is the winning class's share of the point's summed scores (1/C .. 1; 0 if unseen).
 """

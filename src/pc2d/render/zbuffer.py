@@ -111,7 +111,8 @@ def _base_keys(points: torch.Tensor, camera: Camera, k: int, near: float, far: f
 
     The canvas has k - 1 extra rows/columns above and left so that blocks partly outside the image keep the
     part that falls inside; ``_spread`` then crops back to H x W. Points go through in chunks of ``CHUNK`` so
-    that the temporaries stay in cache (8M points: 1M-point chunks 1.7x faster than one pass, 256k another 1.15x).
+    that the temporaries stay in cache (8M points: 1M-point chunks 1.7x faster than one pass; 256k chunks
+    another 1.15x on the culled views of a 10M-point scene).
     """
     W, H, pad = camera.width, camera.height, k - 1
     P = projection_tensor(camera, points.device)
