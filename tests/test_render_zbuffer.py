@@ -114,8 +114,10 @@ def test_render_of_ranges_equals_the_render_of_those_points(k: int, monkeypatch)
     monkeypatch.setattr(zbuffer, "CHUNK", 700)
     g = torch.Generator().manual_seed(1)
     n = 4000
-    p = torch.stack([torch.rand(n, generator=g) * 30 + 1, torch.randn(n, generator=g) * 5,
+    # some points behind the camera, nearer than near or outside the image: ranges keep them uncompacted
+    p = torch.stack([torch.rand(n, generator=g) * 40 - 9, torch.randn(n, generator=g) * 5,
                      torch.randn(n, generator=g) * 2], 1)
+    p[::97] = 0.0
     ranges = torch.tensor([[0, 1000], [1500, 1501], [2600, 4000]])
     keep = torch.cat([torch.arange(a, b) for a, b in ranges.tolist()])
     part = render(p, camera(64, 32), point_size=k, ranges=ranges)
@@ -123,6 +125,22 @@ def test_render_of_ranges_equals_the_render_of_those_points(k: int, monkeypatch)
     assert torch.equal(part.index, torch.where(ref.index >= 0, keep[ref.index.clamp(min=0)], ref.index))
     assert torch.equal(part.depth, ref.depth)
     assert (part.index >= 0).any() and not torch.isin(part.index, torch.arange(1000, 1500)).any()
+
+
+@pytest.mark.parametrize("k", [1, 2])
+def test_reordered_render_with_ids_equals_the_original_even_on_depth_ties(k: int, monkeypatch) -> None:
+    monkeypatch.setattr(zbuffer, "CHUNK", 300)
+    g = torch.Generator().manual_seed(2)
+    n = 2000  # on the plane x = 10: every point has depth 10, ~8 points per pixel tie
+    p = torch.stack([torch.full((n,), 10.0), torch.rand(n, generator=g) * 20 - 10,
+                     torch.rand(n, generator=g) * 10 - 5], 1)
+    ref = render(p, camera(), point_size=k)
+    perm = torch.randperm(n, generator=g)
+    plain = render(p[perm], camera(), point_size=k)
+    assert not torch.equal(perm[plain.index.clamp(min=0)], ref.index.clamp(min=0))  # ties went the other way
+    for ranges in (None, torch.tensor([[0, n]])):
+        r = render(p[perm], camera(), point_size=k, ranges=ranges, ids=perm)
+        assert torch.equal(r.index, ref.index) and torch.equal(r.depth, ref.depth)
 
 
 def test_fill_holes_takes_the_nearest_neighbour_depth() -> None:

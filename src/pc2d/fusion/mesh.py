@@ -120,8 +120,7 @@ class MeshDepth:
         rays = torch.cat([origin, dirs], 1).float()
         if pixels is None:
             return self._cast(rays).view(height, width).to(K.device)
-        need = torch.zeros(width * height, dtype=torch.bool)
-        need[pixels.cpu()] = True
+        need = torch.zeros(width * height, dtype=torch.bool).index_fill_(0, pixels.cpu(), True)
         cast = torch.nonzero(need).squeeze(1)
         depth = torch.full((width * height,), float("inf"))
         depth[cast] = self._cast(rays.index_select(0, cast))

@@ -152,17 +152,13 @@ def _ranges(cells: CellIndex | None, camera: Any, near: float, far: float, margi
     return None if cells is None else cells.ranges(camera, near, far, margin_px)
 
 
-def _render(points: Tensor, cells: CellIndex | None, camera: Any, rcfg: Any) -> Any:
-    """Render a view from its culled runs, with the render's point indices mapped back to scene indices (the
-    members' per-point features are in scene order)."""
+def _render(points: Tensor, cells: CellIndex | None, camera: Any, rcfg: Any) -> Render:
+    """Render a view from its culled runs, indexed by scene point (the members' per-point features are in scene
+    order), with depth ties broken by scene index: the same render as that of the unsorted, unculled scene."""
     margin = (rcfg.image_point_size - 1) / 2 + 1.0
-    r = render(points, camera, rcfg.image_point_size, rcfg.near, rcfg.far,
-               ranges=_ranges(cells, camera, rcfg.near, rcfg.far, margin))
-    if cells is None:
-        return r
-    index = torch.where(r.index >= 0, cells.order.index_select(0, r.index.clamp(min=0).reshape(-1)).view_as(r.index),
-                        r.index)
-    return Render(index=index, depth=r.depth)
+    return render(points, camera, rcfg.image_point_size, rcfg.near, rcfg.far,
+                  ranges=_ranges(cells, camera, rcfg.near, rcfg.far, margin),
+                  ids=None if cells is None else cells.order)
 
 
 def _accumulate_view(acc: Accumulator, point_index: Tensor, pixel_index: Tensor,

@@ -6,7 +6,8 @@ How it stays fast (2M points at 1024x512 in a few tens of ms on 2 CPU cores):
    the extrinsics), in float32, written as three contiguous rows;
 2. the frustum and depth range are culled on those rows; everything after runs on the kept points only
    (points go through in chunks of 256k so the temporaries stay in cache); a caller that knows where the
-   visible points lie (``pc2d.fusion.cull``) passes ``ranges`` of the array to read, and nothing else is read;
+   visible points lie (``pc2d.fusion.cull``) passes ``ranges`` of the array to read, and nothing else is read
+   (nor compacted: the few culled points of such ranges go to a spare canvas slot);
 3. one ``scatter_reduce_(..., "amin")`` on an int64 key per point that packs the depth in the high bits and the
    point index in the low bits. A positive float32's bit pattern orders like the float, so the key is exact:
    the winner's depth and index come back from the same reduction, with no quantisation and no second pass;
@@ -75,11 +76,14 @@ def _homogeneous(points: torch.Tensor, P: torch.Tensor) -> torch.Tensor:
 
 @torch.inference_mode()
 def render(points: torch.Tensor, camera: Camera, point_size: int = 2, near: float = 0.1,
-           far: float = 100.0, ranges: torch.Tensor | None = None) -> Render:
+           far: float = 100.0, ranges: torch.Tensor | None = None, ids: torch.Tensor | None = None) -> Render:
     """Render ``points`` (N, 3) float32 world coordinates: nearest point per pixel within [near, far] m.
 
     ``ranges`` (R, 2) ``[start, stop)`` rows, when given, restrict the render to those slices of ``points``
-    (a culled superset of what the camera sees); the Render's indices stay positions in ``points``.
+    (a culled superset of what the camera sees). ``ids`` (N,) int64 in [0, N), when given, name the points
+    (e.g. their scene indices when ``points`` is a reordered copy): the Render's ``index`` holds them instead
+    of positions, and of two points at exactly the same depth the lower id wins (default: the lower
+    position), so a reordered, culled render equals the render of the original array.
     """
     if point_size < 1:
         raise ValueError(f"point_size must be >= 1, got {point_size}")
@@ -87,7 +91,7 @@ def render(points: torch.Tensor, camera: Camera, point_size: int = 2, near: floa
         raise ValueError(f"need 0 < near < far, got near={near}, far={far}")
     if points.shape[0] >= 2**31:
         raise ValueError("render: at most 2**31 - 1 points per call")
-    keys = _base_keys(points, camera, point_size, near, far, ranges)
+    keys = _base_keys(points, camera, point_size, near, far, ranges, ids)
     keys = _spread(keys, point_size)
     return _decode(keys, _index_bits(points.shape[0]))
 
@@ -106,7 +110,7 @@ def _index_bits(n: int) -> int:
 
 
 def _base_keys(points: torch.Tensor, camera: Camera, k: int, near: float, far: float,
-               ranges: torch.Tensor | None) -> torch.Tensor:
+               ranges: torch.Tensor | None, ids: torch.Tensor | None) -> torch.Tensor:
     """(H + k - 1, W + k - 1) int64 min key of the points whose k x k block starts at each pixel.
 
     The canvas has k - 1 extra rows/columns above and left so that blocks partly outside the image keep the
@@ -117,17 +121,25 @@ def _base_keys(points: torch.Tensor, camera: Camera, k: int, near: float, far: f
     W, H, pad = camera.width, camera.height, k - 1
     P = projection_tensor(camera, points.device)
     bits = _index_bits(points.shape[0])
-    canvas = torch.full(((H + pad) * (W + pad),), EMPTY_KEY, dtype=torch.int64, device=points.device)
+    # one slot past the image takes the keys of the culled points that are not compacted away
+    canvas = torch.full(((H + pad) * (W + pad) + 1,), EMPTY_KEY, dtype=torch.int64, device=points.device)
     for start, stop in chunk_bounds(points.shape[0], ranges):
         chunk = points[start:stop].to(torch.float32)
-        pixel, key = _chunk_keys(chunk, start, bits, P, W, H, pad, near, far)
+        chunk_ids = None if ids is None else ids[start:stop]
+        pixel, key = _chunk_keys(chunk, chunk_ids, start, bits, P, W, H, pad, near, far, compact=ranges is None)
         canvas.scatter_reduce_(0, pixel, key, reduce="amin", include_self=True)
-    return canvas.view(H + pad, W + pad)
+    return canvas[:-1].view(H + pad, W + pad)
 
 
-def _chunk_keys(points: torch.Tensor, start: int, bits: int, P: torch.Tensor, W: int, H: int, pad: int,
-                near: float, far: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """Canvas pixel and key (depth bits << ``bits`` | global point index) of the visible points of a chunk."""
+def _chunk_keys(points: torch.Tensor, ids: torch.Tensor | None, start: int, bits: int, P: torch.Tensor, W: int,
+                H: int, pad: int, near: float, far: float, compact: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    """Canvas pixel and key (depth bits << ``bits`` | point id: ``ids``, or the global position) of a chunk's
+    points.
+
+    With ``compact``, of its visible points only. Without, of all of them, the culled ones aimed at the spare
+    slot ``(H + pad) * (W + pad)``: for ranges the caller has already culled to the view (mostly visible
+    points) that costs less than compacting (10M-point scene: 10% faster); for a whole scene it costs more.
+    """
     h = _homogeneous(points, P)
     x, y, z = h[0], h[1], h[2]
     # u - (k-1)/2 in [-(k-1), W)  <=>  x >= -(k-1)/2 z  and  x < (W + (k-1)/2) z   (z > 0)
@@ -137,16 +149,23 @@ def _chunk_keys(points: torch.Tensor, start: int, bits: int, P: torch.Tensor, W:
     keep &= x < (W + half) * z
     keep &= y >= -half * z
     keep &= y < (H + half) * z
-    idx = keep.nonzero().squeeze(1)
-    zk = z.index_select(0, idx)
-    # canvas column = floor(u - (k-1)/2) + (k-1); the argument is >= 0 after culling, so truncation = floor
-    col = x.index_select(0, idx).div_(zk).add_(pad - half).to(torch.int64)
-    row = y.index_select(0, idx).div_(zk).add_(pad - half).to(torch.int64)
+    if compact:
+        idx = keep.nonzero().squeeze(1)
+        x, y, z = x.index_select(0, idx), y.index_select(0, idx), z.index_select(0, idx)
+        index = idx.add_(start) if ids is None else ids.index_select(0, idx)
+    else:
+        index = torch.arange(start, start + points.shape[0], device=points.device) if ids is None else ids
+    # canvas column = floor(u - (k-1)/2) + (k-1); the argument is >= 0 where kept, so truncation = floor
+    # (a culled point left in may give any integer: it goes to the spare slot)
+    col = (x / z).add_(pad - half).to(torch.int64)
+    row = (y / z).add_(pad - half).to(torch.int64)
     # guard against float rounding at the borders (x/z can round onto W + half)
     col.clamp_(0, W + pad - 1)
     row.clamp_(0, H + pad - 1)
     pixel = row.mul_(W + pad).add_(col)
-    key = zk.view(torch.int32).to(torch.int64).bitwise_left_shift_(bits).bitwise_or_(idx.add_(start))
+    if not compact:
+        pixel.masked_fill_(~keep, (H + pad) * (W + pad))
+    key = z.view(torch.int32).to(torch.int64).bitwise_left_shift_(bits).bitwise_or_(index)
     return pixel, key
 
 
