@@ -1,8 +1,8 @@
 """Accumulating back-projected scores into per-point votes, and turning them into labels.
 
-Per point: the summed class scores of every view and ensemble member (fp32, accumulated by ``index_put_``), the
-hard votes (per view and member, one vote for the class of the pixel's argmax), and the number of views that
-saw it.
+Per point: the summed class scores of every view and ensemble member (fp32, ``index_add_``: ``index_put_``
+with ``accumulate`` is as fast on one thread and 3x slower on two), the hard votes (per view and member, one
+vote for the class of the pixel's argmax), and the number of views that saw it.
 The label is the argmax of the summed scores (the paper's "most voted" on accumulated scores) or, by option,
 of the votes; confidence is the winning class's share of the point's summed scores (1/C .. 1; 0 if unseen).
 """
@@ -44,7 +44,7 @@ class Accumulator:
         """
         if point_index.numel() == 0:
             return
-        self.scores.index_put_((point_index,), scores.index_select(0, pixel_index), accumulate=True)
+        self.scores.index_add_(0, point_index, scores.index_select(0, pixel_index))
         ones = torch.ones_like(point_index, dtype=torch.int32)
         for am in argmaxes:
             self.votes.index_add_(0, point_index * self.num_classes + am.index_select(0, pixel_index), ones)
