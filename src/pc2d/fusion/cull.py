@@ -7,8 +7,9 @@ metres, so that every cell is a contiguous slice of the sorted array, with its b
 whose box lies outside one of the six planes of the view's frustum (image borders widened by a margin, depth
 range [near, far]) is skipped; the kept cells come back as a few runs ``[start, stop)`` of sorted positions,
 which the renderer and the back-projection read in place (no per-view copy). The kept points are a superset
-of those the view can draw or see, so renders and votes do not change. Working in the sorted order also keeps
-the per-point accumulators of one view close together in memory (scatters ~4x faster than in scene order).
+of those the view can draw or see, and the renderer breaks depth ties by scene index (its ``ids``), so renders
+and votes do not change. Working in the sorted order also keeps the per-point accumulators of one view close
+together in memory (scatters ~4x faster than in scene order).
 """
 
 from __future__ import annotations
@@ -53,9 +54,9 @@ class CellIndex:
         # a box is outside a plane when even its corner farthest along the normal is behind it
         reach = self.centres @ planes[:, :3].T + planes[:, 3] + self.half @ planes[:, :3].abs().T
         keep = torch.nonzero((reach >= -SLACK).all(1)).squeeze(1)
-        starts, ends = self.starts.index_select(0, keep), self.ends.index_select(0, keep)
         if keep.numel() == 0:
             return torch.zeros((0, 2), dtype=torch.int64, device=keep.device)
+        starts, ends = self.starts.index_select(0, keep), self.ends.index_select(0, keep)
         first = torch.ones_like(keep, dtype=torch.bool)
         first[1:] = starts[1:] - ends[:-1] > gap
         last = torch.ones_like(first)
