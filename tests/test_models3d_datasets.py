@@ -40,7 +40,8 @@ def test_nuscenes_key_frames_train_predict_read_back_and_evaluate(ns_tiny, tmp_p
         raw = np.fromfile(pred / "lidarseg" / "test" / f"{ref.frame}_lidarseg.bin", dtype=np.uint8)
         assert raw.size == len(source.points(i)) and raw.max() <= 31  # raw lidarseg ids, one per point
     assert evaluate("nuscenes", ns_tiny, pred, progress=False).report()["num_points"] > 0
-    ft = replace(cfg, out=str(tmp_path / "ft"), init=str(ckpt), data=replace(cfg.data, labels=str(pred)))
+    ft = replace(cfg, out=str(tmp_path / "ft"), init=str(ckpt), finetune_iterations=2,
+                 data=replace(cfg.data, labels=str(pred)))
     assert len(ScanSource(ft.data, require_labels=True)) == 3  # predictions read back as pseudo-labels
     assert read_checkpoint(train_3d(ft, progress=False))["iteration"] == 2
 

@@ -19,7 +19,8 @@ from pc2d.models3d.checkpoint import load_checkpoint, read_checkpoint
 from pc2d.models3d.config import Train3DConfig
 from pc2d.models3d.data import ScanSource
 from pc2d.models3d.predict import predict_dataset, predict_scan
-from pc2d.models3d.self_train import class_thresholds, select, self_train
+from pc2d.models3d.selection import class_thresholds, select
+from pc2d.models3d.self_train import self_train
 from pc2d.models3d.train import init_model, train_3d
 from pc2d.models3d.voxelize import voxelize
 

@@ -4,7 +4,7 @@
 model:
   name: segformer-b0
 optim:
-  lr: 2.0e-3
+  lr: 6.0e-4
   backbone_lr_mult: 1.0
   grad_clip: 1.0
 augment:

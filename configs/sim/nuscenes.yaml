@@ -41,8 +41,8 @@ style:
   parked_per_100m: 12.0
   driveway_cars: 0.0
   parked_mix: {car: 0.72, truck: 0.12, other_vehicle: 0.06, motorcycle: 0.06, bicycle: 0.04}
-  moving_per_100m: 6.0
-  moving_mix: {car: 0.55, truck: 0.15, bus: 0.12, other_vehicle: 0.05, bicyclist: 0.08, motorcyclist: 0.05}
+  moving_per_100m: 4.0
+  moving_mix: {car: 0.66, truck: 0.10, bus: 0.06, other_vehicle: 0.05, bicyclist: 0.08, motorcyclist: 0.05}
   pedestrians_per_100m: 6.0
   standing_per_100m: 3.0
   furniture_per_100m: 3.0

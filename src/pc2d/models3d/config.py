@@ -36,6 +36,9 @@ class DataConfig:
     dataset: str = "semantickitti"  # semantickitti | synlidar | nuscenes
     root: str = ""  # dataset root (native layout)
     labels: str = "gt"  # "gt", or the root of a pseudo-label tree written by `pc2d pseudo-label`
+    # A pseudo-label tree with confidences: keep each class's `pseudo_top_p` most confident points over all the
+    # training scans (the self-training baseline's rule, CBST-style); the rest is ignored. 0 keeps every label.
+    pseudo_top_p: float = 0.0
     taxonomy: str = "common10"  # target class system; raw labels are mapped with pc2d.taxonomy
     split: str = "train"  # named split of pc2d.datasets.splits, or "all"
     sequences: list[str] = field(default_factory=list)  # explicit sequences / nuScenes scene names (override split)
@@ -106,6 +109,7 @@ def validate(cfg: Train3DConfig) -> Train3DConfig:
         (cfg.data.features in FEATURES, f"data.features {cfg.data.features!r}; known: {', '.join(FEATURES)}"),
         (cfg.data.intensity in ("equalise", "max"), f"data.intensity {cfg.data.intensity!r}; known: equalise, max"),
         (cfg.data.voxel_size > 0, f"data.voxel_size must be > 0, got {cfg.data.voxel_size}"),
+        (0.0 <= cfg.data.pseudo_top_p <= 1.0, f"data.pseudo_top_p must be in [0, 1], got {cfg.data.pseudo_top_p}"),
         (cfg.optimizer in ("adamw", "sgd"), f"optimizer {cfg.optimizer!r}; known: adamw, sgd"),
         (cfg.precision in ("fp32", "bf16", "fp16"), f"precision {cfg.precision!r}; known: fp32, bf16, fp16"),
         (cfg.batch_size > 0, f"batch_size must be > 0, got {cfg.batch_size}"),

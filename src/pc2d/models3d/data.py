@@ -52,6 +52,7 @@ class ScanSource:
             if not self.refs:
                 where = self.pseudo if self.pseudo is not None else Path(cfg.root)
                 raise DataError(where, f"no labelled scan in the selected {cfg.dataset} sequences/scenes")
+        self.thresholds = self._pseudo_thresholds() if self.pseudo is not None and cfg.pseudo_top_p > 0 else None
 
     # ------------------------------------------------------------------ opening
     def _groups(self, available: list[str]) -> list[str]:
@@ -92,6 +93,31 @@ class ScanSource:
             return {}
         return {p.name[: -len("_lidarseg.bin")]: p for p in (self.pseudo / "lidarseg").glob("*/*_lidarseg.bin")}
 
+    def _pseudo_thresholds(self) -> np.ndarray:
+        """Per-class confidences that keep each class's ``pseudo_top_p`` most confident pseudo-labels."""
+        from pc2d.models3d.config import SelfTrainConfig
+        from pc2d.models3d.selection import class_thresholds
+
+        conf, ids = [], []
+        for ref in self.refs:
+            internal, confidence = self._pseudo_arrays(ref)
+            conf.append(confidence)
+            ids.append(internal)
+        rule = SelfTrainConfig(mode="top_p", top_p=self.cfg.pseudo_top_p)
+        return class_thresholds(np.concatenate(conf), np.concatenate(ids), self.num_classes, rule)
+
+    def _pseudo_arrays(self, ref: ScanRef) -> tuple[np.ndarray, np.ndarray]:
+        """(internal ids int64, confidences float32) that ``pc2d pseudo-label`` wrote beside a scan's labels."""
+        assert self.pseudo is not None
+        base = self.pseudo if self.nusc is not None else self.pseudo / "sequences" / ref.group
+        out = []
+        for folder in ("pseudo_internal", "pseudo_confidence"):
+            path = base / folder / f"{ref.frame}.npy"
+            if not path.exists():
+                raise DataError(path, "missing: data.pseudo_top_p needs the confidences of `pc2d pseudo-label`")
+            out.append(np.load(path))
+        return out[0].astype(np.int64), out[1].astype(np.float32)
+
     # ------------------------------------------------------------------ access
     def __len__(self) -> int:
         return len(self.refs)
@@ -130,7 +156,15 @@ class ScanSource:
                 raise DataError(path, f"has {raw.size} labels but the sweep has {num_points} points")
         else:
             raw = read_labels(path, num_points) & np.uint32(0xFFFF)
-        return self.mapping(raw, path=path)
+        labels = self.mapping(raw, path=path)
+        if self.thresholds is None:
+            return labels
+        from pc2d.models3d.selection import select
+
+        _, confidence = self._pseudo_arrays(self.refs[i])
+        if confidence.size != labels.size:
+            raise DataError(path, f"has {labels.size} labels but {confidence.size} pseudo-label confidences")
+        return select(confidence, labels, self.thresholds)
 
     def write_labels(self, i: int, ids: np.ndarray, root: str | Path, split: str = "test") -> Path:
         """Write internal ids of scan ``i`` as native raw ids under ``root`` (prediction / pseudo-label tree)."""

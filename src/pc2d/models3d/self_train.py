@@ -22,28 +22,11 @@ from tqdm import tqdm
 from pc2d.errors import ConfigError
 from pc2d.io import atomic_path, write_json
 from pc2d.models3d.checkpoint import load_checkpoint
-from pc2d.models3d.config import SelfTrainConfig, Train3DConfig, validate
+from pc2d.models3d.config import Train3DConfig, validate
 from pc2d.models3d.data import ScanSource
 from pc2d.models3d.predict import scan_confidence
+from pc2d.models3d.selection import class_thresholds, select
 from pc2d.models3d.train import resolve_device, torch_threads, train_3d
-
-
-def class_thresholds(conf: np.ndarray, ids: np.ndarray, num_classes: int, cfg: SelfTrainConfig) -> np.ndarray:
-    """(K,) confidence needed per predicted class (class 0 never kept)."""
-    thr = np.full(num_classes, np.inf)
-    if cfg.mode == "threshold":
-        thr[1:] = cfg.threshold
-        return thr
-    for c in range(1, num_classes):
-        sel = conf[ids == c]
-        if sel.size:
-            thr[c] = np.quantile(sel, 1.0 - cfg.top_p)
-    return thr
-
-
-def select(conf: np.ndarray, ids: np.ndarray, thr: np.ndarray) -> np.ndarray:
-    """Pseudo-labels: the predicted class where confident enough, else 0 (ignored)."""
-    return np.where(conf >= thr[ids], ids, 0)
 
 
 def _score_scans(cfg: Train3DConfig, source: ScanSource, folder: Path) -> list[Path]:
@@ -87,4 +70,5 @@ def self_train(cfg: Train3DConfig, resume: bool = False, progress: bool = True) 
         raise ConfigError("self-training needs the source model (--init) and an output folder (--out)")
     with torch_threads(cfg.threads):
         pseudo = make_self_labels(cfg)
-    return train_3d(replace(cfg, data=replace(cfg.data, labels=str(pseudo))), resume=resume, progress=progress)
+    selected = replace(cfg.data, labels=str(pseudo), pseudo_top_p=0.0)  # already selected by self_train's rule
+    return train_3d(replace(cfg, data=selected), resume=resume, progress=progress)

@@ -1,0 +1,50 @@
+"""Fine-tuning on a pseudo-label tree keeps each class's most confident points (data.pseudo_top_p)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pc2d.config import load_config
+from pc2d.datasets import semantickitti as sk
+from pc2d.errors import DataError
+from pc2d.models3d.config import Train3DConfig
+from pc2d.models3d.data import ScanSource
+from pc2d.taxonomy import get_mapping
+
+
+def write_tree(root: Path, pseudo: Path, confidences: list[np.ndarray], ids: list[np.ndarray]) -> None:
+    """A dataset of scans with one point per pseudo-label, and the pseudo-label tree `pc2d pseudo-label` writes."""
+    inverse = get_mapping("semantickitti", "common10").inverse
+    for i, (conf, internal) in enumerate(zip(confidences, ids)):
+        frame = f"{i:06d}"
+        sk.write_points(root / "sequences/00/velodyne" / f"{frame}.bin", np.zeros((len(internal), 4), np.float32))
+        sk.write_prediction(pseudo, "00", frame, inverse[internal])
+        for folder, values in (("pseudo_internal", internal.astype(np.int16)), ("pseudo_confidence", conf)):
+            (pseudo / "sequences/00" / folder).mkdir(parents=True, exist_ok=True)
+            np.save(pseudo / "sequences/00" / folder / f"{frame}.npy", values)
+
+
+def source(root: Path, pseudo: Path, top_p: float) -> ScanSource:
+    cfg = load_config(Train3DConfig, ["tiny"], [f"data.root={root}", f"data.labels={pseudo}",
+                                                f"data.pseudo_top_p={top_p}"], group="models3d")
+    return ScanSource(cfg.data, require_labels=True)
+
+
+def test_top_p_keeps_the_most_confident_half_of_every_class_over_all_scans(tmp_path) -> None:
+    # class 1 (car): confidences 0.2..0.9 over two scans; class 7 (road): 0.5, 0.6; class 0 stays ignored
+    conf = [np.array([0.2, 0.9, 0.5, 0.99, 0.3], np.float32), np.array([0.4, 0.6, 0.8, 0.7], np.float32)]
+    ids = [np.array([1, 1, 7, 0, 1]), np.array([1, 7, 1, 1])]
+    write_tree(tmp_path / "data", tmp_path / "pseudo", conf, ids)
+    src = source(tmp_path / "data", tmp_path / "pseudo", 0.5)
+    # car confidences 0.2, 0.9, 0.3, 0.4, 0.8, 0.7: median 0.55 -> keep 0.9, 0.8, 0.7; road 0.5, 0.6 -> keep >= 0.55
+    assert src.labels(0, 5).tolist() == [0, 1, 0, 0, 0]
+    assert src.labels(1, 4).tolist() == [0, 7, 1, 1]
+    assert source(tmp_path / "data", tmp_path / "pseudo", 0.0).labels(0, 5).tolist() == [1, 1, 7, 0, 1]
+
+
+def test_top_p_names_a_missing_confidence_file(tmp_path) -> None:
+    write_tree(tmp_path / "data", tmp_path / "pseudo", [np.ones(3, np.float32)], [np.array([1, 7, 7])])
+    (tmp_path / "pseudo/sequences/00/pseudo_confidence/000000.npy").unlink()
+    with pytest.raises(DataError, match="pseudo_confidence/000000.npy"):
+        source(tmp_path / "data", tmp_path / "pseudo", 0.5)
