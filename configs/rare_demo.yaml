@@ -1,8 +1,18 @@
-# Rare classes, the CPU demo, sized for 15 minutes on 2 free cores (a full run used 909 s of CPU time; its
-# wall time was 28 min on a machine shared with other jobs at load 6-17). A nuScenes-format source (2 scenes)
-# for PC2D pre-training, a SemanticKITTI-format camera world (160 images + masks, the stand-in for Mapillary
-# Vistas) and one 60-scan SemanticKITTI-format target scene scored on traffic signs. 256x128 views; a half-width
-# SegFormer-b0 (0.9M parameters, 2.5x faster per step than b0 on this CPU) so that each run gets 300 steps.
+# Rare classes, the CPU demo, sized for 15 minutes on 2 free cores (measured: about 10 min wall, 9.5 min of CPU).
+# A nuScenes-format source (2 scenes) for PC2D pre-training, a SemanticKITTI-format camera world (160 images +
+# masks, the stand-in for Mapillary Vistas) and three 60-scan SemanticKITTI-format target scenes (sequence 08,
+# 180 scans, ~12.7k traffic-sign points: one scene, 2.8k points, made the IoU swing by 10 points between equal
+# settings) scored on traffic signs. 256x128 views; a half-width SegFormer-b0 (0.9M parameters).
+# Why the settings (measured on this world; see the rare-class report):
+# - class_balance: with plain CE a 300-step model never predicts a sign (0.5 % of the crop pixels): 0 % sign IoU
+#   even on held-out camera images; 1/sqrt-weighted CE gives 45 % there after 150 steps.
+# - occlusion zbuffer, car views for both arms: the accumulated target holds the smear of the moving car that
+#   drives ahead in the ego lane, right on the car views' camera path; the surfel mesh then hides everything
+#   beyond 0.5 m from those views (a sign point passed the test in 0.06 of its 1.1 car views within 1-30 m),
+#   so car views voted on almost nothing. The point z-buffer keeps them. Conic/top/bottom views (never seen by
+#   a model fine-tuned on camera images) outvote the car views on sign points (method 4.6 -> 0.0 IoU), so both
+#   arms use the same 60 car views per scene (authors' [1, 30] m depth crop) and differ only in their 2D model.
+# - fine-tuning with the authors' backbone lr multiplier 0.1; equal camera iterations for both arms.
 seed: 0
 model:
   name: segformer-b0
@@ -16,7 +26,7 @@ target:
   format: semantickitti
   preset: demo
   seed: 2
-  overrides: ["sequences=['08']", "num_scans=60"]
+  overrides: ["sequences=['08']", "num_scans=180"]
 camera_world:
   format: semantickitti
   preset: demo
@@ -29,11 +39,14 @@ pc2d:
   length: 100000
   views: {width: 256, height: 128, hfov_deg: 60.0}
   voxel_size: 0.1  # render one point per 10 cm voxel: views stay dense, rendering 4x cheaper
-pretrain: {iterations: 300, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: false}
-baseline_train: {iterations: 300, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: false}
-finetune: {iterations: 300, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: true}
+pretrain: {iterations: 1200, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: false,
+           class_balance: true, log_every: 100}
+baseline_train: {iterations: 900, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: false,
+                 class_balance: true, log_every: 100}
+finetune: {iterations: 900, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 0.1, freeze_first_stage: true,
+           class_balance: true, log_every: 100}
 fusion_preset: demo
 baseline:
-  fusion: {counts: {car: 60, conic: 0, top: 0, bottom: 0}}  # the earlier method: car views only
+  fusion: {counts: {car: 60, conic: 0, top: 0, bottom: 0}, occlusion: zbuffer}  # the earlier method: car views
 method:
-  fusion: {counts: {car: 24, conic: 24, top: 6, bottom: 6}}
+  fusion: {counts: {car: 60, conic: 0, top: 0, bottom: 0}, occlusion: zbuffer}

@@ -85,3 +85,11 @@ def test_new_head_keeps_backbone(tmp_path) -> None:
     mtime = out.stat().st_mtime_ns
     finetune(Stripes(), cfg, 3, out, checkpoint=tmp_path / "pre.pt")  # finished: skipped
     assert out.stat().st_mtime_ns == mtime
+
+
+@pytest.mark.parametrize("balance", [True, False])
+def test_class_balance_reaches_the_loss(balance: bool) -> None:
+    model = _model(TINY_SEGFORMER, 3)
+    model.class_balance = not balance
+    train_model(model, Stripes(), FinetuneConfig(iterations=1, batch_size=2, class_balance=balance))
+    assert model.class_balance is balance

@@ -44,6 +44,9 @@ class FinetuneConfig:
     backbone_lr_mult: float = 0.1  # the authors' mmseg setting; runs from scratch use 1.0
     poly_power: float = 0.9
     grad_clip: float = 1.0  # max L2 norm of the gradients (0: off)
+    # Cross-entropy weights 1/sqrt(pixel count) per batch (models2d's class balance; the authors: plain CE):
+    # without them a short CPU run never predicts a class that fills 0.5 % of the pixels (traffic signs).
+    class_balance: bool = False
     freeze_first_stage: bool = True  # SegFormer: stages[0]; Swin: patch embedding + first stage (+ its norm)
     num_workers: int = 0
     log_every: int = 50

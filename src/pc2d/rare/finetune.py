@@ -78,6 +78,7 @@ def train_model(model: Segmenter2D, dataset: Dataset, cfg: FinetuneConfig, devic
         raise ConfigError(f"iterations and batch_size must be positive, got {cfg.iterations}, {cfg.batch_size}")
     torch.manual_seed(cfg.seed)
     frozen = freeze_first_stage(model) if cfg.freeze_first_stage else []
+    model.class_balance = cfg.class_balance
     model.to(device).train()
     if frozen:
         for m in first_stage(model):
