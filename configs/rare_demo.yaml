@@ -1,4 +1,4 @@
-# Rare classes, the CPU demo, sized for 15 minutes on 2 free cores (measured: about 10 min wall, 9.5 min of CPU).
+# Rare classes, the CPU demo, sized for 15 minutes on 2 free cores (measured: 9 min 17 s wall, 549 s user+sys CPU).
 # A nuScenes-format source (2 scenes) for PC2D pre-training, a SemanticKITTI-format camera world (160 images +
 # masks, the stand-in for Mapillary Vistas) and three 60-scan SemanticKITTI-format target scenes (sequence 08,
 # 180 scans, ~12.7k traffic-sign points: one scene, 2.8k points, made the IoU swing by 10 points between equal
