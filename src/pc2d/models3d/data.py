@@ -16,7 +16,8 @@ import numpy as np
 
 from pc2d.errors import DataError
 from pc2d.models3d.augment import augment
-from pc2d.models3d.config import DataConfig, Train3DConfig
+from pc2d.models3d.config import DataConfig, SelfTrainConfig, Train3DConfig
+from pc2d.models3d.selection import class_thresholds, select
 from pc2d.models3d.voxelize import collate, make_sample, normalise_intensity
 from pc2d.taxonomy import get_mapping, get_system
 
@@ -95,9 +96,6 @@ class ScanSource:
 
     def _pseudo_thresholds(self) -> np.ndarray:
         """Per-class confidences that keep each class's ``pseudo_top_p`` most confident pseudo-labels."""
-        from pc2d.models3d.config import SelfTrainConfig
-        from pc2d.models3d.selection import class_thresholds
-
         conf, ids = [], []
         for ref in self.refs:
             internal, confidence = self._pseudo_arrays(ref)
@@ -159,8 +157,6 @@ class ScanSource:
         labels = self.mapping(raw, path=path)
         if self.thresholds is None:
             return labels
-        from pc2d.models3d.selection import select
-
         _, confidence = self._pseudo_arrays(self.refs[i])
         if confidence.size != labels.size:
             raise DataError(path, f"has {labels.size} labels but {confidence.size} pseudo-label confidences")
