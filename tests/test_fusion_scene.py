@@ -155,3 +155,15 @@ def test_runs_closer_than_the_gap_merge(scene) -> None:
     merged = cells.ranges(cam, 1.0, 30.0, gap=len(sc.points))
     assert len(exact) > 1
     assert merged.tolist() == [[exact[0, 0].item(), exact[-1, 1].item()]]
+
+
+def test_member_class_weights_scale_each_class_score(scene, tmp_path) -> None:
+    sc, gt = scene
+    member = OracleMember("common10", weight=2.0)
+    member.class_weights = [1.0] * 11
+    member.class_weights[WALL], member.class_weights[CAR] = 0.25, 3.0
+    r = pseudo_label_scene(sc, SimpleNamespace(taxonomy="common10", members=[member]), cfg(), cache_dir=tmp_path)
+    seen = r.seen > 0
+    expected = 2.0 * np.array(member.class_weights)[gt[seen]] * r.seen[seen]
+    np.testing.assert_allclose(r.scores[seen, gt[seen]], expected, rtol=1e-6)
+    assert np.array_equal(r.label[seen], gt[seen])

@@ -12,7 +12,8 @@ import yaml
 
 from pc2d.errors import DataError
 from pc2d.models2d.checkpoint import load_checkpoint, save_checkpoint
-from pc2d.models2d.ensemble import MemberSpec, load_ensemble, read_ensemble_file, write_ensemble_file
+from pc2d.models2d.ensemble import (MemberSpec, class_weights_from_val, load_ensemble, read_ensemble_file,
+                                     write_ensemble_file)
 from pc2d.models2d.zoo import predict_probs
 from test_models2d_zoo import tiny_mask2former, tiny_segformer
 
@@ -77,3 +78,21 @@ def test_ensemble_errors_name_the_file(tmp_path) -> None:
     bad.write_text("members: []\n")
     with pytest.raises(DataError, match="non-empty 'members'"):
         read_ensemble_file(bad)
+
+
+def test_member_class_weights_share_each_class_by_validation_iou() -> None:
+    # class 0 (never scored) and class 2 (no member recognises it) keep 1; each class's weights sum to 3
+    weights = class_weights_from_val([[None, 0.2, 0.0, 0.6], [None, 0.6, 0.0, 0.0], [None, 0.2, 0.0, 0.0]])
+    assert weights == [[1.0, 0.6, 1.0, 3.0], [1.0, 1.8, 1.0, 0.0], [1.0, 0.6, 1.0, 0.0]]
+
+
+def test_ensemble_file_keeps_class_weights_and_checks_their_length(tmp_path) -> None:
+    save_checkpoint(tmp_path / "i.pt", tiny_segformer(), {"modality": "intensity"})
+    path = tmp_path / "e.yaml"
+    write_ensemble_file(path, "common10", [MemberSpec("intensity", checkpoint=str(tmp_path / "i.pt"),
+                                                      class_weights=[0.5] * 11)])
+    assert load_ensemble(path).members[0].class_weights == [0.5] * 11
+    write_ensemble_file(path, "common10", [MemberSpec("intensity", checkpoint=str(tmp_path / "i.pt"),
+                                                      class_weights=[0.5] * 3)])
+    with pytest.raises(DataError, match="has 3 class_weights, taxonomy 'common10' has 11 classes"):
+        load_ensemble(path)

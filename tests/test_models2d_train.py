@@ -22,7 +22,7 @@ from pc2d.models2d.augment import augment_batch
 from pc2d.models2d.checkpoint import read_checkpoint
 from pc2d.models2d.config import AugmentConfig, Train2DConfig
 from pc2d.models2d.data import build_datasets
-from pc2d.models2d.ensemble import load_ensemble
+from pc2d.models2d.ensemble import class_weights_from_val, load_ensemble
 from pc2d.models2d.train import batch_indices, param_groups, train_model
 from pc2d.models2d.zoo import build_model, predict_probs
 
@@ -176,11 +176,13 @@ def test_cli_trains_an_ensemble_and_skips_finished_members(tmp_path, toy_scenes)
     from pc2d.cli import app
 
     args = ["train-2d", "--modality", "intensity,depth", "--scenes", str(toy_scenes), "--out", str(tmp_path),
-            "--preset", "tiny", "iterations=6", "data.pc2d_overrides=[val_length=4]"]
+            "--preset", "tiny", "iterations=6", "data.pc2d_overrides=[val_length=4]", "member_class_weights=val_iou"]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     ensemble = yaml.safe_load((tmp_path / "ensemble.yaml").read_text())
     assert [m["checkpoint"] for m in ensemble["members"]] == ["intensity/checkpoint.pt", "depth/checkpoint.pt"]
+    vals = [read_checkpoint(tmp_path / m / "checkpoint.pt")["meta"]["val"]["iou"] for m in ("intensity", "depth")]
+    assert [m["class_weights"] for m in ensemble["members"]] == class_weights_from_val(vals)
     loaded = load_ensemble(tmp_path / "ensemble.yaml")
     assert [m.modality for m in loaded.members] == ["intensity", "depth"]
     before = (tmp_path / "depth" / "checkpoint.pt").stat().st_mtime_ns

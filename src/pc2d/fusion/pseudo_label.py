@@ -110,7 +110,7 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
     views = inference_views(scene, cfg)
     points = to_tensor(np.array(scene.points, dtype=np.float32), device)  # a writable copy of the memory map
     timer = Timer(device)
-    members = [(member_predictor(m, scene, rcfg, device), float(m.weight)) for m in ensemble.members]
+    members = [(member_predictor(m, scene, rcfg, device), member_weight(m, device)) for m in ensemble.members]
     with timer.phase("setup"):
         cells = CellIndex(points, cfg.cull_cell) if cfg.cull_cell > 0 else None
         if cells is not None:
@@ -161,14 +161,23 @@ def _render(points: Tensor, cells: CellIndex | None, camera: Any, rcfg: Any) -> 
                   ids=None if cells is None else cells.order)
 
 
+def member_weight(member: Any, device: torch.device) -> float | Tensor:
+    """A member's fusion weight: its ``weight``, times its per-class ``class_weights`` (a (C,) tensor) if any."""
+    class_weights = getattr(member, "class_weights", None)
+    if class_weights is None:
+        return float(member.weight)
+    return torch.as_tensor(class_weights, dtype=torch.float32, device=device) * float(member.weight)
+
+
 def _accumulate_view(acc: Accumulator, point_index: Tensor, pixel_index: Tensor,
-                     member_probs: list[tuple[Tensor, float]]) -> None:
+                     member_probs: list[tuple[Tensor, float | Tensor]]) -> None:
     """Add one view's member scores (C, H, W each) to the points it sees (indices from the occlusion test)."""
     C = member_probs[0][0].shape[0]
     flat = [p.reshape(C, -1).T.contiguous() for p, _ in member_probs]  # (H*W, C): rows gather and argmax fast
-    combined = flat[0] if member_probs[0][1] == 1.0 else flat[0] * member_probs[0][1]
+    w0 = member_probs[0][1]
+    combined = flat[0] if isinstance(w0, float) and w0 == 1.0 else flat[0] * w0
     for f, (_, w) in zip(flat[1:], member_probs[1:]):
-        combined = combined.add(f, alpha=w)
+        combined = combined.add(f, alpha=w) if isinstance(w, float) else combined.add(f * w)
     acc.add(point_index, pixel_index, combined, [f.argmax(1) for f in flat])
 
 

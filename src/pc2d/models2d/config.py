@@ -80,6 +80,8 @@ class Train2DConfig:
     taxonomy: str = "common10"
     batch_size: int = 8  # per process
     class_balance: bool = False  # SegFormer: class weights 1/sqrt(batch pixel count) (the authors: plain CE)
+    # Ensemble file: per-class member weights from the members' validation IoUs (val_iou; beyond the paper) or none
+    member_class_weights: str = "none"
     iterations: int = 90000
     checkpoint_every: int = 5000
     val_every: int = 5000  # 0: validate only at the end

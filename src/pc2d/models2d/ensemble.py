@@ -6,6 +6,9 @@ Format (YAML; checkpoint paths relative to the file's folder)::
     members:
       - {modality: intensity, model: segformer-b0, checkpoint: intensity/checkpoint.pt, weight: 1.0}
       - {modality: depth,     model: segformer-b0, checkpoint: depth/checkpoint.pt,     weight: 1.0}
+
+A member may also carry ``class_weights`` (one per class of the taxonomy): its score of class c counts
+``weight * class_weights[c]`` times in the fusion (``class_weights_from_val`` derives them from validation IoUs).
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ class MemberSpec:
     model: str = "segformer-b0"
     checkpoint: str | None = None
     weight: float = 1.0
+    class_weights: list[float] | None = None
 
 
 @dataclass
@@ -43,6 +47,19 @@ class Member:
     modality: str
     model: Segmenter2D
     weight: float
+    class_weights: list[float] | None = None
+
+
+def class_weights_from_val(val_ious: list[list[float | None]]) -> list[list[float]]:
+    """Per member, per class: its share of that class's validation IoU summed over the members, times the number
+    of members (beyond the paper). Each class's weights sum to the number of members, as with plain weights 1,
+    so no class gains over another; a class goes to the members that recognise it on held-out source views
+    (flat ground classes to intensity rather than to depth and normals). Classes no member recognises (or that
+    validation did not see, ``None``, as class 0) keep weight 1."""
+    ious = torch.tensor([[0.0 if v is None else float(v) for v in row] for row in val_ious], dtype=torch.float64)
+    total = ious.sum(0)
+    weights = torch.where(total > 0, len(val_ious) * ious / total.clamp_min(1e-12), torch.ones_like(ious))
+    return [[round(float(w), 6) for w in row] for row in weights]
 
 
 @dataclass
@@ -69,7 +86,7 @@ def read_ensemble_file(path: str | Path) -> tuple[str, list[MemberSpec]]:
 def _member_spec(entry: Any, path: Path) -> MemberSpec:
     if not isinstance(entry, dict) or "modality" not in entry:
         raise DataError(path, f"ensemble member {entry!r} needs at least a 'modality'")
-    unknown = set(entry) - {"modality", "model", "checkpoint", "weight"}
+    unknown = set(entry) - {"modality", "model", "checkpoint", "weight", "class_weights"}
     if unknown:
         raise DataError(path, f"ensemble member has unknown keys {sorted(unknown)}")
     if entry["modality"] not in MODALITIES:
@@ -83,7 +100,10 @@ def write_ensemble_file(path: str | Path, taxonomy: str, members: list[MemberSpe
     rows = []
     for m in members:
         ckpt = None if m.checkpoint is None else os.path.relpath(Path(m.checkpoint).resolve(), path.parent.resolve())
-        rows.append({"modality": m.modality, "model": m.model, "checkpoint": ckpt, "weight": float(m.weight)})
+        row = {"modality": m.modality, "model": m.model, "checkpoint": ckpt, "weight": float(m.weight)}
+        if m.class_weights is not None:
+            row["class_weights"] = [float(w) for w in m.class_weights]
+        rows.append(row)
     write_text(path, yaml.safe_dump({"taxonomy": taxonomy, "members": rows}, sort_keys=False))
 
 
@@ -104,5 +124,8 @@ def load_ensemble(path: str | Path, device: str | torch.device = "cpu") -> Ensem
             raise DataError(ckpt, f"model predicts {model.num_classes} classes, taxonomy {taxonomy!r} has {num_classes}")
         if meta.get("modality") not in (None, spec.modality):
             raise DataError(ckpt, f"trained on {meta['modality']!r} views, listed as {spec.modality!r} in {path}")
-        members.append(Member(spec.modality, model.to(device), float(spec.weight)))
+        if spec.class_weights is not None and len(spec.class_weights) != num_classes:
+            raise DataError(path, f"member {spec.modality!r} has {len(spec.class_weights)} class_weights, "
+                                  f"taxonomy {taxonomy!r} has {num_classes} classes")
+        members.append(Member(spec.modality, model.to(device), float(spec.weight), spec.class_weights))
     return Ensemble(taxonomy, members)

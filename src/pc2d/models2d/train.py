@@ -31,7 +31,8 @@ from pc2d.models2d.augment import augment_batch
 from pc2d.models2d.checkpoint import model_from_record, read_checkpoint, save_checkpoint
 from pc2d.models2d.config import Train2DConfig
 from pc2d.models2d.data import build_datasets
-from pc2d.models2d.ensemble import MemberSpec, write_ensemble_file
+from pc2d.errors import ConfigError
+from pc2d.models2d.ensemble import MemberSpec, class_weights_from_val, write_ensemble_file
 from pc2d.models2d.zoo import Segmenter2D, build_model, predict_probs
 
 log = logging.getLogger(__name__)
@@ -305,15 +306,23 @@ def train_ensemble(cfg: Train2DConfig, members: list[MemberSpec], scenes: str | 
     """Train one model per member (``<out>/<modality>/checkpoint.pt``) and write ``<out>/ensemble.yaml``."""
     from pc2d.taxonomy import get_system
 
+    if cfg.member_class_weights not in ("none", "val_iou"):
+        raise ConfigError(f"member_class_weights must be none or val_iou, got {cfg.member_class_weights!r}")
     out = Path(out)
     system = get_system(cfg.taxonomy)
-    trained = []
+    trained, vals = [], []
     for spec in members:
         run_cfg = member_config(cfg, spec.model)
         train_set, val_set = build_datasets(run_cfg, spec.modality, scenes)
         result = train_model(run_cfg, spec.modality, train_set, val_set, out / spec.modality, system.num_classes,
                              resume=resume, class_names=list(system.classes))
         trained.append(replace(spec, checkpoint=str(result.checkpoint)))
+        vals.append(result.val)
+    if cfg.member_class_weights == "val_iou":
+        if any(v is None for v in vals):
+            raise ConfigError("member_class_weights=val_iou needs every member's validation scores (data.val_views)")
+        weights = class_weights_from_val([v["iou"] for v in vals])
+        trained = [replace(spec, class_weights=w) for spec, w in zip(trained, weights)]
     path = out / "ensemble.yaml"
     if int(os.environ.get("RANK", "0")) == 0:
         write_ensemble_file(path, cfg.taxonomy, trained)
