@@ -96,25 +96,20 @@ class ScanSource:
 
     def _pseudo_thresholds(self) -> np.ndarray:
         """Per-class confidences that keep each class's ``pseudo_top_p`` most confident pseudo-labels."""
-        conf, ids = [], []
-        for ref in self.refs:
-            internal, confidence = self._pseudo_arrays(ref)
-            conf.append(confidence)
-            ids.append(internal)
+        conf = [self._pseudo_array(ref, "pseudo_confidence") for ref in self.refs]
+        ids = [self._pseudo_array(ref, "pseudo_internal").astype(np.int64) for ref in self.refs]
         rule = SelfTrainConfig(mode="top_p", top_p=self.cfg.pseudo_top_p)
         return class_thresholds(np.concatenate(conf), np.concatenate(ids), self.num_classes, rule)
 
-    def _pseudo_arrays(self, ref: ScanRef) -> tuple[np.ndarray, np.ndarray]:
-        """(internal ids int64, confidences float32) that ``pc2d pseudo-label`` wrote beside a scan's labels."""
+    def _pseudo_array(self, ref: ScanRef, folder: str) -> np.ndarray:
+        """A per-point array ``pc2d pseudo-label`` wrote beside a scan's labels (``pseudo_internal`` ids or
+        ``pseudo_confidence``)."""
         assert self.pseudo is not None
         base = self.pseudo if self.nusc is not None else self.pseudo / "sequences" / ref.group
-        out = []
-        for folder in ("pseudo_internal", "pseudo_confidence"):
-            path = base / folder / f"{ref.frame}.npy"
-            if not path.exists():
-                raise DataError(path, "missing: data.pseudo_top_p needs the confidences of `pc2d pseudo-label`")
-            out.append(np.load(path))
-        return out[0].astype(np.int64), out[1].astype(np.float32)
+        path = base / folder / f"{ref.frame}.npy"
+        if not path.exists():
+            raise DataError(path, "missing: data.pseudo_top_p needs the confidences of `pc2d pseudo-label`")
+        return np.load(path)
 
     # ------------------------------------------------------------------ access
     def __len__(self) -> int:
@@ -157,7 +152,7 @@ class ScanSource:
         labels = self.mapping(raw, path=path)
         if self.thresholds is None:
             return labels
-        _, confidence = self._pseudo_arrays(self.refs[i])
+        confidence = self._pseudo_array(self.refs[i], "pseudo_confidence")
         if confidence.size != labels.size:
             raise DataError(path, f"has {labels.size} labels but {confidence.size} pseudo-label confidences")
         return select(confidence, labels, self.thresholds)
