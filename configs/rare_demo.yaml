@@ -39,6 +39,7 @@ pc2d:
   length: 100000
   views: {width: 256, height: 128, hfov_deg: 60.0}
   voxel_size: 0.1  # render one point per 10 cm voxel: views stay dense, rendering 4x cheaper
+  render: {empty_label: background}  # as measured (the main demo's preset ignores empty pixels)
 pretrain: {iterations: 1200, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: false,
            class_balance: true, log_every: 100}
 baseline_train: {iterations: 900, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: false,
