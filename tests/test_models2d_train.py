@@ -23,7 +23,8 @@ from pc2d.models2d.checkpoint import read_checkpoint
 from pc2d.models2d.config import AugmentConfig, Train2DConfig
 from pc2d.models2d.data import build_datasets
 from pc2d.models2d.ensemble import class_weights_from_val, load_ensemble
-from pc2d.models2d.train import batch_indices, param_groups, train_model
+from pc2d.errors import ConfigError
+from pc2d.models2d.train import autocast_dtype, batch_indices, param_groups, train_model
 from pc2d.models2d.zoo import build_model, predict_probs
 
 
@@ -148,6 +149,19 @@ def test_resume_continues_exactly_after_a_crash(tmp_path) -> None:
     assert all(s["step"] == 30 for s in final.values())
     again = train_model(cfg, "intensity", Boxes(64, 0), None, tmp_path / "b", 5, resume=True)
     assert again.skipped and again.losses == []  # finished runs are skipped
+
+
+def test_bf16_on_cpu_learns_with_fp32_weights(tmp_path) -> None:
+    assert autocast_dtype("bf16", torch.device("cpu")) is torch.bfloat16
+    assert autocast_dtype("auto", torch.device("cpu")) is None  # CPU runs stay fp32 unless asked
+    with pytest.raises(ConfigError, match="amp must be one of"):
+        autocast_dtype("fp8", torch.device("cpu"))
+    fp32 = train_model(tiny_cfg("iterations=60"), "intensity", Boxes(64, 0), None, tmp_path / "fp32", 5)
+    bf16 = train_model(tiny_cfg("iterations=60", "amp=bf16"), "intensity", Boxes(64, 0), None, tmp_path / "bf16", 5)
+    assert bf16.losses != fp32.losses  # autocast really ran
+    assert sum(bf16.losses[-10:]) / 10 < 0.6 * sum(bf16.losses[:10]) / 10
+    saved = read_checkpoint(tmp_path / "bf16" / "checkpoint.pt")["state_dict"]
+    assert all(v.dtype == torch.float32 for v in saved.values() if v.is_floating_point())
 
 
 def _ddp_worker(rank: int, port: int, out: str) -> None:

@@ -86,6 +86,6 @@ class Train2DConfig:
     checkpoint_every: int = 5000
     val_every: int = 5000  # 0: validate only at the end
     log_every: int = 50
-    amp: str = "auto"  # auto (bf16 on CUDA when supported, else fp16), bf16, fp16, none; CPU runs fp32
+    amp: str = "auto"  # auto (bf16 on CUDA when supported, else fp16), bf16, fp16, none; CPU: bf16 or fp32
     device: str = "auto"  # auto, cpu, cuda, cuda:N
     seed: int = 0

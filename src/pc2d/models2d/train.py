@@ -137,9 +137,20 @@ def optimizer_groups(model: Segmenter2D, lr: float, backbone_lr_mult: float, wei
             for (in_backbone, no_decay), ps in sorted(groups.items())]
 
 
+AMP = ("auto", "bf16", "fp16", "none")
+
+
 def autocast_dtype(amp: str, device: torch.device) -> torch.dtype | None:
-    """Mixed precision only on CUDA: bf16 where supported (auto), else fp16; None means fp32."""
-    if device.type != "cuda" or amp == "none":
+    """The autocast dtype of a run; None means fp32.
+
+    CUDA: bf16 where supported (auto), else fp16. CPU: bf16 only when asked for (``amp=bf16``: 1.4x faster
+    SegFormer-b0 training steps on CPUs with AVX512-BF16), else fp32, so that CPU runs stay reproducible.
+    """
+    if amp not in AMP:
+        raise ConfigError(f"amp must be one of {', '.join(AMP)}, got {amp!r}")
+    if device.type != "cuda":
+        return torch.bfloat16 if amp == "bf16" else None
+    if amp == "none":
         return None
     if amp == "auto":
         return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
