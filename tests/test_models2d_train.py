@@ -17,13 +17,13 @@ from torch.utils.data import Dataset
 from typer.testing import CliRunner
 
 from pc2d.config import load_config
+from pc2d.errors import ConfigError
 from pc2d.metrics import ConfusionMatrix
 from pc2d.models2d.augment import augment_batch
 from pc2d.models2d.checkpoint import read_checkpoint
 from pc2d.models2d.config import AugmentConfig, Train2DConfig
 from pc2d.models2d.data import build_datasets
 from pc2d.models2d.ensemble import class_weights_from_val, load_ensemble
-from pc2d.errors import ConfigError
 from pc2d.models2d.train import autocast_dtype, batch_indices, param_groups, train_model
 from pc2d.models2d.zoo import build_model, predict_probs
 
