@@ -17,36 +17,32 @@ NUM_CLASSES = 11
 
 def cases_for(width: int, height: int, batch: int, repeat: int, device: str) -> list[dict]:
     """Train and inference cases of SegFormer-b0 at one size, fp32 then bf16."""
-    import contextlib
-
     import torch
 
     from pc2d.models2d.config import Model2DConfig
-    from pc2d.models2d.train import autocast_dtype
+    from pc2d.models2d.train import autocast, autocast_dtype
     from pc2d.models2d.zoo import build_model, predict_probs
 
     torch.manual_seed(0)
+    dev = torch.device(device)
     model = build_model(Model2DConfig("segformer-b0"), NUM_CLASSES).to(device)
     optimizer = torch.optim.AdamW(model.parameters(), lr=1e-4)
     images = torch.rand(batch, 3, height, width, device=device)
     labels = torch.randint(0, NUM_CLASSES, (batch, height, width), device=device)
     out, fp32 = [], {}
     for amp in ("none", "bf16"):
-        dtype = autocast_dtype(amp, torch.device(device))
-
-        def autocast() -> contextlib.AbstractContextManager:
-            return torch.autocast(torch.device(device).type, dtype=dtype) if dtype else contextlib.nullcontext()
+        dtype = autocast_dtype(amp, dev)
 
         def train_step() -> None:
             model.train()
-            with autocast():
+            with autocast(dtype, dev):
                 loss = model(images, labels)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
 
         def infer() -> None:
-            with autocast():
+            with autocast(dtype, dev):
                 predict_probs(model, images)
 
         for kind, fn in (("train", train_step), ("inference", infer)):

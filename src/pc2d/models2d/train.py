@@ -157,6 +157,11 @@ def autocast_dtype(amp: str, device: torch.device) -> torch.dtype | None:
     return {"bf16": torch.bfloat16, "fp16": torch.float16}[amp]
 
 
+
+def autocast(dtype: torch.dtype | None, device: torch.device) -> contextlib.AbstractContextManager:
+    """Autocast to ``dtype`` on ``device`` (from ``autocast_dtype``); no autocast for None (fp32)."""
+    return torch.autocast(device.type, dtype=dtype) if dtype is not None else contextlib.nullcontext()
+
 def train_model(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset | None, out_dir: str | Path,
                 num_classes: int, resume: bool = False, class_names: list[str] | None = None) -> TrainResult:
     """Train (or resume, or skip when finished) one model; writes ``<out_dir>/checkpoint.pt`` and ``tb/``."""
@@ -252,8 +257,7 @@ def _step(net: nn.Module, model: Segmenter2D, optimizer: torch.optim.Optimizer, 
     labels = batch["label"].to(device, non_blocking=True).long()
     images, labels = augment_batch(images, labels, modality, cfg.augment, model.ignore_index,
                                    torch.Generator().manual_seed(seed))
-    ctx = torch.autocast(device.type, dtype=dtype) if dtype is not None else contextlib.nullcontext()
-    with ctx:
+    with autocast(dtype, device):
         loss = net(images, labels)
     optimizer.zero_grad(set_to_none=True)
     scaler.scale(loss).backward()
