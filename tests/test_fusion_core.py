@@ -148,10 +148,10 @@ def test_knn_smoothing_outvotes_an_isolated_mistake_within_the_radius() -> None:
     np.testing.assert_allclose(out[2].numpy(), [0, 0.75, 0.25], atol=1e-6)  # itself + 3 neighbours
 
 
-@pytest.mark.parametrize("occlusion", ["zbuffer", "votes"])
-def test_config_rejects_bad_values(occlusion: str) -> None:
+@pytest.mark.parametrize("bad", [{"occlusion": "nksr"}, {"label_from": "logits"}, {"amp": "fp8"}])
+def test_config_rejects_bad_values(bad: dict) -> None:
     from pc2d.errors import ConfigError
     from pc2d.fusion.config import FusionConfig
 
-    with pytest.raises(ConfigError):
-        FusionConfig(occlusion="nksr") if occlusion == "zbuffer" else FusionConfig(label_from="logits")
+    with pytest.raises(ConfigError, match=next(iter(bad))):
+        FusionConfig(**bad)

@@ -63,8 +63,8 @@ def test_nuscenes_world_pseudo_labels_read_back_through_the_devkit(ns_tiny, tmp_
     assert np.trace(m[1:, 1:]) / m[:, 1:].sum() > 0.95
 
 
-def test_cli_runs_a_real_two_member_ensemble(sk_scenes, tmp_path) -> None:
-    from pc2d.cli import app
+def two_member_ensemble(folder: Path) -> Path:
+    """An ensemble file of two tiny random SegFormers (intensity, depth), weights 0.5 each."""
     from pc2d.models2d.checkpoint import save_checkpoint
     from pc2d.models2d.config import Model2DConfig
     from pc2d.models2d.ensemble import MemberSpec, write_ensemble_file
@@ -74,9 +74,16 @@ def test_cli_runs_a_real_two_member_ensemble(sk_scenes, tmp_path) -> None:
                                "num_attention_heads": [1, 1, 2, 2], "decoder_hidden_size": 32})
     specs = []
     for modality in ("intensity", "depth"):
-        save_checkpoint(tmp_path / f"{modality}.pt", build_model(mcfg, 11), {"modality": modality})
-        specs.append(MemberSpec(modality, checkpoint=str(tmp_path / f"{modality}.pt"), weight=0.5))
-    write_ensemble_file(tmp_path / "ensemble.yaml", "common10", specs)
+        save_checkpoint(folder / f"{modality}.pt", build_model(mcfg, 11), {"modality": modality})
+        specs.append(MemberSpec(modality, checkpoint=str(folder / f"{modality}.pt"), weight=0.5))
+    write_ensemble_file(folder / "ensemble.yaml", "common10", specs)
+    return folder / "ensemble.yaml"
+
+
+def test_cli_runs_a_real_two_member_ensemble(sk_scenes, tmp_path) -> None:
+    from pc2d.cli import app
+
+    two_member_ensemble(tmp_path)
     args = ["pseudo-label", "--scenes", str(sk_scenes[0]), "--ensemble", str(tmp_path / "ensemble.yaml"),
             "--out", str(tmp_path / "out"), "--preset", "tiny", "--quiet", "counts.car=2", "counts.conic=0"]
     r = CliRunner().invoke(app, args)
@@ -88,3 +95,18 @@ def test_cli_runs_a_real_two_member_ensemble(sk_scenes, tmp_path) -> None:
     assert len(list((tmp_path / "out" / "sequences" / "00" / "predictions").glob("*.label"))) == 6
     r = CliRunner().invoke(app, args)
     assert "labelled 0 scene(s)" in r.output  # resume: nothing left to do
+
+
+def test_bf16_inference_on_the_cpu_keeps_the_fp32_scores_within_bf16_rounding(sk_scenes, tmp_path) -> None:
+    from pc2d.fusion.pseudo_label import pseudo_label_scene
+    from pc2d.models2d.ensemble import load_ensemble
+
+    ensemble = load_ensemble(two_member_ensemble(tmp_path), "cpu")
+    scene = Scene.load(sk_scenes[0])
+    res = {amp: pseudo_label_scene(scene, ensemble, fusion_cfg(amp=amp, **{"counts.car": 2, "counts.conic": 0}))
+           for amp in ("none", "bf16")}
+    fp32, bf16 = res["none"].scores, res["bf16"].scores
+    assert bf16.dtype == np.float32
+    np.testing.assert_array_equal(res["bf16"].seen, res["none"].seen)  # precision changes scores, not geometry
+    assert np.abs(bf16 - fp32).max() > 0  # autocast did run in bf16 ...
+    np.testing.assert_allclose(bf16, fp32, atol=0.02 * max(1, int(res["none"].seen.max())))  # ... within rounding

@@ -6,9 +6,11 @@ data:
   voxel_size: 0.15
   features: intensity
   max_points: 60000
-  # Beyond the paper: fine-tune on each class's most confident half of the pseudo-labels, the rule of the
-  # self-training baseline (the short CPU 2D training leaves many wrong labels; 16.2 -> 18.6 mIoU on the demo)
-  pseudo_top_p: 0.5
+  # Beyond the paper: fine-tune on each class's most confident fifth of the pseudo-labels (CBST's per-class rule,
+  # as the self-training baseline selects its own labels). The short CPU 2D training leaves many wrong labels,
+  # and fewer, cleaner ones fine-tune better: on the demo's pseudo-labels, fine-tuned mIoU over 4 fine-tuning
+  # seeds is 19.2 (0.5), 21.6 (0.3), 22.4 (0.2), 22.0 (0.1). The baseline keeps 0.5 (at 0.2 it drops 11.6 -> 10.3).
+  pseudo_top_p: 0.2
 model:
   arch: minkunet-w16-small
   stem_kernel: 3

@@ -22,6 +22,7 @@ from pc2d.fusion.backproject import fill_depth_holes, in_view, occlusion_test
 from pc2d.fusion.config import FusionConfig
 from pc2d.fusion.cull import CellIndex
 from pc2d.fusion.predictors import member_predictor
+from pc2d.models2d.precision import autocast, autocast_dtype
 from pc2d.fusion.voting import Accumulator, FusionResult, finalize
 from pc2d.render.zbuffer import Render, render, to_tensor
 
@@ -111,6 +112,7 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
     points = to_tensor(np.array(scene.points, dtype=np.float32), device)  # a writable copy of the memory map
     timer = Timer(device)
     members = [(member_predictor(m, scene, rcfg, device), member_weight(m, device)) for m in ensemble.members]
+    dtype = autocast_dtype(cfg.amp, device)
     with timer.phase("setup"):
         cells = CellIndex(points, cfg.cull_cell) if cfg.cull_cell > 0 else None
         if cells is not None:
@@ -122,8 +124,8 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
         cams = [c for _, c in views[start:start + cfg.batch_size]]
         with timer.phase("render"):
             renders = [_render(points, cells, c, rcfg) for c in cams]
-        with timer.phase("model"):
-            probs = [(predict(renders, cams), w) for predict, w in members]
+        with timer.phase("model"), autocast(dtype, device):
+            probs = [(predict(renders, cams).float(), w) for predict, w in members]
         for b, (cam, r) in enumerate(zip(cams, renders)):
             with timer.phase("backproject"):
                 P = torch.as_tensor(cam.projection_matrix(), dtype=torch.float32, device=device)

@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
+AMP = ("auto", "bf16", "fp16", "none")  # mixed-precision settings (pc2d.models2d.precision)
+
 
 @dataclass
 class Model2DConfig:

@@ -12,7 +12,6 @@ iteration left off, with the saved optimizer, scheduler and grad-scaler states.
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import math
 import os
@@ -33,6 +32,7 @@ from pc2d.models2d.config import Train2DConfig
 from pc2d.models2d.data import build_datasets
 from pc2d.errors import ConfigError
 from pc2d.models2d.ensemble import MemberSpec, class_weights_from_val, write_ensemble_file
+from pc2d.models2d.precision import autocast, autocast_dtype
 from pc2d.models2d.zoo import Segmenter2D, build_model, predict_probs
 
 log = logging.getLogger(__name__)
@@ -136,31 +136,6 @@ def optimizer_groups(model: Segmenter2D, lr: float, backbone_lr_mult: float, wei
              "weight_decay": 0.0 if no_decay else weight_decay}
             for (in_backbone, no_decay), ps in sorted(groups.items())]
 
-
-AMP = ("auto", "bf16", "fp16", "none")
-
-
-def autocast_dtype(amp: str, device: torch.device) -> torch.dtype | None:
-    """The autocast dtype of a run; None means fp32.
-
-    CUDA: bf16 where supported (auto), else fp16. CPU: bf16 only when asked for (``amp=bf16``: 1.4x faster
-    SegFormer-b0 training steps on CPUs with AVX512-BF16), else fp32, so that CPU runs stay reproducible.
-    """
-    if amp not in AMP:
-        raise ConfigError(f"amp must be one of {', '.join(AMP)}, got {amp!r}")
-    if device.type != "cuda":
-        return torch.bfloat16 if amp == "bf16" else None
-    if amp == "none":
-        return None
-    if amp == "auto":
-        return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
-    return {"bf16": torch.bfloat16, "fp16": torch.float16}[amp]
-
-
-
-def autocast(dtype: torch.dtype | None, device: torch.device) -> contextlib.AbstractContextManager:
-    """Autocast to ``dtype`` on ``device`` (from ``autocast_dtype``); no autocast for None (fp32)."""
-    return torch.autocast(device.type, dtype=dtype) if dtype is not None else contextlib.nullcontext()
 
 def train_model(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset | None, out_dir: str | Path,
                 num_classes: int, resume: bool = False, class_names: list[str] | None = None) -> TrainResult:

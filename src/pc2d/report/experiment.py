@@ -24,6 +24,10 @@ METHOD_TITLES = {
     "oracle": "3D target-supervised (oracle)",
 }
 
+# the terminal table's narrow column headers
+METHOD_HEADERS = {"source_only": "source-\nonly", "self_training": "self-\ntraining",
+                  "pseudo_labels": "pseudo-\nlabels", "finetuned": "fine-\ntuned", "oracle": "oracle"}
+
 
 def summary(ctx: Any) -> dict[str, Any]:
     """The numbers of the run: per method mIoU and per-class IoU (percent), seconds per stage."""
@@ -51,14 +55,15 @@ def gap_closed(methods: dict[str, dict[str, Any]]) -> float | None:
 
 
 def results_table(s: dict[str, Any]) -> Table:
-    """A rich table: one row per method, one column per class, mIoU last."""
-    t = Table(title=f"{s['name']}: {s['source']} -> {s['target']} ({s['taxonomy']}), IoU %")
-    t.add_column("method")
+    """A rich table that fits an 80-column terminal: one row per class, mIoU last, one column per method."""
+    t = Table(title=f"{s['name']}: {s['source']} -> {s['target']} ({s['taxonomy']}), IoU %",
+              caption="fine-tuned: the method; pseudo-labels: on the target training scans")
+    t.add_column("class", no_wrap=True)
+    for m in s["methods"]:
+        t.add_column(METHOD_HEADERS.get(m, m), justify="right")
     for c in s["classes"]:
-        t.add_column(c[:10], justify="right")
-    t.add_column("mIoU", justify="right", style="bold")
-    for m, r in s["methods"].items():
-        t.add_row(METHOD_TITLES.get(m, m), *[_f(r["iou"].get(c)) for c in s["classes"]], _f(r["miou"]))
+        t.add_row(c, *[_f(r["iou"].get(c)) for r in s["methods"].values()])
+    t.add_row("mIoU", *[_f(r["miou"]) for r in s["methods"].values()], style="bold")
     return t
 
 
