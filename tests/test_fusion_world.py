@@ -83,8 +83,8 @@ def two_member_ensemble(folder: Path) -> Path:
 def test_cli_runs_a_real_two_member_ensemble(sk_scenes, tmp_path) -> None:
     from pc2d.cli import app
 
-    two_member_ensemble(tmp_path)
-    args = ["pseudo-label", "--scenes", str(sk_scenes[0]), "--ensemble", str(tmp_path / "ensemble.yaml"),
+    ensemble = two_member_ensemble(tmp_path)
+    args = ["pseudo-label", "--scenes", str(sk_scenes[0]), "--ensemble", str(ensemble),
             "--out", str(tmp_path / "out"), "--preset", "tiny", "--quiet", "counts.car=2", "counts.conic=0"]
     r = CliRunner().invoke(app, args)
     assert r.exit_code == 0, r.output
