@@ -122,6 +122,16 @@ def test_voting_sums_scores_counts_votes_and_leaves_unseen_points_ignored() -> N
     np.testing.assert_allclose(r.confidence, [1.45 / 3, 0.6, 0.0], atol=1e-6)
 
 
+def test_background_lead_ranks_a_point_below_an_equally_shared_one_that_class_0_does_not_contest() -> None:
+    # both points give class 1 a 0.5 share; the first gives the rest to class 0 (a building?), the second to 2
+    acc = _acc_with([([0, 1, 2], [[0.5, 0.5, 0.0], [0.0, 0.5, 0.5], [0.6, 0.3, 0.1]])], n=4, c=3)
+    share = finalize(acc, np.zeros((4, 3), np.float32))
+    lead = finalize(acc, np.zeros((4, 3), np.float32), confidence="background_lead")
+    assert lead.label.tolist() == share.label.tolist()
+    np.testing.assert_allclose(share.confidence, [0.5, 0.5, 0.6, 0.0], atol=1e-6)
+    np.testing.assert_allclose(lead.confidence, [0.0, 0.5, 0.0, 0.0], atol=1e-6)  # class 0 wins point 2
+
+
 def test_label_from_votes_differs_from_summed_scores() -> None:
     # two lukewarm votes for class 1 against one confident view for class 2
     acc = _acc_with([([0], [[0.0, 0.5, 0.4]]), ([0], [[0.0, 0.5, 0.4]]), ([0], [[0.0, 0.0, 1.0]])], n=1, c=3)
@@ -148,7 +158,8 @@ def test_knn_smoothing_outvotes_an_isolated_mistake_within_the_radius() -> None:
     np.testing.assert_allclose(out[2].numpy(), [0, 0.75, 0.25], atol=1e-6)  # itself + 3 neighbours
 
 
-@pytest.mark.parametrize("bad", [{"occlusion": "nksr"}, {"label_from": "logits"}, {"amp": "fp8"}])
+@pytest.mark.parametrize("bad", [{"occlusion": "nksr"}, {"label_from": "logits"}, {"amp": "fp8"},
+                                 {"confidence": "margin"}])
 def test_config_rejects_bad_values(bad: dict) -> None:
     from pc2d.errors import ConfigError
     from pc2d.fusion.config import FusionConfig

@@ -3,3 +3,8 @@ counts: {car: 24, conic: 24, top: 6, bottom: 6}
 placement: {width: 512, height: 256}
 batch_size: 6
 occlusion: mesh
+# Beyond the paper: fine-tuning keeps the pseudo-labels that lead class 0 (buildings, poles) by the most, not
+# those of the largest share: the selected car labels go from 31 % to 46 % car, the vegetation labels from
+# 18 % to 48 % vegetation (the rest: target buildings). Fine-tuned mIoU over fine-tuning seeds 0-3:
+# 20.4 / 22.1 / 24.1 / 23.0 (mean 22.4) -> 25.5 / 22.1 / 24.4 / 24.1 (mean 24.0).
+confidence: background_lead

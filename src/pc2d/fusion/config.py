@@ -10,6 +10,7 @@ from pc2d.models2d.config import AMP
 
 OCCLUSION = ("mesh", "zbuffer", "none")
 LABEL_FROM = ("scores", "votes")
+CONFIDENCE = ("share", "background_lead")
 
 
 @dataclass
@@ -43,6 +44,11 @@ class FusionConfig:
     zbuffer_fill: int = 5  # zbuffer: window (pixels) of the depth closing that fills holes (1 = none)
     # Fusion.
     label_from: str = "scores"  # scores: argmax of summed scores (paper); votes: argmax of hard vote counts
+    # Per-point confidence, by which fine-tuning keeps each class's most confident pseudo-labels: share = the
+    # winner's share of the scores; background_lead (beyond the paper) = the label's share minus class 0's (the
+    # unmapped classes: buildings, poles), so that selection skips the buildings that a 2D vote calls car or
+    # vegetation (pc2d.fusion.voting)
+    confidence: str = "share"
     fill_unseen_k: int = 0  # > 0: unseen points take the fused scores of their k nearest seen points
     smooth_k: int = 0  # > 0 (beyond the paper): kNN smoothing of the normalised scores in 3D over k neighbours
     smooth_radius: float = 0.3  # smoothing: neighbours farther than this (m) are ignored
@@ -56,6 +62,8 @@ class FusionConfig:
             raise ConfigError(f"fusion.occlusion must be one of {OCCLUSION}, got {self.occlusion!r}")
         if self.label_from not in LABEL_FROM:
             raise ConfigError(f"fusion.label_from must be one of {LABEL_FROM}, got {self.label_from!r}")
+        if self.confidence not in CONFIDENCE:
+            raise ConfigError(f"fusion.confidence must be one of {CONFIDENCE}, got {self.confidence!r}")
         if not 0 <= self.near < self.far:
             raise ConfigError(f"fusion needs 0 <= near < far, got near={self.near} far={self.far}")
         if self.amp not in AMP:

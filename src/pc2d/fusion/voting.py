@@ -4,7 +4,10 @@ Per point: the summed class scores of every view and ensemble member (fp32, ``in
 with ``accumulate`` is as fast on one thread and 3x slower on two), the hard votes (per view and member, one
 vote for the class of the pixel's argmax), and the number of views that saw it.
 The label is the argmax of the summed scores (the paper's "most voted" on accumulated scores) or, by option,
-of the votes; confidence is the winning class's share of the point's summed scores (1/C .. 1; 0 if unseen).
+of the votes; confidence is the winning class's share of the point's summed scores (1/C .. 1; 0 if unseen),
+or (``confidence="background_lead"``) the label's share minus class 0's: the 2D models' class 0 holds every
+unmapped class (buildings, poles, fences), so a point that also scores high on it is likely one of those, even
+when another class wins the vote (-1 .. 1; 0 if unseen).
 """
 
 from __future__ import annotations
@@ -114,7 +117,8 @@ def fill_unseen(points: np.ndarray, probs: Tensor, seen: Tensor, k: int) -> Tens
 
 
 def finalize(acc: Accumulator, points: np.ndarray, label_from: str = "scores", fill_unseen_k: int = 0,
-             smooth_k: int = 0, smooth_radius: float = 0.3, smooth_self: float = 1.0) -> FusionResult:
+             smooth_k: int = 0, smooth_radius: float = 0.3, smooth_self: float = 1.0,
+             confidence: str = "share") -> FusionResult:
     """Labels and confidences from the accumulators (see the module docstring for the rules)."""
     votes = acc.votes.view(-1, acc.num_classes)
     probs = normalised(acc.scores)
@@ -127,13 +131,16 @@ def finalize(acc: Accumulator, points: np.ndarray, label_from: str = "scores", f
         label = (votes.double() + probs.double() * (1 - 1e-6)).argmax(1)
     else:
         label = probs.argmax(1)
-    confidence, _ = probs.max(1)
     has = probs.sum(1) > 0
     label = torch.where(has, label, torch.zeros_like(label))
+    if confidence == "background_lead":
+        conf = probs.gather(1, label[:, None])[:, 0] - probs[:, 0]
+    else:
+        conf, _ = probs.max(1)
     return FusionResult(
         scores=acc.scores.cpu().numpy(),
         votes=votes.cpu().numpy(),
         label=label.cpu().numpy().astype(np.int64),
         seen=acc.seen.cpu().numpy(),
-        confidence=confidence.float().cpu().numpy(),
+        confidence=conf.float().cpu().numpy(),
     )
