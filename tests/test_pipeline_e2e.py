@@ -92,3 +92,17 @@ def test_ablation_table(tiny_run: Path) -> None:
     views = {s: sum(int(np.load(p).sum()) for p in (tiny_run / "ablation" / s).glob("scenes/*/seen.npy"))
              for s in ("b", "c")}
     assert views["b"] > views["c"] > 0
+
+
+def test_gap_share_and_its_sentence_say_when_the_method_loses_to_source_only() -> None:
+    from pc2d.report.experiment import gap_closed, gap_sentence
+
+    def methods(source_only: float, finetuned: float, oracle: float) -> dict:
+        return {"source_only": {"miou": source_only}, "finetuned": {"miou": finetuned}, "oracle": {"miou": oracle}}
+
+    assert gap_closed(methods(10.0, 15.0, 30.0)) == pytest.approx(25.0)
+    assert gap_sentence(25.0) == "The method closes 25% of the source-only -> oracle gap."
+    lost = gap_closed(methods(22.4, 19.2, 44.0))
+    assert lost == pytest.approx(-14.81, abs=0.01)
+    assert gap_sentence(lost) == "The method falls below source-only (by 15% of the source-only -> oracle gap)."
+    assert gap_closed(methods(10.0, 12.0, 10.0)) is None  # no gap to close

@@ -54,6 +54,13 @@ def gap_closed(methods: dict[str, dict[str, Any]]) -> float | None:
     return 100.0 * (got - lo) / (hi - lo)
 
 
+def gap_sentence(gap: float) -> str:
+    """What ``gap_closed`` means in words; a negative share says the method lost to source-only."""
+    if gap < 0:
+        return f"The method falls below source-only (by {-gap:.0f}% of the source-only -> oracle gap)."
+    return f"The method closes {gap:.0f}% of the source-only -> oracle gap."
+
+
 def results_table(s: dict[str, Any]) -> Table:
     """A rich table that fits an 80-column terminal: one row per class, mIoU last, one column per method."""
     t = Table(title=f"{s['name']}: {s['source']} -> {s['target']} ({s['taxonomy']}), IoU %",
@@ -144,7 +151,7 @@ def write_report(ctx: Any) -> dict[str, Any]:
     write_text(out / "report.md", markdown_report(s, figures, out))
     Console().print(results_table(s))
     if gap is not None:
-        Console().print(f"The method closes {gap:.0f}% of the source-only -> oracle gap.")
+        Console().print(gap_sentence(gap))
     return {"summary": str(out / "summary.json"), "report": str(out / "report.md")}
 
 
@@ -187,8 +194,8 @@ def markdown_report(s: dict[str, Any], figures: dict[str, Path | None], out: Pat
     ]
     if gap is not None:
         lines += [f"Fine-tuning on the pseudo-labels moves mIoU from {_f(m['source_only']['miou'])} (source-only) "
-                  f"to {_f(m['finetuned']['miou'])}; the oracle reaches {_f(m['oracle']['miou'])}: the method closes "
-                  f"**{gap:.0f}%** of the gap.", ""]
+                  f"to {_f(m['finetuned']['miou'])}; the oracle reaches {_f(m['oracle']['miou'])}. "
+                  f"{gap_sentence(gap)}", ""]
     lines += ["## Per-class IoU", "", img("iou", "per-class IoU"),
               "## A target scene: ground truth, pseudo-labels, fine-tuned model", "", img("scene", "target scene"),
               "## PC2D views of a source scene (rows: car, conic, top, bottom; columns: modalities, labels)", "",
