@@ -10,6 +10,8 @@ data:
   # as the self-training baseline selects its own labels). The short CPU 2D training leaves many wrong labels,
   # and fewer, cleaner ones fine-tune better: on the demo's pseudo-labels, fine-tuned mIoU over 4 fine-tuning
   # seeds is 19.2 (0.5), 21.6 (0.3), 22.4 (0.2), 22.0 (0.1). The baseline keeps 0.5 (at 0.2 it drops 11.6 -> 10.3).
+  # Ranked by the lead over class 0 (the demo's fusion.confidence: background_lead): 22.8 (0.3), 24.0 (0.2),
+  # 23.4 (0.1).
   pseudo_top_p: 0.2
 model:
   arch: minkunet-w16-small
