@@ -7,7 +7,8 @@ Layout under ``--out``::
       votes.npy        (N, C) int32    hard votes (one per view and member that saw the point)
       label.npy        (N,)   int64    pseudo-label, internal id of the taxonomy (0 = ignore / unseen)
       seen.npy         (N,)   int32    number of views that saw the point
-      confidence.npy   (N,)   float32  winning class's share of the point's scores (0 = unseen)
+      confidence.npy   (N,)   float32  by fusion.confidence: the winner's share of the scores, or its lead over
+                                       class 0 (0 = unseen)
       mesh_*.npy, mesh.json            occlusion mesh cache (occlusion=mesh)
       timings.json                     seconds per phase (render, model, occlusion, backproject, ...)
       meta.json                        written last: its presence marks the scene finished
