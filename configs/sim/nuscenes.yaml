@@ -19,7 +19,7 @@ style:
   lanes: [2, 4]
   parking_lane_prob: 0.6
   sidewalk_width: [2.5, 4.5]
-  verge_width: [0.5, 2.5]
+  verge_width: [1.0, 2.5]
   soil_prob: 0.2
   lot_width: [15.0, 35.0]
   building_prob: 0.95

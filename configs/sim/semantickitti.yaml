@@ -22,14 +22,14 @@ style:
   setback: [4.0, 12.0]
   building_depth: [8.0, 16.0]
   building_height: [4.0, 10.0]
-  fence_prob: 0.3
+  fence_prob: 0.2
   wall_prob: 0.1
-  hedge_prob: 0.25
-  tree_spacing: 12.0
-  yard_trees: 1.0
-  bushes: 2.0
+  hedge_prob: 0.5
+  tree_spacing: 5.0
+  yard_trees: 3.0
+  bushes: 5.0
   light_spacing: 35.0
-  sign_spacing: 40.0
+  sign_spacing: 6.0
   intersection_spacing: 120.0
   curve_prob: 0.4
   hill_amplitude: 1.0

@@ -16,6 +16,9 @@ from pc2d.config import load_config, load_yaml, preset_path
 from pc2d.errors import ConfigError
 
 FORMATS = ("semantickitti", "nuscenes", "synlidar")
+_VEHICLES = ("car", "truck", "bus", "other_vehicle", "motorcycle")
+FLOOR_KINDS = {"floor_parked": (*_VEHICLES, "bicycle", "pedestrian", "barrier", "traffic_cone"),
+               "floor_passing": ("car", "truck", "bus", "other_vehicle", "bicyclist", "motorcyclist", "pedestrian")}
 
 
 @dataclass
@@ -103,6 +106,12 @@ class StyleConfig:
     barriers_per_100m: float = 0.0  # road works: barriers and cones
     object_scale: list[float] = field(default_factory=lambda: [0.95, 1.05])
     ego_speed: list[float] = field(default_factory=lambda: [7.0, 11.0])  # m/s
+    # Class floors: road users added on top of the random ones, inside the stretch the ego sees, so that every
+    # class appears in every sequence (parked: car, truck, bus, other_vehicle, motorcycle, bicycle, pedestrian
+    # (standing), barrier, traffic_cone; passing: car, truck, bus, other_vehicle, bicyclist, motorcyclist,
+    # pedestrian (walking)).
+    floor_parked: dict[str, int] = field(default_factory=dict)
+    floor_passing: dict[str, int] = field(default_factory=dict)
 
 
 @dataclass
@@ -153,5 +162,12 @@ def check(cfg: SimConfig) -> None:
         problems.append("need 0 < lidar.min_range < lidar.max_range")
     if cfg.style.lanes[0] < 1 or cfg.style.lanes[1] < cfg.style.lanes[0]:
         problems.append("style.lanes must be [min, max] with 1 <= min <= max")
+    for key in ("floor_parked", "floor_passing"):
+        table = getattr(cfg.style, key)
+        unknown = sorted(set(table) - set(FLOOR_KINDS[key]))
+        if unknown:
+            problems.append(f"style.{key}: unknown kinds {unknown}; known: {', '.join(FLOOR_KINDS[key])}")
+        if any(int(n) < 0 for n in table.values()):
+            problems.append(f"style.{key}: counts must be >= 0")
     if problems:
         raise ConfigError("sim config: " + "; ".join(problems))

@@ -23,6 +23,7 @@ from pc2d.config import to_dict
 from pc2d.io import atomic_path, write_json
 from pc2d.sim.classes import raw_ids
 from pc2d.sim.config import SimConfig
+from pc2d.sim.histogram import SequenceCounts, counts_path, write_histogram
 from pc2d.sim.sensors import CameraImage, Caster, LidarScan, beam_directions, lidar_scan, render_camera
 from pc2d.sim.world import World, build_world
 
@@ -147,6 +148,7 @@ def simulate(cfg: SimConfig, out: str | Path, progress: bool = True) -> Path:
     out = Path(out)
     write = {"semantickitti": _write_kitti_like, "synlidar": _write_kitti_like, "nuscenes": _write_nuscenes}
     write[cfg.format](cfg, out, progress)
+    write_histogram(out, cfg.format, cfg.sequences)
     write_json(out / "pc2d_simulation.json", {"generator": "pc2d.sim", "config": to_dict(cfg)})
     return out
 
@@ -168,10 +170,11 @@ def _write_kitti_like(cfg: SimConfig, out: Path, progress: bool) -> None:
         if final.exists():
             continue
         with atomic_path(final) as seq, _bar(cfg.num_scans, f"sequence {name}", progress) as bar:
-            poses = []
+            poses, counts = [], SequenceCounts()
             for f in frames(cfg, name):
                 stem = f"{f.index:06d}"
                 labels = raw_ids(cfg.format, f.scan.cls, f.scan.moving)
+                counts.add(labels, f.scan.instance)
                 sk.write_points(seq / "velodyne" / f"{stem}.bin", np.column_stack([f.scan.points, f.scan.intensity]))
                 sk.write_labels(seq / "labels" / f"{stem}.label", labels, f.scan.instance)
                 if f.image is not None:
@@ -186,6 +189,7 @@ def _write_kitti_like(cfg: SimConfig, out: Path, progress: bool) -> None:
                 poses = sk.lidar_to_camera_poses(poses, velo_to_cam(cfg))
             sk.write_poses(seq / "poses.txt", poses)
             sk.write_times(seq / "times.txt", np.arange(cfg.num_scans) / cfg.lidar.rate_hz)
+            write_json(counts_path(out, name), counts.to_json())
 
 
 def _write_png(path: Path, rgb: np.ndarray) -> None:
@@ -201,22 +205,24 @@ def _write_nuscenes(cfg: SimConfig, out: Path, progress: bool) -> None:
 
     if (out / "v1.0-mini" / "lidarseg.json").exists():
         return
-    write_nuscenes(out, _nuscenes_scenes(cfg, progress), version="v1.0-mini")
+    write_nuscenes(out, _nuscenes_scenes(cfg, out, progress), version="v1.0-mini")
 
 
-def _nuscenes_scenes(cfg: SimConfig, progress: bool):
+def _nuscenes_scenes(cfg: SimConfig, out: Path, progress: bool):
     from pc2d.datasets.nuscenes import NuCamera, NuScene, NuSweep
 
     K, w, h = intrinsics(cfg)
     camera = NuCamera(camera_to_ego=camera_mount(cfg), intrinsic=K, width=w, height=h) if cfg.camera.enabled else None
     for index, name in enumerate(cfg.sequences):
         base = NUSCENES_EPOCH_US + index * 100_000_000
-        sweeps = []
+        sweeps, counts = [], SequenceCounts()
         with _bar(cfg.num_scans, name, progress) as bar:
             for f in frames(cfg, name):
                 key = f.index % cfg.keyframe_every == 0
                 points = np.column_stack([f.scan.points, f.scan.intensity, f.scan.ring]).astype(np.float32)
                 labels = raw_ids("nuscenes", f.scan.cls).astype(np.uint8) if key else None
+                if key:
+                    counts.add(labels.astype(np.int64), f.scan.instance)
                 image = mask = None
                 if f.image is not None:
                     image, mask = f.image.rgb, raw_ids("nuscenes", f.image.cls).astype(np.uint8)
@@ -224,4 +230,5 @@ def _nuscenes_scenes(cfg: SimConfig, progress: bool):
                                       timestamp_us=base + int(round(f.time * 1e6)), is_key_frame=key, labels=labels,
                                       image=image, image_mask=mask))
                 bar.update()
+        write_json(counts_path(out, name), counts.to_json())
         yield NuScene(name=name, location=cfg.location, lidar_to_ego=lidar_mount(cfg), sweeps=sweeps, camera=camera)

@@ -205,6 +205,7 @@ class _Builder:
         self.movers: list[Mover] = []
         self.next_instance = 1
         self.phases = rng.uniform(0, 2 * np.pi, 2)  # of the terrain bumps
+        self.parked: dict[int, list[tuple[float, float]]] = {-1: [], 1: []}  # taken parking slots per side
 
     def instance(self) -> int:
         self.next_instance += 1
@@ -417,6 +418,7 @@ def _furniture(b: _Builder, cross: list[float], blocked: list[tuple[float, float
                 b.put(b.road_user(kind, b.instance()), s, side * (e + st.sidewalk - 0.4), yaw=np.pi / 2, z=st.curb)
             elif park > 0:
                 b.put(b.road_user(kind, b.instance()), s, side * (st.half + park / 2), yaw=rng.normal(0, 0.03))
+                b.parked[side].append((s - 4.5, s + 4.5))
 
 
 def _traffic(b: _Builder, ego_s0: float, ego_speed: float, ego_lane: float) -> None:
@@ -450,9 +452,10 @@ def build_world(style: StyleConfig, rng: np.random.Generator, duration: float, m
     length = ego_speed * duration + 2 * margin
     path = make_path(length, style, rng)
     lanes = int(rng.integers(style.lanes[0], style.lanes[1] + 1))
-    street = Street(half=_u(rng, style.road_width) / 2, lanes=lanes,
-                    parking=tuple(style.parking_width if rng.random() < style.parking_lane_prob else 0.0
-                                  for _ in range(2)),
+    parking = tuple(style.parking_width if rng.random() < style.parking_lane_prob else 0.0 for _ in range(2))
+    if not any(parking) and set(style.floor_parked) & set(SLOT_LENGTH):
+        parking = (0.0, style.parking_width)  # parked class floors need a parking lane: the left one
+    street = Street(half=_u(rng, style.road_width) / 2, lanes=lanes, parking=parking,
                     sidewalk=_u(rng, style.sidewalk_width), curb=style.curb_height, verge=_u(rng, style.verge_width),
                     ground=ID["soil"] if rng.random() < style.soil_prob else ID["grass"])
     b = _Builder(path, street, style, rng)
@@ -465,6 +468,7 @@ def build_world(style: StyleConfig, rng: np.random.Generator, duration: float, m
     _furniture(b, cross, blocked)
     ego_lane = float(street.lane_centres()[0])
     _traffic(b, margin, ego_speed, ego_lane)
+    _floors(b, margin, ego_speed, duration)
     azimuth, elevation = rng.uniform(0, 2 * np.pi), rng.uniform(np.deg2rad(20), np.deg2rad(70))
     sun = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)])
     return World(path, street, concat(b.parts), b.movers, margin, ego_speed, ego_lane, cross, sun)
@@ -484,3 +488,78 @@ def _intersections(path: Path, style: StyleConfig, rng: np.random.Generator, mar
         else:
             s += 10
     return out
+
+
+SLOT_LENGTH = {"car": 5.5, "truck": 10.0, "other_vehicle": 9.0, "bus": 14.0}  # parking slot (m)
+# floors lie within this many metres of the ego's driven stretch: parked vehicles, seen from afar, farther out
+VIEW_MARGIN = {"vehicle": 60.0, "sidewalk": 15.0}
+
+
+def _floors(b: _Builder, ego_s0: float, ego_speed: float, duration: float) -> None:
+    """The class floors: ``style.floor_parked`` road users parked (or standing) along the stretch the ego drives,
+    and ``style.floor_passing`` ones timed to pass the ego during the sequence, so that every class is seen in
+    every sequence however the random draws above fell. Sidewalk objects are spread evenly along the stretch
+    and passing times evenly over the sequence (kinds shuffled), so that floors do not hide one another."""
+    rng = b.rng
+    parked = [k for k, n in b.style.floor_parked.items() for _ in range(int(n))]
+    passing = [k for k, n in b.style.floor_passing.items() for _ in range(int(n))]
+    walk = [str(k) for k in rng.permutation([k for k in parked if k not in SLOT_LENGTH])]
+    lo, hi = ego_s0 - VIEW_MARGIN["sidewalk"], ego_s0 + ego_speed * duration + VIEW_MARGIN["sidewalk"]
+    for i, kind in enumerate(walk):
+        _on_sidewalk(b, kind, lo + (i + rng.uniform(0.1, 0.9)) * (hi - lo) / len(walk), 1 if i % 2 else -1)
+    view = (ego_s0 - VIEW_MARGIN["vehicle"], ego_s0 + ego_speed * duration + VIEW_MARGIN["vehicle"])
+    passing += [k for k in parked if k in SLOT_LENGTH and not _park(b, k, view)]  # no free slot: it passes by
+    for i, kind in enumerate(rng.permutation(passing)):
+        _pass(b, str(kind), ego_s0, ego_speed, duration * (0.1 + 0.8 * (i + rng.uniform()) / len(passing)))
+
+
+def _on_sidewalk(b: _Builder, kind: str, s: float, side: int) -> None:
+    """A two-wheeler parked on the sidewalk, a standing pedestrian, or a barrier or cone at the curb."""
+    st, rng = b.street, b.rng
+    e = st.curb_d(side)
+    if kind in ("bicycle", "motorcycle"):  # along the street: the wheels face the road (and the sensor)
+        b.put(b.road_user(kind, b.instance()), s, side * (e + st.sidewalk - 0.4), yaw=rng.normal(0, 0.2), z=st.curb)
+    elif kind == "pedestrian":
+        b.put(b.road_user(kind, b.instance()), s, side * (e + rng.uniform(0.3, st.sidewalk)),
+              yaw=rng.uniform(-np.pi, np.pi), z=st.curb)
+    else:
+        mesh = objects.barrier(rng) if kind == "barrier" else objects.traffic_cone(rng)
+        b.put(mesh, s, side * (e + 0.4), z=st.curb)
+
+
+def _park(b: _Builder, kind: str, view: tuple[float, float]) -> bool:
+    """Park one vehicle of ``kind`` in a free slot of a parking lane inside ``view``; False if none is free."""
+    st, rng = b.street, b.rng
+    side = int(rng.choice([-1, 1]))
+    sides = [x for x in (side, -side) if st.parking[0 if x < 0 else 1] > 0]
+    half = SLOT_LENGTH[kind] / 2
+    for _ in range(30):
+        for x in sides:
+            s = rng.uniform(*view)
+            if all(s + half <= a or s - half >= c for a, c in b.parked[x]):
+                b.parked[x].append((s - half, s + half))
+                park = st.parking[0 if x < 0 else 1]
+                b.put(b.road_user(kind, b.instance()), s, x * (st.half + park / 2), yaw=rng.normal(0, 0.03))
+                return True
+    return False
+
+
+def _pass(b: _Builder, kind: str, ego_s0: float, ego_speed: float, t_pass: float) -> None:
+    """One moving ``kind`` whose path crosses the ego's station at time ``t_pass``: vehicles in an oncoming lane,
+    bicyclists at the far curb, pedestrians on a sidewalk."""
+    st, rng = b.street, b.rng
+    if kind == "pedestrian":
+        side = int(rng.choice([-1, 1]))
+        d, speed = side * (st.curb_d(side) + rng.uniform(0.3, max(st.sidewalk - 0.3, 0.4))), rng.uniform(0.8, 1.7)
+        speed *= rng.choice([-1, 1])
+    elif kind == "bicyclist":
+        d, speed = st.half - 0.6, -rng.uniform(3, 6)
+    else:
+        # oncoming lanes only: a vehicle that keeps pace beside the ego would hide half of every scan
+        lanes = [float(x) for x in st.lane_centres() if x > 0] or [float(st.half - 1.0)]
+        d, speed = float(rng.choice(lanes)), -rng.uniform(5, 13)
+    s0 = ego_s0 + (ego_speed - speed) * t_pass
+    mesh = b.road_user(kind, b.instance())
+    if kind == "pedestrian":
+        mesh.vertices[:, 2] += st.curb
+    b.movers.append(Mover(mesh, float(s0), float(d), float(speed)))
