@@ -15,10 +15,10 @@ from pc2d.models2d.checkpoint import load_checkpoint, save_checkpoint
 from pc2d.models2d.ensemble import (MemberSpec, class_weights_from_val, load_ensemble, read_ensemble_file,
                                      write_ensemble_file)
 from pc2d.models2d.zoo import predict_probs
-from test_models2d_zoo import tiny_mask2former, tiny_segformer
+from test_models2d_zoo import lite, tiny_mask2former, tiny_segformer
 
 
-@pytest.mark.parametrize("make", [tiny_segformer, tiny_mask2former], ids=["segformer", "mask2former"])
+@pytest.mark.parametrize("make", [tiny_segformer, tiny_mask2former, lite], ids=["segformer", "mask2former", "lite"])
 def test_checkpoint_reloads_with_weights_only_and_identical_outputs(tmp_path, make) -> None:
     model = make()
     images = torch.rand(2, 3, 32, 64)

@@ -32,10 +32,16 @@ def tiny_mask2former(num_classes: int = 11) -> torch.nn.Module:
     return build_model(Model2DConfig("mask2former-swin-tiny", arch=TINY_M2F, backbone_arch=TINY_SWIN), num_classes)
 
 
+def lite(num_classes: int = 11, pretrained: str | None = None) -> torch.nn.Module:
+    torch.manual_seed(0)
+    return build_model(Model2DConfig("efficientnet-lite0", arch={"decoder_width": 16}, pretrained=pretrained),
+                       num_classes)
+
+
 def test_zoo_lists_every_model() -> None:
     assert ZOO == ("segformer-b0", "segformer-b1", "segformer-b2", "segformer-b3", "segformer-b4", "segformer-b5",
                    "mask2former-swin-tiny", "mask2former-swin-small", "mask2former-swin-base",
-                   "mask2former-swin-large")
+                   "mask2former-swin-large", "efficientnet-lite0")
 
 
 def test_official_segformer_sizes() -> None:
@@ -144,3 +150,42 @@ def test_pretrained_weights_load_with_a_new_head(tmp_path) -> None:
 def test_missing_pretrained_weights_are_a_config_error(tmp_path) -> None:
     with pytest.raises(ConfigError, match="cannot load pretrained 2D weights"):
         build_model(Model2DConfig("segformer-b0", pretrained=str(tmp_path / "nothing")), 11)
+
+
+def test_lite_encoder_is_efficientnet_lite0_and_loads_a_weight_file(tmp_path) -> None:
+    """The encoder's parameters are EfficientNet-Lite0's (stem 32, 16 blocks, stride-4..32 taps of 24, 40, 112,
+    320 channels); a state dict in the weight file's names (head tensors included) loads into it exactly."""
+    from pc2d.models2d.litenet import LiteEncoder
+
+    model = lite()
+    enc = model.net.encoder
+    assert len(enc._blocks) == 16 and enc.out_channels == [24, 40, 112, 320]
+    # EfficientNet-Lite0 has 4,652,008 parameters; less its head (1x1 conv to 1280, BN, 1000-way classifier):
+    assert sum(p.numel() for p in enc.parameters()) == 2_958_848
+    feats = enc(torch.rand(1, 3, 64, 128))
+    assert [tuple(f.shape[-2:]) for f in feats] == [(16, 32), (8, 16), (4, 8), (2, 4)]
+    torch.manual_seed(1)
+    other = LiteEncoder()
+    state = {**other.state_dict(), "_conv_head.weight": torch.zeros(1280, 320, 1, 1), "_fc.bias": torch.zeros(1000)}
+    torch.save(state, tmp_path / "lite0.pth")
+    loaded = lite(pretrained=str(tmp_path / "lite0.pth"))
+    assert all(torch.equal(a, b) for a, b in zip(loaded.net.encoder.state_dict().values(), other.state_dict().values()))
+    probs = predict_probs(loaded, torch.rand(2, 3, 64, 128))
+    assert probs.shape == (2, 11, 64, 128) and torch.allclose(probs.sum(1), torch.ones(2, 64, 128), atol=1e-5)
+
+
+def test_lite_imagenet_weights_come_from_the_installed_package() -> None:
+    from pc2d.models2d.litenet import imagenet_weights_path
+
+    path = imagenet_weights_path()
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    model = lite(pretrained="imagenet")
+    assert torch.equal(model.net.encoder._conv_stem.weight, state["_conv_stem.weight"])
+
+
+def test_lite_refuses_a_foreign_weight_file(tmp_path) -> None:
+    torch.save({"conv.weight": torch.zeros(3, 3)}, tmp_path / "other.pth")
+    with pytest.raises(ConfigError, match="not an EfficientNet-Lite0 state dict"):
+        lite(pretrained=str(tmp_path / "other.pth"))
+    with pytest.raises(ConfigError, match="cannot load"):
+        lite(pretrained=str(tmp_path / "missing.pth"))

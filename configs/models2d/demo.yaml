@@ -1,8 +1,10 @@
-# The CPU demo: SegFormer-b0 (3.7M parameters, from scratch), 256x128 crops of 512x256 random demo views, 300
-# iterations: about 95 s per modality on 2 free cores (val mIoU 0.13-0.22 on held-out source views).
-# From scratch, so no backbone lr multiplier and a larger learning rate than the paper's.
+# The CPU demo: EfficientNet-Lite0 from its ImageNet weights (3.1M parameters, shipped by a pip package; the
+# paper also starts from ImageNet backbones) with an all-MLP decoder, 256x128 crops of 512x256 random demo views,
+# 300 iterations. Intensity member on held-out source views, same 300 iterations: 29.5 mIoU (world seed 0).
+# A short run, so no backbone lr multiplier and a larger learning rate than the paper's.
 model:
-  name: segformer-b0
+  name: efficientnet-lite0
+  pretrained: imagenet
 optim:
   lr: 6.0e-4
   backbone_lr_mult: 1.0

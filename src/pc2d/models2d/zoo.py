@@ -1,4 +1,6 @@
-"""The 2D model zoo on transformers: SegFormer b0-b5 and Mask2Former with a Swin backbone (tiny..large).
+"""The 2D model zoo: SegFormer b0-b5 and Mask2Former with a Swin backbone (tiny..large) on transformers, and
+``efficientnet-lite0`` (an ImageNet-pretrained EfficientNet-Lite0 with an all-MLP decoder, ``litenet.py``) for
+CPU runs that need a pretrained encoder offline.
 
 Every model is wrapped in ``Segmenter2D``, which owns the ImageNet normalisation (inputs are images in [0, 1]),
 turns the network's outputs into per-pixel class probabilities at the input resolution, and computes the
@@ -41,7 +43,9 @@ SWIN = {  # the authors' mmseg Swin backbones (official-facts §5)
                                "window_size": 12, "image_size": 384},
 }
 MASK2FORMER = {"num_queries": 100, "decoder_layers": 10}  # 10 in transformers = 9 masked-attention layers
-ZOO = tuple(SEGFORMER) + tuple(SWIN)
+LITE = ("efficientnet-lite0",)
+ZOO = tuple(SEGFORMER) + tuple(SWIN) + LITE
+PER_PIXEL_KINDS = ("segformer", "lite-seg")  # networks whose logits are per-pixel class scores
 
 
 def label_ignore_value() -> int:
@@ -58,6 +62,10 @@ def hf_config(cfg: Model2DConfig, num_classes: int) -> Any:
     from transformers import Mask2FormerConfig, SegformerConfig, SwinConfig
 
     ignore = label_ignore_value()
+    if cfg.name in LITE:
+        from pc2d.models2d.litenet import LiteSegConfig
+
+        return LiteSegConfig(**{**cfg.arch, "num_labels": num_classes, "semantic_loss_ignore_index": ignore})
     if cfg.name in SEGFORMER:
         return SegformerConfig(**{**SEGFORMER[cfg.name], "semantic_loss_ignore_index": ignore, **cfg.arch,
                                   "num_labels": num_classes})
@@ -73,7 +81,10 @@ def network_class(model_type: str) -> type:
     """The transformers model class of a config's ``model_type``."""
     from transformers import Mask2FormerForUniversalSegmentation, SegformerForSemanticSegmentation
 
-    classes = {"segformer": SegformerForSemanticSegmentation, "mask2former": Mask2FormerForUniversalSegmentation}
+    from pc2d.models2d.litenet import LiteSegNet
+
+    classes = {"segformer": SegformerForSemanticSegmentation, "mask2former": Mask2FormerForUniversalSegmentation,
+               "lite-seg": LiteSegNet}
     if model_type not in classes:
         raise ConfigError(f"unsupported transformers model type {model_type!r}; known: {', '.join(classes)}")
     return classes[model_type]
@@ -83,7 +94,12 @@ def build_model(cfg: Model2DConfig, num_classes: int) -> "Segmenter2D":
     """Build a zoo model from its config; with ``cfg.pretrained`` set, load those weights (new head if needed)."""
     config = hf_config(cfg, num_classes)
     cls = network_class(config.model_type)
-    if cfg.pretrained:
+    if cfg.pretrained and config.model_type == "lite-seg":
+        from pc2d.models2d.litenet import load_encoder_weights
+
+        net = cls(config)
+        load_encoder_weights(net, cfg.pretrained)
+    elif cfg.pretrained:
         net = _from_pretrained(cls, cfg.pretrained, config)
     else:
         net = cls(config)
@@ -122,7 +138,7 @@ class Segmenter2D(nn.Module):
 
     @property
     def kind(self) -> str:
-        """``segformer`` or ``mask2former``."""
+        """``segformer``, ``mask2former`` or ``lite-seg``."""
         return self.net.config.model_type
 
     @property
@@ -133,17 +149,20 @@ class Segmenter2D(nn.Module):
     def ignore_index(self) -> int:
         """Label value excluded from the loss (the config's ``semantic_loss_ignore_index`` / ``ignore_value``)."""
         c = self.net.config
-        return c.semantic_loss_ignore_index if self.kind == "segformer" else c.ignore_value
+        return c.semantic_loss_ignore_index if self.kind in PER_PIXEL_KINDS else c.ignore_value
 
     def backbone(self) -> nn.Module:
         """The image encoder (trained with the backbone learning-rate multiplier)."""
-        return self.net.segformer if self.kind == "segformer" else self.net.model.pixel_level_module.encoder
+        encoders = {"segformer": lambda: self.net.segformer, "lite-seg": lambda: self.net.encoder,
+                    "mask2former": lambda: self.net.model.pixel_level_module.encoder}
+        return encoders[self.kind]()
 
     def forward(self, images: torch.Tensor, labels: torch.Tensor | None = None) -> torch.Tensor:
         x = (images - self.mean) / self.std
+        per_pixel = self.kind in PER_PIXEL_KINDS
         if labels is not None:
-            return self._segformer_loss(x, labels) if self.kind == "segformer" else self._mask2former_loss(x, labels)
-        scores = self._segformer_probs(x) if self.kind == "segformer" else self._mask2former_scores(x)
+            return self._segformer_loss(x, labels) if per_pixel else self._mask2former_loss(x, labels)
+        scores = self._segformer_probs(x) if per_pixel else self._mask2former_scores(x)
         return F.interpolate(scores, size=images.shape[-2:], mode="bilinear", align_corners=False)
 
     def _segformer_probs(self, x: torch.Tensor) -> torch.Tensor:

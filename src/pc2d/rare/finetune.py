@@ -29,9 +29,13 @@ log = logging.getLogger(__name__)
 
 def first_stage(model: Segmenter2D) -> list[nn.Module]:
     """The modules of the first backbone stage: SegFormer ``stages[0]`` (patch embedding, blocks, norm);
+    EfficientNet-Lite0: stem and stride-4 blocks;
     Swin: the patch embedding, ``layers[0]`` and the norm of stage 1's output (mmseg ``frozen_stages=1``)."""
     if model.kind == "segformer":
         return [model.net.segformer.stages[0]]
+    if model.kind == "lite-seg":  # EfficientNet-Lite0: the stem and the blocks up to the stride-4 features
+        enc = model.net.encoder
+        return [enc._conv_stem, enc._bn0, *enc._blocks[:enc.taps[1] + 1]]
     backbone = model.backbone()
     swin = backbone.swin if hasattr(backbone, "swin") else backbone
     return [swin.embeddings, swin.encoder.layers[0], backbone.hidden_states_norms["stage1"]]
