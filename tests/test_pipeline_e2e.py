@@ -33,10 +33,11 @@ def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_every_stage_writes_its_artifacts(tiny_run: Path) -> None:
-    from pc2d.pipeline.experiment import STAGES
+    from pc2d.pipeline.experiment import needed_stages
 
-    for stage in STAGES:
+    for stage in needed_stages(tiny_config()):
         assert (tiny_run / stage.name / "stage.json").exists(), stage.name
+        assert json.loads((tiny_run / stage.name / "stage.json").read_text())["cpu_seconds"] >= 0
     assert (tiny_run / "train_2d" / "ensemble.yaml").exists()
     labels = list((tiny_run / "pseudo_label").glob("sequences/00/predictions/*.label"))
     assert len(labels) == 12  # one pseudo-label file per target training scan
@@ -54,7 +55,11 @@ def test_summary_has_every_method(tiny_run: Path) -> None:
     for method, r in s["methods"].items():
         assert r["miou"] is None or 0.0 <= r["miou"] <= 100.0, method
         assert set(r["iou"]) == set(classes)
-    assert {"simulate", "prepare", "train_2d", "pseudo_label", "finetuned"} <= set(s["timings_s"])
+    assert {"simulate", "prepare", "train_2d", "pseudo_label", "finetuned"} <= set(s["timings_s"]) <= set(s["cpu_s"])
+    assert set(s["val"]) == {"source_only", "self_training", "finetuned", "oracle"}  # scored on sequence 10
+    assert set(s["train_labels"]) == {"pseudo_labels", "self_training_labels"}
+    assert s["train_labels"]["pseudo_labels"] == s["methods"]["pseudo_labels"]
+    assert set(s["source_val_miou_2d"]) == {"intensity", "depth", "normals"}
 
 
 def test_second_run_skips_finished_stages(tiny_run: Path) -> None:
@@ -106,3 +111,96 @@ def test_gap_share_and_its_sentence_say_when_the_method_loses_to_source_only() -
     assert lost == pytest.approx(-14.81, abs=0.01)
     assert gap_sentence(lost) == "The method falls below source-only (by 15% of the source-only -> oracle gap)."
     assert gap_closed(methods(10.0, 12.0, 10.0)) is None  # no gap to close
+
+
+def test_oracle_follows_the_methods_schedule(tiny_run: Path) -> None:
+    """The oracle starts from the source model and trains as long as the fine-tuning does."""
+    oracle = json.loads((tiny_run / "oracle" / "config.json").read_text())
+    finetuned = json.loads((tiny_run / "finetuned" / "config.json").read_text())
+    assert oracle["init"] == finetuned["init"] == str(tiny_run / "source_only" / "model.pt")
+    assert oracle["finetune_iterations"] == finetuned["finetune_iterations"]
+
+
+def _outputs(run: Path) -> dict[str, bytes]:
+    """Every file the method and its baselines wrote before evaluation (labels, votes, model weights)."""
+    import torch
+
+    files = {str(p.relative_to(run)): p.read_bytes() for stage in ("pseudo_label",)
+             for p in sorted((run / stage).rglob("*")) if p.is_file() and p.suffix in (".npy", ".label")}
+    for stage in ("source_only", "finetuned", "self_training", "oracle"):
+        state = torch.load(run / stage / "model.pt", weights_only=True)["model"]
+        files[stage] = b"".join(v.numpy().tobytes() for v in state.values())
+    return files
+
+
+def test_runs_are_bit_identical_and_never_read_the_test_labels(tiny_run: Path, tmp_path: Path) -> None:
+    """A second run of the same config, whose target test sequence has no labels until evaluation, writes the
+    same pseudo-labels and models bit for bit (nothing before evaluation reads the test labels), then the same
+    summary."""
+    import shutil
+
+    from pc2d.pipeline.experiment import needed_stages, run_experiment
+    from pc2d.pipeline.runner import Context, run_stages
+
+    cfg = tiny_config()
+    stages = needed_stages(cfg)
+    ctx = run_stages(stages[:1], Context(cfg=cfg, out=tmp_path))  # simulate
+    labels = tmp_path / "simulate" / "target" / "sequences" / "08" / "labels"
+    shutil.rmtree(labels)
+    run_stages([s for s in stages if s.name not in ("evaluate", "report")], ctx)
+    assert _outputs(tmp_path) == _outputs(tiny_run)
+    shutil.copytree(tiny_run / "simulate" / "target" / "sequences" / "08" / "labels", labels)
+    run_experiment(cfg, tmp_path)
+
+    def scores(run: Path) -> dict:
+        s = json.loads((run / "summary.json").read_text())
+        return {k: v for k, v in s.items() if k not in ("timings_s", "cpu_s")}
+
+    assert scores(tmp_path) == scores(tiny_run)
+
+
+def test_oracle_labels_through_the_pipeline_are_exact_and_teach_more_than_random_labels(tiny_run: Path,
+                                                                                       tmp_path: Path) -> None:
+    """A perfect 2D ensemble (the rendered ground truth) gives pseudo-labels that are right on about every point
+    a view saw; fine-tuning the source model on them beats fine-tuning it on random labels of the same points."""
+    from types import SimpleNamespace
+
+    from pc2d.fusion import OracleMember
+    from pc2d.fusion.outputs import load_result
+    from pc2d.fusion.run import find_scenes, pseudo_label_scenes
+    from pc2d.metrics import ConfusionMatrix
+    from pc2d.models3d.data import ScanSource
+    from pc2d.models3d.train import train_3d
+    from pc2d.pipeline.experiment import _predict, _score, fusion_config, train3d_config
+    from pc2d.pipeline.runner import Context
+    from pc2d.scenes.scene import Scene
+    from pc2d.taxonomy import get_mapping
+
+    cfg = tiny_config("models3d.overrides=[finetune_iterations=40]",
+                      f"target.root={tiny_run / 'simulate' / 'target'}")
+    ctx = Context(cfg=cfg, out=tmp_path)  # reads the tiny run's target world, writes only under tmp_path
+    scenes = find_scenes(tiny_run / "prepare" / "target")
+    ensemble = SimpleNamespace(taxonomy="common10", members=[OracleMember("common10")])
+    oracle = tmp_path / "oracle_tree"
+    pseudo_label_scenes(scenes, ensemble, fusion_config(ctx, ["confidence=share"]), oracle, progress=False)
+    cm = ConfusionMatrix(11)
+    for path in scenes:
+        scene, result = Scene.load(path), load_result(oracle, Path(path).name)
+        seen = np.asarray(result.seen) > 0
+        gt = get_mapping("semantickitti", "common10")(np.asarray(scene.labels), "ignore")
+        cm.update(gt[seen], np.asarray(result.label)[seen])
+    assert cm.scores()["miou"] > 0.95
+
+    random_tree = tmp_path / "random_tree"
+    base = train3d_config(ctx, "target", tmp_path / "x", labels="gt")
+    source = ScanSource(base.data, require_labels=False)
+    rng = np.random.default_rng(0)
+    for i in range(len(source)):
+        source.write_labels(i, rng.integers(1, 11, len(source.points(i))), random_tree, "train")
+    val = {}
+    for name, tree in (("oracle_labels", oracle), ("random_labels", random_tree)):
+        run = train3d_config(ctx, "target", tmp_path / name, labels=str(tree),
+                             init=str(tiny_run / "source_only" / "model.pt"))
+        ctx.results[name] = {"checkpoint": str(train_3d(run, progress=False))}
+        val[name] = _score(ctx, _predict(ctx, name, "val"), "val")["miou"]
+    assert val["oracle_labels"] > val["random_labels"] + 5.0, val

@@ -7,8 +7,9 @@ source:
   train_split: all
 target:
   dataset: semantickitti
-  simulate: {presets: [tiny], overrides: ['sequences=["00","08"]']}
+  simulate: {presets: [tiny], overrides: ['sequences=["00","10","08"]']}
   train: ["00"]
+  val: ["10"]
   test: ["08"]
 prepare: {presets: [tiny]}
 models2d:

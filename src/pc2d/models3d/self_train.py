@@ -7,8 +7,9 @@ predicted class, its ``self_train.top_p`` most confident points over the whole t
 balanced, CBST style), so rare classes are not drowned by a global threshold. Unkept points get class 0
 (written as the dataset's unlabelled id) and are ignored by the loss.
 
-Folder: ``<out>/self_train/scores/<i>.npz`` (confidence + class per point, resumable), ``<out>/self_train/pseudo``
-(the pseudo-label tree), then the usual run files in ``<out>``.
+Folder: ``<out>/self_train/scores/<i>.npz`` (confidence + class per point, resumable), ``<out>/self_train/labels``
+(the source model's labels of every point, before selection: what the method's pseudo-labels are compared
+with), ``<out>/self_train/pseudo`` (the selected pseudo-label tree), then the usual run files in ``<out>``.
 """
 
 from __future__ import annotations
@@ -40,6 +41,11 @@ def _score_scans(cfg: Train3DConfig, source: ScanSource, folder: Path) -> list[P
     return paths
 
 
+def self_labels_dir(cfg: Train3DConfig) -> Path:
+    """The tree of the source model's labels of the target training scans (every point, before selection)."""
+    return Path(cfg.out) / "self_train" / "labels"
+
+
 def make_self_labels(cfg: Train3DConfig) -> Path:
     """Score the target training scans with the source model and write the selected pseudo-labels."""
     source = ScanSource(replace(cfg.data, labels="gt"), require_labels=False)
@@ -56,6 +62,7 @@ def make_self_labels(cfg: Train3DConfig) -> Path:
         labels = select(s["conf"], s["ids"].astype(np.int64), thr)
         kept += int((labels > 0).sum())
         source.write_labels(i, labels, pseudo, split)
+        source.write_labels(i, s["ids"].astype(np.int64), self_labels_dir(cfg), split)
     thresholds = [float(t) if np.isfinite(t) else None for t in thr]  # None: class never kept
     write_json(work / "selection.json", {"mode": cfg.self_train.mode, "thresholds": thresholds,
                                          "points": int(conf.size), "kept": kept,

@@ -22,6 +22,7 @@ def register(app: typer.Typer) -> None:
     def demo(
         out: Path = typer.Option(Path("demo_out"), help="Output folder (a re-run resumes and skips finished stages)."),
         seed: int = typer.Option(0, help="Seed of the synthetic world and of every stage."),
+        seeds: Optional[str] = typer.Option(None, help="Comma-separated world seeds (e.g. 0,1,2): one run per seed in OUT/seed-K, then mean ± std per method and class in OUT/seeds_report.md."),
         device: str = typer.Option("cpu", help="cpu or cuda."),
         overrides: Optional[list[str]] = typer.Argument(None, help="key=value overrides of the experiment, e.g. models2d.overrides=[iterations=200]."),
     ) -> None:
@@ -31,6 +32,13 @@ def register(app: typer.Typer) -> None:
         report.md in OUT."""
         from pc2d.pipeline.experiment import run_experiment
 
+        if seeds:
+            from pc2d.pipeline.seeds import run_seeds
+
+            ks = [int(k) for k in seeds.split(",") if k.strip()]
+            run_seeds(lambda k: _experiment("demo", [f"seed={k}", *(overrides or [])]), ks, out, device=device)
+            typer.echo((out / "seeds_report.md").read_text())
+            return
         cfg = _experiment("demo", [f"seed={seed}", *(overrides or [])])
         run_experiment(cfg, out, device=device)
         typer.echo(f"report: {out / 'report.md'}")

@@ -11,7 +11,8 @@ from typing import Optional
 
 from pc2d.errors import ConfigError
 
-METHODS = ("source_only", "self_training", "pseudo_labels", "finetuned", "oracle")
+METHODS = ("source_only", "self_training", "pseudo_labels", "finetuned", "oracle", "oracle_scratch")
+DEFAULT_METHODS = ("source_only", "self_training", "pseudo_labels", "finetuned", "oracle")
 
 
 @dataclass
@@ -30,8 +31,10 @@ class DataSpec:
     root: str = ""  # an existing dataset root; empty: simulate it into <out>/data/<role>
     simulate: StageSpec = field(default_factory=StageSpec)  # sim presets (configs/sim/) when root is empty
     train: list[str] = field(default_factory=list)  # sequences / scene names used for training (empty: split)
-    test: list[str] = field(default_factory=list)  # held-out sequences / scenes (target only)
+    val: list[str] = field(default_factory=list)  # validation sequences / scenes (target only): choose settings here
+    test: list[str] = field(default_factory=list)  # held-out sequences / scenes (target only): scored once per run
     train_split: str = "train"  # named split (pc2d.datasets.splits) when `train` is empty
+    val_split: str = ""  # named split when `val` is empty ("" = no validation part)
     test_split: str = "test"
 
 
@@ -64,7 +67,7 @@ class ExperimentConfig:
     models2d: ModelsSpec = field(default_factory=ModelsSpec)
     fusion: StageSpec = field(default_factory=StageSpec)
     models3d: StageSpec = field(default_factory=StageSpec)
-    methods: list[str] = field(default_factory=lambda: list(METHODS))
+    methods: list[str] = field(default_factory=lambda: list(DEFAULT_METHODS))
     ablation: AblationSpec = field(default_factory=AblationSpec)
     report_scene: Optional[str] = None  # target scene shown in the report (default: the first)
 

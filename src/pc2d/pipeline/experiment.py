@@ -23,10 +23,8 @@ def data_root(ctx: Context, role: str) -> Path:
 
 
 def units(spec: DataSpec, which: str) -> tuple[list[str], str]:
-    """(explicit sequences/scenes, split name) of the train or test part of a dataset."""
-    if which == "train":
-        return list(spec.train), spec.train_split
-    return list(spec.test), spec.test_split
+    """(explicit sequences/scenes, split name) of the train, val or test part of a dataset."""
+    return list(getattr(spec, which)), getattr(spec, f"{which}_split")
 
 
 # ---------------------------------------------------------------------------------------------- data stages
@@ -82,11 +80,16 @@ def train_2d_stage(ctx: Context) -> dict[str, Any]:
     from pc2d.models2d.ensemble import MemberSpec
     from pc2d.models2d.train import train_ensemble
 
+    from pc2d.models2d.checkpoint import read_checkpoint
+    from pc2d.models2d.ensemble import read_ensemble_file
+
     spec = ctx.cfg.models2d
     cfg = train2d_config(ctx)
     members = [MemberSpec(modality=m, model=spec.model or cfg.model.name) for m in spec.modalities]
     path = train_ensemble(cfg, members, scenes_dir(ctx, "source"), ctx.stage_dir("train_2d"))
-    return {"ensemble": str(path)}
+    vals = {m.modality: read_checkpoint(Path(path).parent / m.checkpoint)["meta"].get("val")
+            for m in read_ensemble_file(path)[1]}
+    return {"ensemble": str(path), "source_val_miou": {m: v and v["miou"] for m, v in vals.items()}}
 
 
 def fusion_config(ctx: Context, extra: list[str] = ()) -> Any:
@@ -138,51 +141,78 @@ def finetuned_stage(ctx: Context) -> dict[str, Any]:
 
 def self_training_stage(ctx: Context) -> dict[str, Any]:
     """Peer baseline: fine-tune the source model on its own confident target predictions."""
-    from pc2d.models3d.self_train import self_train
+    from pc2d.models3d.self_train import self_labels_dir, self_train
 
     cfg = train3d_config(ctx, "target", ctx.stage_dir("self_training"),
                          init=ctx.results["source_only"]["checkpoint"])
-    return {"checkpoint": str(self_train(cfg))}
+    checkpoint = self_train(cfg)
+    return {"checkpoint": str(checkpoint), "labels": str(self_labels_dir(cfg))}
 
 
 def oracle_stage(ctx: Context) -> dict[str, Any]:
-    """Upper bound: train on the target's own labelled training scans."""
+    """Upper bound on the method's schedule: the source model fine-tuned on the target's own labels of the
+    training scans, for as many iterations as the method gets."""
     from pc2d.models3d.train import train_3d
 
-    return {"checkpoint": str(train_3d(train3d_config(ctx, "target", ctx.stage_dir("oracle"))))}
+    cfg = train3d_config(ctx, "target", ctx.stage_dir("oracle"), init=ctx.results["source_only"]["checkpoint"])
+    return {"checkpoint": str(train_3d(cfg))}
+
+
+def oracle_scratch_stage(ctx: Context) -> dict[str, Any]:
+    """Second upper bound: trained from scratch on the target's labelled training scans (pre-training length)."""
+    from pc2d.models3d.train import train_3d
+
+    return {"checkpoint": str(train_3d(train3d_config(ctx, "target", ctx.stage_dir("oracle_scratch"))))}
 
 
 # ----------------------------------------------------------------------------------------- scoring stages
-MODEL_METHODS = ("source_only", "self_training", "finetuned", "oracle")
+MODEL_METHODS = ("source_only", "self_training", "finetuned", "oracle", "oracle_scratch")
 
 
-def evaluate_stage(ctx: Context) -> dict[str, Any]:
-    """Predict the target's held-out scans with every 3D model and score them; score the pseudo-labels on the
-    target training scans (the paper's ablation is computed on pseudo-labels)."""
+def _score(ctx: Context, pred: Path, which: str) -> dict[str, Any]:
+    """Score a prediction tree on the train, val or test part of the target (SemanticKITTI's ignore rule)."""
     from pc2d.datasets.evaluate import evaluate
+
+    spec: DataSpec = ctx.cfg.target
+    rec = evaluate(spec.dataset, data_root(ctx, "target"), pred, ctx.cfg.taxonomy,
+                   units(spec, which)[0] or None).report("semantickitti")
+    return {"miou": rec["miou"], "iou": rec["iou"], "acc": rec["acc"], "units": rec["units"],
+            "num_scans": rec["num_scans"]}
+
+
+def _predict(ctx: Context, method: str, which: str) -> Path:
+    """Predict the ``which`` part of the target with ``method``'s 3D model (native prediction tree)."""
     from pc2d.models3d.config import DataConfig
     from pc2d.models3d.predict import predict_dataset
 
     spec: DataSpec = ctx.cfg.target
-    root = data_root(ctx, "target")
-    test_units, test_split = units(spec, "test")
-    train_units, train_split = units(spec, "train")
-    methods: dict[str, Any] = {}
-    for method in ctx.cfg.methods:
-        if method == "pseudo_labels":
-            pred = Path(ctx.results["pseudo_label"]["root"])
-            ev = evaluate(spec.dataset, root, pred, ctx.cfg.taxonomy, train_units or None)
-        else:
-            pred = ctx.stage_dir("evaluate") / method
-            data = DataConfig(dataset=spec.dataset, root=str(root), split=test_split, sequences=test_units)
-            predict_dataset(ctx.results[method]["checkpoint"], data, pred, device=ctx.device)
-            ev = evaluate(spec.dataset, root, pred, ctx.cfg.taxonomy, test_units or None)
-        rec = ev.report("semantickitti")
-        methods[method] = {"miou": rec["miou"], "iou": rec["iou"], "acc": rec["acc"], "units": rec["units"],
-                           "num_scans": rec["num_scans"]}
+    seqs, split = units(spec, which)
+    pred = ctx.stage_dir("evaluate") / which / method
+    data = DataConfig(dataset=spec.dataset, root=str(data_root(ctx, "target")), split=split, sequences=seqs)
+    predict_dataset(ctx.results[method]["checkpoint"], data, pred, device=ctx.device)
+    return pred
+
+
+def has_part(spec: DataSpec, which: str) -> bool:
+    return bool(getattr(spec, which) or getattr(spec, f"{which}_split"))
+
+
+def evaluate_stage(ctx: Context) -> dict[str, Any]:
+    """Score every 3D model on the target's validation part (where settings are chosen) and, once, on its test
+    part (the reported figures); score the pseudo-labels on the target training scans beside the self-training
+    baseline's own labels of the same scans (its source model's predictions, before its selection)."""
     from pc2d.taxonomy import get_system
 
-    return {"classes": get_system(ctx.cfg.taxonomy).classes[1:], "methods": methods}
+    models = [m for m in ctx.cfg.methods if m in MODEL_METHODS]
+    val = {m: _score(ctx, _predict(ctx, m, "val"), "val") for m in models} if has_part(ctx.cfg.target, "val") else {}
+    test = {m: _score(ctx, _predict(ctx, m, "test"), "test") for m in models}
+    train: dict[str, Any] = {}
+    if "pseudo_labels" in ctx.cfg.methods:
+        train["pseudo_labels"] = _score(ctx, Path(ctx.results["pseudo_label"]["root"]), "train")
+    if "self_training" in ctx.cfg.methods:
+        train["self_training_labels"] = _score(ctx, Path(ctx.results["self_training"]["labels"]), "train")
+    methods = {m: (train["pseudo_labels"] if m == "pseudo_labels" else test[m]) for m in ctx.cfg.methods}
+    return {"classes": get_system(ctx.cfg.taxonomy).classes[1:], "methods": methods, "val": val, "train": train}
 
 
 def report_stage(ctx: Context) -> dict[str, Any]:
@@ -200,7 +230,8 @@ STAGES = [
     Stage("source_only", source_only_stage, "3D source pre-training"),
     Stage("finetuned", finetuned_stage, "3D fine-tuning on pseudo-labels"),
     Stage("self_training", self_training_stage, "self-training baseline"),
-    Stage("oracle", oracle_stage, "target-supervised oracle"),
+    Stage("oracle", oracle_stage, "target-supervised oracle (the method's schedule)"),
+    Stage("oracle_scratch", oracle_scratch_stage, "target-supervised oracle from scratch"),
     Stage("evaluate", evaluate_stage, "scores on the target"),
     Stage("report", report_stage, "summary.json and report.md"),
 ]
@@ -209,7 +240,7 @@ STAGES = [
 def needed_stages(cfg: ExperimentConfig) -> list[Stage]:
     """The stages the configured methods need (e.g. no oracle training when the oracle is not asked for)."""
     need = set(cfg.methods)
-    if need & {"self_training", "finetuned"}:
+    if need & {"self_training", "finetuned", "oracle"}:
         need.add("source_only")
     skip = {m for m in MODEL_METHODS if m not in need}
     if not need & {"finetuned", "pseudo_labels"}:

@@ -1,7 +1,8 @@
 """Resumable multi-stage experiments: each stage writes a marker when it finishes, and a re-run skips it.
 
 A stage is a named function ``fn(ctx) -> dict`` that reads earlier stages' artifacts from ``ctx.out`` and writes
-its own under ``ctx.out / <stage name>``. Its returned dict (numbers, paths) and its wall time go into
+its own under ``ctx.out / <stage name>``. Its returned dict (numbers, paths), its wall time and its CPU time (all
+threads of this process: machines differ in speed, and CPU seconds say how much work a stage is) go into
 ``<out>/<stage>/stage.json``; that file is the "finished" marker, written atomically after the stage succeeded.
 """
 
@@ -29,7 +30,8 @@ class Context:
     out: Path
     device: str = "cpu"
     results: dict[str, dict[str, Any]] = field(default_factory=dict)
-    timings: dict[str, float] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)  # wall seconds per stage
+    cpu_timings: dict[str, float] = field(default_factory=dict)  # CPU seconds per stage
 
     def stage_dir(self, name: str) -> Path:
         d = self.out / name
@@ -58,14 +60,16 @@ def run_stages(stages: Sequence[Stage], ctx: Context, force: Sequence[str] = ())
             record = json.loads(m.read_text())
             ctx.results[stage.name] = record.get("result", {})
             ctx.timings[stage.name] = float(record.get("seconds", 0.0))
+            ctx.cpu_timings[stage.name] = float(record.get("cpu_seconds", 0.0))
             console.print(f"[dim][{i}/{len(stages)}] {stage.name}: finished earlier, skipped[/dim]")
             continue
         console.rule(f"[bold][{i}/{len(stages)}] {stage.name}[/bold] {stage.help}")
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         result = stage.fn(ctx) or {}
-        seconds = time.perf_counter() - t0
+        seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
         ctx.results[stage.name] = result
         ctx.timings[stage.name] = seconds
-        write_json(m, {"stage": stage.name, "seconds": seconds, "result": result})
-        console.print(f"[green]{stage.name} done in {seconds:.1f} s[/green]")
+        ctx.cpu_timings[stage.name] = cpu
+        write_json(m, {"stage": stage.name, "seconds": seconds, "cpu_seconds": cpu, "result": result})
+        console.print(f"[green]{stage.name} done in {seconds:.1f} s ({cpu:.0f} s of CPU)[/green]")
     return ctx

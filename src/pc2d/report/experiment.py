@@ -20,26 +20,38 @@ METHOD_TITLES = {
     "source_only": "3D source-only",
     "self_training": "3D self-training (baseline)",
     "pseudo_labels": "pseudo-labels (target train)",
+    "self_training_labels": "self-training labels (target train)",
     "finetuned": "3D fine-tuned on pseudo-labels (method)",
-    "oracle": "3D target-supervised (oracle)",
+    "oracle": "3D target-supervised (oracle, the method's schedule)",
+    "oracle_scratch": "3D target-supervised from scratch",
 }
 
 # the terminal table's narrow column headers
 METHOD_HEADERS = {"source_only": "source-\nonly", "self_training": "self-\ntraining",
-                  "pseudo_labels": "pseudo-\nlabels", "finetuned": "fine-\ntuned", "oracle": "oracle"}
+                  "pseudo_labels": "pseudo-\nlabels", "finetuned": "fine-\ntuned", "oracle": "oracle",
+                  "oracle_scratch": "oracle\nscratch"}
 
 
 def summary(ctx: Any) -> dict[str, Any]:
     """The numbers of the run: per method mIoU and per-class IoU (percent), seconds per stage."""
     ev = ctx.results["evaluate"]
+
+    def scores(table: dict[str, Any]) -> dict[str, Any]:
+        return {m: {"miou": r["miou"], "iou": r["iou"]} for m, r in table.items()}
+
     return {
         "name": ctx.cfg.name,
+        "seed": ctx.cfg.seed,
         "source": ctx.cfg.source.dataset,
         "target": ctx.cfg.target.dataset,
         "taxonomy": ctx.cfg.taxonomy,
         "classes": ev["classes"],
-        "methods": {m: {"miou": r["miou"], "iou": r["iou"]} for m, r in ev["methods"].items()},
+        "methods": scores(ev["methods"]),  # 3D models on the test part, pseudo-labels on the training scans
+        "val": scores(ev.get("val", {})),  # 3D models on the validation part: where settings are chosen
+        "train_labels": scores(ev.get("train", {})),  # the method's and self-training's labels of the train scans
+        "source_val_miou_2d": ctx.results.get("train_2d", {}).get("source_val_miou", {}),
         "timings_s": {k: round(v, 2) for k, v in ctx.timings.items()},
+        "cpu_s": {k: round(v, 2) for k, v in ctx.cpu_timings.items()},
     }
 
 
@@ -196,11 +208,23 @@ def markdown_report(s: dict[str, Any], figures: dict[str, Path | None], out: Pat
         lines += [f"Fine-tuning on the pseudo-labels moves mIoU from {_f(m['source_only']['miou'])} (source-only) "
                   f"to {_f(m['finetuned']['miou'])}; the oracle reaches {_f(m['oracle']['miou'])}. "
                   f"{gap_sentence(gap)}", ""]
+    if s.get("val"):
+        lines += ["## Validation part (where settings are chosen)", "",
+                  markdown_table({**s, "methods": s["val"]}), ""]
+    if s.get("train_labels"):
+        lines += ["## Labels of the target training scans: the method's pseudo-labels and self-training's", "",
+                  "Self-training's labels are its source model's predictions of the same scans, before its "
+                  "selection; both are scored on every labelled point.", "",
+                  markdown_table({**s, "methods": s["train_labels"]}), ""]
+    if s.get("source_val_miou_2d"):
+        lines += ["2D members on held-out source views (mIoU): " + ", ".join(
+            f"{k} {_f(None if v is None else 100 * v)}" for k, v in s["source_val_miou_2d"].items()), ""]
     lines += ["## Per-class IoU", "", img("iou", "per-class IoU"),
               "## A target scene: ground truth, pseudo-labels, fine-tuned model", "", img("scene", "target scene"),
               "## PC2D views of a source scene (rows: car, conic, top, bottom; columns: modalities, labels)", "",
               img("views", "PC2D views"),
               "## Time per stage (s)", "", img("timings", "timings"),
-              "| stage | seconds |", "|---|---|",
-              *[f"| {k} | {v:.1f} |" for k, v in s["timings_s"].items()], ""]
+              "| stage | wall s | CPU s |", "|---|---|---|",
+              *[f"| {k} | {v:.1f} | {s.get('cpu_s', {}).get(k, float('nan')):.0f} |"
+                for k, v in s["timings_s"].items()], ""]
     return "\n".join(lines)

@@ -1,0 +1,59 @@
+"""`pc2d demo` over world seeds: quality (mean ± std per method) and time per stage (wall and CPU).
+
+    python benchmarks/demo.py [--quick] [--seeds 0,1,2] [--work DIR]
+
+Runs (or resumes) ``pc2d demo --seeds ...`` into ``--work`` (default ``demo_seeds/``) and records in
+``benchmarks/results/demo.json`` the aggregate of ``seeds_summary.json`` (every figure the README quotes about
+the demo) with one case per stage: median, min and max wall seconds over the seeds, CPU seconds and the peak
+memory of the run. ``--quick`` runs the tiny experiment on one seed instead (a smoke run of the harness).
+Seeds 0-2 are the development seeds: settings are chosen on them and on the validation sequence only.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+from pathlib import Path
+
+from common import parser, report
+
+
+def main() -> None:
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--seeds", default="0,1,2", help="comma-separated world seeds")
+    p.add_argument("--work", type=Path, default=Path("demo_seeds"), help="run folder (resumed when present)")
+    args = p.parse_args()
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    from pc2d.config import load_config
+    from pc2d.pipeline.config import ExperimentConfig
+    from pc2d.pipeline.seeds import run_seeds
+
+    preset = "tiny" if args.quick else "demo"
+    seeds = [0] if args.quick else [int(k) for k in args.seeds.split(",")]
+
+    def config(seed: int) -> ExperimentConfig:
+        return load_config(ExperimentConfig, [preset], [f"seed={seed}"], group="experiments")
+
+    agg = run_seeds(config, seeds, args.work, device=args.device)
+    peak_mb = max(resource.getrusage(who).ru_maxrss for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+    cases = [{"case": stage, "median_s": st["values"] and sorted(st["values"])[len(st["values"]) // 2],
+              "min_s": st["min"], "max_s": st["max"], "cpu_mean_s": agg["cpu_s"].get(stage, {}).get("mean"),
+              "peak_rss_mb": peak_mb / 1024.0} for stage, st in agg["timings_s"].items()]
+    cases.append({"case": "total", "median_s": sorted(agg["total_wall_s"]["values"])[len(seeds) // 2],
+                  "min_s": agg["total_wall_s"]["min"], "max_s": agg["total_wall_s"]["max"],
+                  "cpu_mean_s": agg["total_cpu_s"]["mean"], "peak_rss_mb": peak_mb / 1024.0})
+    load = os.getloadavg()
+    params = {"preset": preset, "seeds": seeds, "work": str(args.work), "device": args.device,
+              "load_average_at_end": [round(x, 2) for x in load],
+              "note": "wall time grows with other jobs' load on a shared machine; CPU seconds barely move"}
+    path = report("demo" if not args.quick else "demo_quick", params, cases, args.out)
+    record = json.loads(path.read_text())
+    record["quality"] = {k: agg[k] for k in ("seeds", "classes", "methods", "val", "train_labels",
+                                             "gap_closed_percent", "source_val_miou_2d", "claims")}
+    path.write_text(json.dumps(record, indent=2) + "\n")
+    print((args.work / "seeds_report.md").read_text())
+
+
+if __name__ == "__main__":
+    main()
