@@ -149,6 +149,7 @@ TARGETS: dict[str, tuple[str, ...]] = {
     "rare": ("background", "traffic_sign", "road_marking"),
 }
 ALIASES = {"dglss": "common10"}
+FOLDER = "folder"  # the raw system of a user's scan folder (pc2d.datasets.folder): target ids as they are
 # The raw system whose colours a target system's palette borrows (at each class's representative raw id).
 _PALETTE_SOURCE = {"common10": "semantickitti", "uda": "semantickitti", "sk19": "semantickitti",
                    "ns16": "nuscenes", "rare": "semantickitti"}
@@ -246,7 +247,7 @@ def _canonical(name: str) -> str:
 
 def raw_system_names() -> list[str]:
     """Names of the raw (dataset) systems."""
-    return list(_RAW_TABLES)
+    return [*_RAW_TABLES, FOLDER]
 
 
 def target_system_names() -> list[str]:
@@ -254,11 +255,22 @@ def target_system_names() -> list[str]:
     return list(TARGETS)
 
 
+def _folder_system() -> RawSystem:
+    """A user's scan folder has no label ids of its own: its files hold the target system's ids (identity)."""
+    ids = np.arange(max(len(c) for c in TARGETS.values()), dtype=np.int64)
+    palette = get_system("sk19").palette
+    return RawSystem(name=FOLDER, ids=ids, names={int(i): f"class {i}" for i in ids},
+                     palette={int(i): tuple(int(v) for v in palette[i % len(palette)]) for i in ids},
+                     targets={t: np.where(ids < len(c), ids, -1) for t, c in TARGETS.items()})
+
+
 @cache
 def get_raw_system(name: str) -> RawSystem:
-    """The raw label system of a dataset: ``semantickitti``, ``nuscenes`` or ``synlidar``."""
+    """The raw label system of a dataset: ``semantickitti``, ``nuscenes``, ``synlidar`` or ``folder``."""
+    if name == FOLDER:
+        return _folder_system()
     if name not in _RAW_TABLES:
-        raise ConfigError(f"unknown raw label system {name!r}; known: {', '.join(_RAW_TABLES)}")
+        raise ConfigError(f"unknown raw label system {name!r}; known: {', '.join(raw_system_names())}")
     text, colours = _RAW_TABLES[name]
     ids, names, rgb, targets = _parse_table(text, colours)
     if rgb is None:

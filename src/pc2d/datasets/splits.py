@@ -51,6 +51,8 @@ def splits(dataset: str) -> dict[str, list[str]]:
     """All named splits of a dataset: split name -> sequence ids (SemanticKITTI, SynLiDAR) or scene names."""
     if dataset == "nuscenes":
         return _nuscenes()
+    if dataset == "folder":
+        raise ConfigError("a scan folder has no named splits: use split all (every scan)")
     if dataset not in _STATIC:
         raise ConfigError(f"unknown dataset {dataset!r}; known: semantickitti, nuscenes, synlidar")
     return {k: list(v) for k, v in _STATIC[dataset].items()}

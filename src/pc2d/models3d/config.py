@@ -20,7 +20,7 @@ ARCHS: dict[str, tuple[int, tuple[int, ...], tuple[int, ...]]] = {
     "minkunet-w8-tiny": (8, (8, 16, 32, 32, 32, 32, 16, 16), (1, 1, 1, 1, 1, 1, 1, 1)),
 }
 FEATURES = {"intensity": 2, "intensity_xyz": 5, "constant": 1}  # name -> input channels
-DATASETS = ("semantickitti", "synlidar", "nuscenes")
+DATASETS = ("semantickitti", "synlidar", "nuscenes", "folder")
 
 
 @dataclass
@@ -33,7 +33,7 @@ class ModelConfig:
 
 @dataclass
 class DataConfig:
-    dataset: str = "semantickitti"  # semantickitti | synlidar | nuscenes
+    dataset: str = "semantickitti"  # semantickitti | synlidar | nuscenes | folder (a scan folder, split "all")
     root: str = ""  # dataset root (native layout)
     labels: str = "gt"  # "gt", or the root of a pseudo-label tree written by `pc2d pseudo-label`
     # A pseudo-label tree with confidences: keep each class's `pseudo_top_p` most confident points over all the

@@ -1,4 +1,4 @@
-"""Single scans of SemanticKITTI / SynLiDAR / nuScenes with the taxonomy applied, and the training batches.
+"""Single scans of SemanticKITTI / SynLiDAR / nuScenes / a scan folder with the taxonomy applied, and the training batches.
 
 Labels come from the ground truth (``labels="gt"``) or from a pseudo-label tree in the dataset's native layout
 (``labels=<root>``: ``<root>/sequences/XX/predictions/NNNNNN.label`` or
@@ -70,11 +70,11 @@ class ScanSource:
         return [g for g in available if g in wanted]
 
     def _open_kitti(self) -> None:
-        from pc2d.datasets import semantickitti, synlidar
+        from pc2d.datasets import sequence_module
 
-        groups = self._groups(semantickitti.sequence_names(self.cfg.root))
-        cls = synlidar.Sequence if self.cfg.dataset == "synlidar" else semantickitti.Sequence
-        self.seqs = {g: cls(self.cfg.root, g) for g in groups}
+        reader = sequence_module(self.cfg.dataset)
+        groups = self._groups(reader.sequence_names(self.cfg.root))
+        self.seqs = {g: reader.Sequence(self.cfg.root, g) for g in groups}
         self.refs = [ScanRef(g, f, i) for g, s in self.seqs.items() for i, f in enumerate(s.frames)]
 
     def _open_nuscenes(self) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Optional
 
-DATASETS = ("semantickitti", "nuscenes", "synlidar")
+DATASETS = ("semantickitti", "nuscenes", "synlidar", "folder")
 
 # Per-dataset crop defaults of the authors' release (official-facts §2.2, §2.3): a near cube of half-size
 # radius_close (0 = none) and a far box [[xmin, xmax], [ymin, ymax], [zmin, zmax]], both in the sensor frame.
@@ -13,6 +13,7 @@ CROP_DEFAULTS: dict[str, tuple[float, list[list[float]]]] = {
     "semantickitti": (0.0, [[-1000.0, 1000.0], [-1000.0, 1000.0], [-2.2, 1000.0]]),
     "synlidar": (0.0, [[-1000.0, 1000.0], [-1000.0, 1000.0], [-2.2, 1000.0]]),
     "nuscenes": (2.0, [[-1000.0, 1000.0], [-1000.0, 1000.0], [-2.5, 1000.0]]),
+    "folder": (0.0, [[-1000.0, 1000.0], [-1000.0, 1000.0], [-1000.0, 1000.0]]),  # unknown mount height: no crop
 }
 
 
@@ -20,8 +21,9 @@ CROP_DEFAULTS: dict[str, tuple[float, list[list[float]]]] = {
 class PrepareConfig:
     """How native scans become prepared scenes (``pc2d prepare``)."""
 
-    dataset: str = "semantickitti"  # semantickitti | nuscenes | synlidar
-    root: str = ""  # dataset root (SemanticKITTI/SynLiDAR: holds sequences/; nuScenes: the devkit dataroot)
+    dataset: str = "semantickitti"  # semantickitti | nuscenes | synlidar | folder
+    root: str = ""  # dataset root (SemanticKITTI/SynLiDAR: holds sequences/; nuScenes: the devkit dataroot;
+    # folder: the folder of scan files, pc2d.datasets.folder)
     out: str = ""  # output folder: one sub-folder per scene
     split: str = "all"  # train | val | test | all (the paper's splits, pc2d.datasets.splits)
     sequences: list[str] = field(default_factory=list)  # explicit sequences / nuScenes scene names (beat split)
@@ -36,6 +38,8 @@ class PrepareConfig:
     normals_knn: int = 30  # neighbours of the Open3D normal estimate
     normals_radius: Optional[float] = None  # set: hybrid KNN+radius search
     normals_voxel: float = 0.05  # normals on one representative per voxel of this size (0 = every point)
+    intensity_range: Optional[float] = None  # folder: the sensor's full intensity scale (None = guess 1/255/65535)
+    poses_max_range: float = 100.0  # folder without poses: KISS-ICP's max range (m); its voxel = range / 100
     propagate_k: int = 5  # nuScenes: K of the nearest-neighbour majority vote (paper §4.2)
     colourise: bool = False  # camera RGB per point (SemanticKITTI image_2, nuScenes CAM_FRONT), rare-class experiment
     colour_frame_margin: int = 80  # camera frames start-margin .. end+margin (official-facts §7.2)

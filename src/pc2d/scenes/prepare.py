@@ -9,6 +9,9 @@ The recipe follows the authors' release (official-facts §2) where it speaks:
 - Crop per scan in its own sensor frame (near cube, far box; dataset defaults in ``config.CROP_DEFAULTS``).
 - Intensity: histogram equalisation per scan (over the points the crop keeps), then once more over the scene
   (SemanticKITTI / SynLiDAR); per sweep only for nuScenes.
+- Scan folders (``pc2d.datasets.folder``): the SemanticKITTI recipe on the folder's one sequence, without a
+  crop by default; poses from ``poses.txt`` or, when it is missing, KISS-ICP (written there first); the
+  sensor height above the ground plane in ``meta["sensor_height"]`` (the virtual cameras' reference).
 - nuScenes: one scene per nuScenes scene, all LIDAR_TOP sweeps; key-frame ground truth (``label_source`` 1)
   reaches every other sweep point by a K=5 nearest-neighbour majority vote in the scene frame (ties: the
   nearest neighbour's label; ``label_source`` 2).
@@ -27,6 +30,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import sys
 
 import numpy as np
 
@@ -127,18 +132,17 @@ def finish(arrays: dict[str, np.ndarray], meta: dict[str, Any], cfg: PrepareConf
     return meta
 
 
-# ---------------------------------------------------------------- SemanticKITTI / SynLiDAR
+# ---------------------------------------------------------------- SemanticKITTI / SynLiDAR / scan folders
 
 
 def open_sequence(cfg: PrepareConfig, seq: str) -> Any:
     """The foundation's reader of one sequence, with the checks a scene needs (pose count, no missing scan)."""
-    if cfg.dataset == "semantickitti":
-        from pc2d.datasets.semantickitti import Sequence
-    else:
-        from pc2d.datasets.synlidar import Sequence
+    if cfg.dataset == "folder":
+        return open_folder(cfg, seq)
+    from pc2d.datasets import sequence_module
     from pc2d.datasets.semantickitti import read_poses
 
-    s = Sequence(cfg.root, seq)
+    s = sequence_module(cfg.dataset).Sequence(cfg.root, seq)
     for i, f in enumerate(s.frames):
         if int(f) != i:
             raise DataError(s.dir / "velodyne" / f"{i:06d}.bin",
@@ -148,6 +152,30 @@ def open_sequence(cfg: PrepareConfig, seq: str) -> Any:
         raise DataError(s.dir / "poses.txt", f"has {num_poses} poses for {s.num_scans} scans")
     _ = s.lidar_poses  # parse (and check) poses and calib before any scene is built
     return s
+
+
+def open_folder(cfg: PrepareConfig, seq: str) -> Any:
+    """A scan folder; its poses are estimated with KISS-ICP first (and written beside the scans) when missing."""
+    from pc2d.datasets.folder import Sequence
+    from pc2d.datasets.odometry import ensure_poses
+
+    s = Sequence(cfg.root, seq, cfg.intensity_range)
+    ensure_poses(s, cfg.poses_max_range)
+    _ = s.lidar_poses  # parse and check (one pose per scan) before any scene is built
+    return s
+
+
+def folder_sensor_height(seq: Any, frames: list[int]) -> float | None:
+    """The sensor's height above the ground plane under the trajectory, from up to 10 of the scene's scans."""
+    from pc2d.scenes.ground import trajectory_sensor_height
+
+    picks = np.unique(np.linspace(0, len(frames) - 1, min(10, len(frames))).astype(int))
+    scans = [seq.points(frames[i])[:, :3] for i in picks]
+    height = trajectory_sensor_height(scans)
+    shown = "no ground found, the views keep their default" if height is None else f"{height:.2f} m"
+    print(f"{seq.seq}: sensor height above the ground plane {shown} (scans {frames[0]}-{frames[-1]})",
+          file=sys.stderr)
+    return height
 
 
 def kitti_scene(cfg: PrepareConfig, seq: Any, span: SceneSpan) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -169,6 +197,9 @@ def kitti_scene(cfg: PrepareConfig, seq: Any, span: SceneSpan) -> tuple[dict[str
         "scans": [seq.frames[f] for f in frames], "frames": [span.start, span.end],
         "extension": list(span.extension), **settings_meta(cfg),
     }
+    if cfg.dataset == "folder":
+        meta["intensity_range"] = seq.intensity_range
+        meta["sensor_height"] = folder_sensor_height(seq, frames)
     if cfg.dataset == "semantickitti":
         meta["calib"] = {k: np.asarray(seq.calib[k]).tolist() for k in ("Tr", "P2") if k in seq.calib}
         if cfg.colourise:
@@ -277,13 +308,22 @@ def nuscenes_jobs(cfg: PrepareConfig) -> list[Job]:
 # ---------------------------------------------------------------- selection and the driver
 
 
+def kitti_sequences(cfg: PrepareConfig) -> list[str]:
+    """The sequences of a SemanticKITTI/SynLiDAR root, or the one sequence of a scan folder."""
+    if cfg.dataset == "folder":
+        from pc2d.datasets.folder import sequence_names
+
+        return sequence_names(cfg.root)
+    seq_root = Path(cfg.root) / "sequences"
+    if not seq_root.is_dir():
+        raise DataError(seq_root, "missing: a SemanticKITTI/SynLiDAR root holds sequences/<seq>/")
+    return sorted(p.name for p in seq_root.iterdir() if p.is_dir())
+
+
 def select_sequences(cfg: PrepareConfig, available: list[str] | None = None) -> list[str]:
     """Explicit ``sequences``, else the named split intersected with what the dataset holds, else all."""
     if available is None:
-        seq_root = Path(cfg.root) / "sequences"
-        if not seq_root.is_dir():
-            raise DataError(seq_root, "missing: a SemanticKITTI/SynLiDAR root holds sequences/<seq>/")
-        available = sorted(p.name for p in seq_root.iterdir() if p.is_dir())
+        available = kitti_sequences(cfg)
     if cfg.sequences:
         return [str(s) for s in cfg.sequences]
     if cfg.split == "all":
