@@ -1,4 +1,4 @@
-"""CLI of the datasets stage: ``pc2d taxonomy show|list`` and ``pc2d evaluate``."""
+"""CLI of the datasets stage: ``pc2d taxonomy show|list``, ``pc2d evaluate`` and ``pc2d poses``."""
 
 from __future__ import annotations
 
@@ -73,6 +73,23 @@ def _units(values: Optional[list[str]]) -> Optional[list[str]]:
     return [v for item in values for v in item.split(",") if v]
 
 
+def _poses(dataset: str, root: Path, max_range: float, voxel_size: Optional[float], ground: str,
+           force: bool) -> None:
+    from pc2d.datasets.folder import Sequence
+    from pc2d.datasets.odometry import estimate_poses
+    from pc2d.datasets.semantickitti import write_poses
+    from pc2d.errors import ConfigError
+
+    if dataset != "folder":
+        raise ConfigError(f"pc2d poses estimates the poses of a scan folder (--dataset folder), not {dataset!r}")
+    seq = Sequence(root)
+    if seq.poses_path.exists() and not force:
+        typer.echo(f"{seq.poses_path} exists (pass --force to estimate it again)")
+        return
+    write_poses(seq.poses_path, estimate_poses(seq, max_range, voxel_size, ground))
+    typer.echo(f"wrote {seq.poses_path} ({seq.num_scans} LiDAR poses, KITTI 3x4 rows, scan 0 = identity)")
+
+
 def register(app: typer.Typer) -> None:
     """Add this stage's commands to the main app."""
     taxonomy = typer.Typer(help="Class systems and the mapping tables between them.", no_args_is_help=True)
@@ -115,3 +132,18 @@ def register(app: typer.Typer) -> None:
         json_out: Optional[Path] = typer.Option(None, "--json", help="write the scores and confusion matrix here"),
     ) -> None:
         _evaluate(dataset, root, pred, taxonomy, sequences, scenes, split, rule, version, unknown, json_out)
+
+    @app.command("poses", help=(
+        "Estimate the LiDAR poses of a scan folder with KISS-ICP and write them beside the scans as poses.txt "
+        "(KITTI 3x4 rows, scan -> frame of the first scan). `pc2d prepare` runs this when poses.txt is missing."))
+    def poses_cmd(
+        dataset: str = typer.Option("folder", help="folder (a folder of .bin/.pcd/.ply/.las/.laz scans)"),
+        root: Path = typer.Option(..., help="the scan folder"),
+        max_range: float = typer.Option(100.0, help="KISS-ICP: points farther than this (m) are not used"),
+        voxel_size: Optional[float] = typer.Option(None, help="KISS-ICP map voxel (m); default max_range / 100"),
+        ground: str = typer.Option("drop", help=(
+            "drop: register the points above each scan's ground plane (the default; the synthetic world's flat "
+            "ground pins ICP to zero motion); keep: every point, as KISS-ICP's own pipeline")),
+        force: bool = typer.Option(False, help="estimate again even if poses.txt exists"),
+    ) -> None:
+        _poses(dataset, root, max_range, voxel_size, ground, force)
