@@ -1,4 +1,4 @@
-"""CLI of the pipeline: ``pc2d demo``, ``pc2d run``, ``pc2d ablate``, ``pc2d view``, ``pc2d rare``."""
+"""CLI of the pipeline: ``pc2d demo``, ``pc2d run``, ``pc2d adapt``, ``pc2d ablate``, ``pc2d view``, ``pc2d rare``."""
 
 from __future__ import annotations
 
@@ -86,3 +86,23 @@ def register(app: typer.Typer) -> None:
         from pc2d.rare.experiment import run_rare
 
         run_rare(config, out, overrides or [])
+
+    @app.command("adapt")
+    def adapt(
+        target: Path = typer.Option(..., help="Your scan folder (.bin/.pcd/.ply/.las/.laz; poses.txt optional)."),
+        out: Path = typer.Option(..., help="Output folder; finished stages are skipped on a re-run."),
+        preset: str = typer.Option("demo", help="Experiment preset giving the source and every stage's settings (demo, tiny, ns2sk10, ...)."),
+        source_dataset: Optional[str] = typer.Option(None, help="Format of --source-root: semantickitti, nuscenes or synlidar (default: the preset's)."),
+        source_root: Optional[Path] = typer.Option(None, help="A real labelled source dataset (default: the preset's source, simulated)."),
+        intensity_range: Optional[float] = typer.Option(None, help="The target sensor's full intensity scale, e.g. 1, 255 or 65535 (default: guessed)."),
+        device: Optional[str] = typer.Option(None, help="cpu or cuda (default: the preset's)."),
+        overrides: Optional[list[str]] = typer.Argument(None, help="key=value overrides of the experiment config."),
+    ) -> None:
+        """From a labelled source and your unlabelled scans to a fine-tuned model and every scan labelled in its
+        own file type (LAS classification, PLY/PCD label column, .label beside .bin), plus a label-free report."""
+        from pc2d.pipeline.adapt import adapt_config, run_adapt
+
+        cfg = adapt_config(preset, target, source_dataset, source_root, intensity_range, overrides or [])
+        ctx = run_adapt(cfg, out, device=device)
+        typer.echo(f"labelled scans: {ctx.results['predict']['labelled']}")
+        typer.echo(f"report: {ctx.results['adapt_report']['report']}")

@@ -1,0 +1,45 @@
+"""``pc2d adapt`` end to end on the tiny preset: the simulated world as a user's PLY folder (no poses, intensity
+0-255) becomes a fine-tuned model, every scan labelled in its own file and a label-free report."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from typer.testing import CliRunner
+
+from pc2d.cli import app
+from pc2d.datasets import folder
+from pc2d.datasets import semantickitti as sk
+
+FAST = ["models2d.overrides=[iterations=20,data.val_views=4]", "models3d.overrides=[epochs=1,finetune_iterations=4]",
+        'fusion.overrides=["counts={car: 2, conic: 2, top: 1, bottom: 1}"]']
+
+
+def test_adapt_labels_every_scan_in_its_own_format(sk_tiny: Path, tmp_path: Path) -> None:
+    from plyfile import PlyData
+
+    src, rec = sk.Sequence(sk_tiny, "00"), tmp_path / "my_drive"
+    sizes = []
+    for i in range(src.num_scans):
+        pts = src.points(i)
+        pts[:, 3] = np.round(pts[:, 3] * 255)
+        folder.write_scan(rec / f"frame{i}.ply", pts)
+        sizes.append(len(pts))
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["adapt", "--target", str(rec), "--out", str(out), "--preset", "tiny", *FAST])
+    assert result.exit_code == 0, result.output
+    assert len(sk.read_poses(rec / "poses.txt")) == src.num_scans  # estimated by KISS-ICP on the way
+    labelled = out / "predict" / "labelled"
+    for i, n in enumerate(sizes):
+        labels = np.asarray(PlyData.read(str(labelled / f"frame{i}.ply"))["vertex"]["label"])
+        assert len(labels) == n and 1 <= labels.min() and labels.max() <= 10
+    assert (labelled / "classes.txt").read_text().splitlines()[1] == "1 car"
+    report = json.loads((out / "adapt_report" / "report.json").read_text())
+    assert abs(sum(report["class_shares"].values()) - 1.0) < 1e-6
+    assert 0.0 < report["seen_share"] <= 1.0 and sum(report["confidence_histogram"]["counts"]) > 0
+    for name in [*report["pictures"], "confidence.png", "report.md"]:
+        assert (out / "adapt_report" / name).stat().st_size > 500, name
+    scene = json.loads(next((out / "prepare" / "target").glob("*/meta.json")).read_text())
+    assert abs(scene["sensor_height"] - 1.73) < 0.05 and scene["intensity_range"] == 255.0
