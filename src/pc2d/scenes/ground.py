@@ -16,6 +16,8 @@ RING = (2.0, 20.0)  # horizontal distances (m) whose points find the ground
 BIN = 0.05  # height histogram bin (m)
 BAND = 0.1  # points within this of the densest layer seed the plane fit (m)
 INLIER = 0.05  # residual of the refit (m)
+MIN_SPREAD = 1.0  # m: standard deviation of the fit points across their narrowest horizontal direction
+MAX_SLOPE = 0.5  # steeper "planes" (27 deg) are walls or clutter, not ground
 
 
 def ground_plane(xyz: np.ndarray) -> np.ndarray | None:
@@ -32,12 +34,15 @@ def ground_plane(xyz: np.ndarray) -> np.ndarray | None:
     if plane is None:
         return None
     refit = _fit(near[np.abs(_residual(near, plane)) < INLIER])
-    return plane if refit is None else refit
+    plane = plane if refit is None else refit
+    return plane if np.hypot(plane[0], plane[1]) <= MAX_SLOPE else None
 
 
 def _fit(points: np.ndarray) -> np.ndarray | None:
-    """Least-squares plane through at least 20 points."""
-    if len(points) < 20:
+    """Least-squares plane through at least 20 points spread in both horizontal directions (a wall's band of
+    points at one height is a line, not a ground)."""
+    if len(points) < 20 or np.linalg.svd(points[:, :2] - points[:, :2].mean(0), compute_uv=False)[-1] < \
+            MIN_SPREAD * np.sqrt(len(points)):
         return None
     A = np.c_[points[:, :2], np.ones(len(points))]
     return np.linalg.lstsq(A, points[:, 2], rcond=None)[0]
