@@ -43,3 +43,13 @@ def test_adapt_labels_every_scan_in_its_own_format(sk_tiny: Path, tmp_path: Path
         assert (out / "adapt_report" / name).stat().st_size > 500, name
     scene = json.loads(next((out / "prepare" / "target").glob("*/meta.json")).read_text())
     assert abs(scene["sensor_height"] - 1.73) < 0.05 and scene["intensity_range"] == 255.0
+
+
+def test_adapt_config_with_a_real_source(tmp_path: Path) -> None:
+    from pc2d.pipeline.adapt import adapt_config
+
+    cfg = adapt_config("demo", tmp_path / "scans", "semantickitti", "/data/semantickitti", intensity_range=255)
+    assert (cfg.source.dataset, cfg.source.root, cfg.source.train_split) == ("semantickitti", "/data/semantickitti",
+                                                                              "train")
+    assert cfg.target.dataset == "folder" and cfg.target.root == str((tmp_path / "scans").resolve())
+    assert cfg.methods == ["finetuned"] and "intensity_range=255" in cfg.prepare.overrides

@@ -19,7 +19,7 @@ def register(app: typer.Typer) -> None:
 
 
 def train_3d_cmd(
-    dataset: str = typer.Option(..., help="Dataset format of --root: semantickitti, synlidar or nuscenes."),
+    dataset: str = typer.Option(..., help="Dataset format of --root: semantickitti, synlidar, nuscenes or folder (a scan folder, --split all)."),
     root: Path = typer.Option(..., help="Dataset root in its native layout (sequences/... or v1.0-*/...)."),
     out: Path = typer.Option(..., help="Run folder: last.pt (for --resume), model.pt (final), tb/, train_log.jsonl."),
     labels: str = typer.Option("gt", help="'gt' for the dataset's own labels (source pre-training), or the root "
@@ -67,7 +67,7 @@ def train_3d_cmd(
 
 
 def predict_cmd(
-    dataset: str = typer.Option(..., help="Dataset format of --root: semantickitti, synlidar or nuscenes."),
+    dataset: str = typer.Option(..., help="Dataset format of --root: semantickitti, synlidar, nuscenes or folder (a scan folder, --split all)."),
     root: Path = typer.Option(..., help="Dataset root in its native layout."),
     checkpoint: Path = typer.Option(..., help="A 3D checkpoint (model.pt or last.pt of `pc2d train-3d`)."),
     out: Path = typer.Option(..., help="Prediction root: sequences/XX/predictions/NNNNNN.label (raw ids) or "

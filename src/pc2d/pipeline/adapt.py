@@ -30,7 +30,8 @@ def adapt_config(preset: str, target: str | Path, source_dataset: str | None = N
                  overrides: list[str] = ()) -> ExperimentConfig:
     """The experiment preset with the scan folder as target (all of it) and only the method's own model.
 
-    ``source_root`` replaces the preset's simulated source by a real dataset of format ``source_dataset``;
+    ``source_root`` replaces the preset's source by a real dataset of format ``source_dataset`` (its paper
+    training split, ``pc2d.datasets.splits``);
     ``intensity_range`` is the target sensor's full intensity scale (default: guessed from the scans).
     """
     from pc2d.config import load_config
@@ -38,7 +39,8 @@ def adapt_config(preset: str, target: str | Path, source_dataset: str | None = N
     cfg = load_config(ExperimentConfig, [preset], list(overrides), group="experiments")
     source = cfg.source
     if source_root is not None:
-        source = replace(source, dataset=source_dataset or source.dataset, root=str(source_root))
+        source = replace(source, dataset=source_dataset or source.dataset, root=str(source_root), train=[],
+                         train_split="train")
     target_spec = DataSpec(dataset="folder", root=str(Path(target).resolve()), train_split="all",
                            test_split="all")
     prepare = cfg.prepare

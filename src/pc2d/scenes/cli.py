@@ -22,7 +22,7 @@ def register(app: typer.Typer) -> None:
 
 
 def prepare(
-    dataset: str = typer.Option(..., help="Native format of --root: semantickitti, nuscenes or synlidar."),
+    dataset: str = typer.Option(..., help="Native format of --root: semantickitti, nuscenes, synlidar or folder (your own scans, docs/own-lidar.md)."),
     root: Path = typer.Option(..., help="Dataset root (SemanticKITTI/SynLiDAR: holds sequences/; nuScenes: dataroot)."),
     out: Path = typer.Option(..., help="Output folder; one sub-folder per scene."),
     split: str = typer.Option("all", help="Paper split to prepare: train, val, test or all."),

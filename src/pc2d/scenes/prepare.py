@@ -26,12 +26,11 @@ input raises one ``DataError`` and leaves no half-written scene folder; a re-run
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-import sys
 
 import numpy as np
 
@@ -179,7 +178,7 @@ def folder_sensor_height(seq: Any, frames: list[int]) -> float | None:
 
 
 def kitti_scene(cfg: PrepareConfig, seq: Any, span: SceneSpan) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """One SemanticKITTI/SynLiDAR scene: frames of ``span`` registered into its first frame."""
+    """One SemanticKITTI/SynLiDAR/scan-folder scene: frames of ``span`` registered into its first frame."""
     frames = list(span.frames)
     poses = relative_poses(seq.lidar_poses[frames])
     labelled = (seq.dir / "labels").is_dir()
