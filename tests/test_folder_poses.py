@@ -14,6 +14,7 @@ from pc2d.cli import app
 from pc2d.datasets import folder
 from pc2d.datasets import semantickitti as sk
 from pc2d.datasets.odometry import drift, estimate_poses, registered_share
+from pc2d.errors import DataError
 from pc2d.scenes.geometry import relative_poses
 
 # On a 30-scan sequence of the demo world's HDL-64 (1024 azimuth steps, about 25 m) KISS-ICP with the ground
@@ -72,3 +73,30 @@ def test_poses_command_writes_and_keeps(sk_tiny: Path, tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     assert len(sk.read_poses(tmp_path / "rec" / "poses.txt")) == 4
     assert "exists" in runner.invoke(app, ["poses", "--root", str(tmp_path / "rec")]).output
+
+
+def write_ply_with_times(path: Path, pts: np.ndarray) -> np.ndarray:
+    """A PLY scan with a per-point ``t`` column (the azimuth's share of the revolution, as a spinning LiDAR)."""
+    from plyfile import PlyData, PlyElement
+
+    t = (np.arctan2(pts[:, 1], pts[:, 0]) + np.pi) / (2 * np.pi) * 0.1
+    vertex = np.empty(len(pts), dtype=[("x", "f4"), ("y", "f4"), ("z", "f4"), ("intensity", "f4"), ("t", "f8")])
+    for j, c in enumerate(("x", "y", "z", "intensity")):
+        vertex[c] = pts[:, j]
+    vertex["t"] = t
+    path.parent.mkdir(parents=True, exist_ok=True)
+    PlyData([PlyElement.describe(vertex, "vertex")]).write(str(path))
+    return t
+
+
+def test_per_point_timestamps_are_read_and_deskew(sk_tiny: Path, tmp_path: Path) -> None:
+    src = sk.Sequence(sk_tiny, "00")
+    times = [write_ply_with_times(tmp_path / "rec" / f"{i}.ply", src.points(i)) for i in range(6)]
+    seq = folder.Sequence(tmp_path / "rec")
+    np.testing.assert_array_equal(seq.points_and_times(3)[1], times[3])
+    est = estimate_poses(seq, progress=False)  # deskewed: runs, stays near the true path
+    true = relative_poses(src.lidar_poses[:6])
+    assert np.linalg.norm(est[-1, :3, 3] - true[-1, :3, 3]) < 0.5
+    folder.write_scan(tmp_path / "rec" / "6.ply", src.points(6))  # no time column
+    with pytest.raises(DataError, match="no per-point timestamps"):
+        estimate_poses(folder.Sequence(tmp_path / "rec"), progress=False)

@@ -12,11 +12,12 @@ Layout (``<root>`` is the folder; its name is the sequence name)::
 Each file maps to (N, 4) float32 x, y, z, intensity in the sensor frame: ``.bin`` is KITTI's float32 x, y, z,
 intensity; ``.pcd`` (ASCII or binary, read with pypcd4), ``.ply`` (plyfile) and ``.las``/``.laz`` (laspy) take
 their ``x, y, z`` fields and the first intensity-like field (``intensity``, ``i``, ``reflectivity``,
-``remission``; LAS: ``intensity``); a file without one gets intensity 0. Intensity is divided by the sensor's
+``remission``; LAS: ``intensity``); a file without one gets intensity 0. Per-point timestamps (``t``, ``time``,
+``timestamp``, ``timestamps``; LAS: ``gps_time``), when every scan has them, let KISS-ICP deskew the scans. Intensity is divided by the sensor's
 full scale (1, 255 or 65535), guessed from a few scans and printed unless given (``intensity_range``).
 
 Predictions go back in the user's format (``write_labelled``): a ``classification`` field in LAS/LAZ, a
-``label`` column (uint32) in PLY and PCD, a ``<scan>.label`` file (uint32) beside a copy-free ``.bin`` set.
+``label`` column (uint32) in PLY and PCD, a ``<scan>.label`` file (uint32) for ``.bin`` scans (not copied).
 Inside pc2d the folder behaves as a one-sequence SemanticKITTI tree: pseudo-labels and predictions live in
 ``<pred>/sequences/<name>/predictions/<scan>.label`` (ids of the target taxonomy, the ``folder`` raw system).
 """
@@ -37,6 +38,7 @@ from pc2d.io import atomic_path, write_text
 SUFFIXES = (".bin", ".pcd", ".ply", ".las", ".laz")
 POSES_FILE = "poses.txt"
 INTENSITY_FIELDS = ("intensity", "i", "reflectivity", "remission")
+TIME_FIELDS = ("t", "time", "timestamp", "timestamps", "gps_time")  # per-point times: KISS-ICP deskews with them
 INTENSITY_SCALES = (1.0, 255.0, 65535.0)
 LABEL_FIELD = "label"
 FAR_FROM_SENSOR = 1000.0  # m: a scan whose median point is farther is georeferenced, not in its sensor frame
@@ -85,58 +87,70 @@ def sequence_name(root: str | Path) -> str:
 # ---------------------------------------------------------------------------------------------- reading
 def read_scan(path: str | Path) -> np.ndarray:
     """(N, 4) float32 x, y, z, raw intensity of one scan file (any supported type); errors name the file."""
+    return read_scan_times(path)[0]
+
+
+def read_scan_times(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """The scan as ``read_scan`` gives it and its per-point timestamps (the first of ``TIME_FIELDS``), or None."""
     path = Path(path)
     if not path.exists():
         raise DataError(path, "scan file not found")
-    reader = {".bin": semantickitti.read_points, ".pcd": _read_pcd, ".ply": _read_ply, ".las": _read_las}[_kind(path)]
+    reader = {".bin": _read_bin, ".pcd": _read_pcd, ".ply": _read_ply, ".las": _read_las}[_kind(path)]
     try:
-        points = reader(path)
+        fields = reader(path)
     except DataError:
         raise
     except Exception as e:  # the libraries raise anything from ValueError to struct.error on a broken file
         raise DataError(path, f"cannot be read as {path.suffix.lower()} ({type(e).__name__}: {e})") from None
+    points = _columns(path, fields)
     semantickitti.check_finite(path, points[:, :3])
-    return points
+    time = next((f for f in TIME_FIELDS if f in fields), None)
+    return points, None if time is None else np.asarray(fields[time], dtype=np.float64)
 
 
-def _columns(path: Path, names: tuple[str, ...], get) -> np.ndarray:  # type: ignore[no-untyped-def]
-    """Stack x, y, z and the first intensity-like field of ``names`` (zeros without one)."""
-    missing = [c for c in "xyz" if c not in names]
+def _columns(path: Path, fields: dict[str, np.ndarray]) -> np.ndarray:
+    """Stack x, y, z and the first intensity-like field (zeros without one)."""
+    missing = [c for c in "xyz" if c not in fields]
     if missing:
-        raise DataError(path, f"no {', '.join(missing)} field (fields: {', '.join(names)})")
-    xyz = [np.asarray(get(c), dtype=np.float64) for c in "xyz"]
+        raise DataError(path, f"no {', '.join(missing)} field (fields: {', '.join(fields)})")
+    xyz = [np.asarray(fields[c], dtype=np.float64) for c in "xyz"]
     centre = float(np.linalg.norm([np.median(v) if len(v) else 0.0 for v in xyz]))
     if centre > FAR_FROM_SENSOR:
         raise DataError(path, f"points lie {centre:.0f} m from the origin: each scan must be in its sensor frame "
                               "(georeferenced coordinates lose centimetres in float32; give the poses instead)")
-    field = next((f for f in INTENSITY_FIELDS if f in names), None)
-    intensity = np.zeros(len(xyz[0])) if field is None else np.asarray(get(field), dtype=np.float64)
+    name = next((f for f in INTENSITY_FIELDS if f in fields), None)
+    intensity = np.zeros(len(xyz[0])) if name is None else np.asarray(fields[name], dtype=np.float64)
     return np.stack([*xyz, intensity], axis=1).astype(np.float32)
 
 
-def _read_pcd(path: Path) -> np.ndarray:
+def _read_bin(path: Path) -> dict[str, np.ndarray]:
+    points = semantickitti.read_points(path)
+    return dict(zip(("x", "y", "z", "intensity"), points.T))
+
+
+def _read_pcd(path: Path) -> dict[str, np.ndarray]:
     from pypcd4 import PointCloud
 
     pc = PointCloud.from_path(path)
-    return _columns(path, tuple(pc.fields), lambda f: pc.pc_data[f])
+    return {f: pc.pc_data[f] for f in pc.fields}
 
 
-def _read_ply(path: Path) -> np.ndarray:
+def _read_ply(path: Path) -> dict[str, np.ndarray]:
     from plyfile import PlyData
 
     ply = PlyData.read(str(path))
     if "vertex" not in ply:
         raise DataError(path, "no vertex element")
     vertex = ply["vertex"].data
-    return _columns(path, tuple(vertex.dtype.names), lambda f: vertex[f])
+    return {f: vertex[f] for f in vertex.dtype.names}
 
 
-def _read_las(path: Path) -> np.ndarray:
+def _read_las(path: Path) -> dict[str, np.ndarray]:
     import laspy
 
     las = laspy.read(path)
-    names = ("x", "y", "z", "intensity")
-    return _columns(path, names, lambda f: getattr(las, f))
+    names = ("x", "y", "z", "intensity", *(["gps_time"] if "gps_time" in las.point_format.dimension_names else []))
+    return {f: np.asarray(getattr(las, f)) for f in names}
 
 
 def guess_intensity_range(max_value: float) -> float:
@@ -209,6 +223,7 @@ class Sequence:
 
     @property
     def poses_path(self) -> Path:
+        """Where the poses are read from, and where ``pc2d poses`` writes them."""
         return self.root / POSES_FILE
 
     @cached_property
@@ -230,9 +245,13 @@ class Sequence:
 
     def points(self, i: int) -> np.ndarray:
         """Scan ``i`` as (N, 4) float32, intensity divided by ``intensity_range``."""
-        points = read_scan(self.files[i])
+        return self.points_and_times(i)[0]
+
+    def points_and_times(self, i: int) -> tuple[np.ndarray, np.ndarray | None]:
+        """Scan ``i`` as ``points`` gives it, and its per-point timestamps (None without a time field)."""
+        points, times = read_scan_times(self.files[i])
         points[:, 3] /= np.float32(self.intensity_range)
-        return points
+        return points, times
 
     def labels(self, i: int, num_points: int | None = None) -> None:
         """No ground truth in a scan folder."""

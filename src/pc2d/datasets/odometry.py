@@ -2,8 +2,8 @@
 
 The paper's authors took SynLiDAR's poses from KISS-ICP too. Each scan is registered to KISS-ICP's local map in
 turn; the first scan's frame is the world frame, so the first pose is the identity. By default the points on
-each scan's ground plane are left out of registration (see ``estimate_poses``). Scans are taken as
-instantaneous (no per-point timestamps: deskewing off). ``max_range`` bounds the points KISS-ICP uses and sets
+each scan's ground plane are left out of registration (see ``estimate_poses``). Scans without per-point
+timestamps are taken as instantaneous (deskewing off). ``max_range`` bounds the points KISS-ICP uses and sets
 its voxel size (range / 100, KISS-ICP's own default rule) unless ``voxel_size`` is given.
 """
 
@@ -15,30 +15,31 @@ from typing import Any
 
 import numpy as np
 
-from pc2d.errors import ConfigError, MissingDependencyError
+from pc2d.errors import ConfigError, DataError, MissingDependencyError
 
 GROUND = ("drop", "keep")  # what registration does with the ground points
 
 
-def kiss_config(max_range: float = 100.0, voxel_size: float | None = None, min_range: float = 0.0) -> Any:
-    """KISS-ICP's configuration with its defaults, for instantaneous scans."""
+def kiss_config(max_range: float = 100.0, voxel_size: float | None = None, deskew: bool = False) -> Any:
+    """KISS-ICP's configuration with its defaults; deskewing only for scans with per-point timestamps."""
     try:
         from kiss_icp.config import KISSConfig
     except ImportError:
         raise MissingDependencyError("pose estimation needs KISS-ICP: pip install kiss-icp") from None
     cfg = KISSConfig()
-    cfg.data.max_range, cfg.data.min_range, cfg.data.deskew = float(max_range), float(min_range), False
+    cfg.data.max_range, cfg.data.deskew = float(max_range), deskew
     cfg.mapping.voxel_size = float(voxel_size) if voxel_size else float(max_range) / 100.0
     return cfg
 
 
 def estimate_poses(seq: Any, max_range: float = 100.0, voxel_size: float | None = None,
                    ground: str = "drop", progress: bool = True) -> np.ndarray:
-    """(F, 4, 4) LiDAR poses (scan -> frame of scan 0) of a sequence (anything with ``points(i)``, ``num_scans``).
+    """(F, 4, 4) LiDAR poses (scan -> frame of scan 0) of a scan folder (``folder.Sequence``).
 
     ``ground="drop"`` registers only the points 1 m above each scan's ground plane (``scenes.ground``): on the
     synthetic world the ground's ring pattern, the same in every scan, holds ICP near zero motion (25% of the
-    motion lost on the tiny world); ``keep`` gives KISS-ICP every point, as its own pipeline does.
+    motion lost on the tiny world); ``keep`` gives KISS-ICP every point, as its own pipeline does. Scans with
+    per-point timestamps (all of them, or none) are deskewed.
     """
     from kiss_icp.kiss_icp import KissICP
     from tqdm import tqdm
@@ -47,12 +48,16 @@ def estimate_poses(seq: Any, max_range: float = 100.0, voxel_size: float | None 
 
     if ground not in GROUND:
         raise ConfigError(f"ground must be one of {', '.join(GROUND)}, not {ground!r}")
-    odometry = KissICP(kiss_config(max_range, voxel_size))
+    deskew = seq.points_and_times(0)[1] is not None
+    odometry = KissICP(kiss_config(max_range, voxel_size, deskew))
     poses = np.empty((seq.num_scans, 4, 4))
-    no_times = np.empty(0)
     for i in tqdm(range(seq.num_scans), desc="KISS-ICP", unit="scan", disable=not progress):
-        xyz = np.asarray(seq.points(i)[:, :3], dtype=np.float64)
-        odometry.register_frame(above_ground(xyz) if ground == "drop" else xyz, no_times)
+        points, times = seq.points_and_times(i)
+        if deskew and times is None:
+            raise DataError(seq.scan_path(i), "has no per-point timestamps but the first scan has (deskewing)")
+        xyz = np.asarray(points[:, :3], dtype=np.float64)
+        keep = above_ground(xyz) if ground == "drop" else np.ones(len(xyz), dtype=bool)
+        odometry.register_frame(xyz[keep], times[keep] if deskew else np.empty(0))
         poses[i] = odometry.last_pose
     return poses
 
@@ -77,6 +82,7 @@ def path_lengths(poses: np.ndarray) -> np.ndarray:
 
 
 def rotation_angle_deg(R: np.ndarray) -> float:
+    """The angle of a rotation (its top-left 3x3), in degrees."""
     return float(np.degrees(np.arccos(np.clip((np.trace(R[:3, :3]) - 1) / 2, -1.0, 1.0))))
 
 

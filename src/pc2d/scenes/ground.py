@@ -67,12 +67,13 @@ def trajectory_sensor_height(scans: list[np.ndarray]) -> float | None:
 
 
 def above_ground(xyz: np.ndarray, clearance: float = 1.0) -> np.ndarray:
-    """The points more than ``clearance`` above the scan's ground plane (all of them without ground).
+    """(N,) bool: the points more than ``clearance`` above the scan's ground plane (all of them without ground).
 
     1 m also leaves out kerbs, lawns and low hedges, flat layers that pin ICP the way the road does: on 30- and
     60-scan sequences of the demo world the translation drift was 0.25-0.65 % with 1 m, 0.26-1.7 % with 0.5 m.
     """
+    xyz = np.asarray(xyz, dtype=np.float64)
     plane = ground_plane(xyz)
     if plane is None:
-        return xyz
-    return xyz[_residual(np.asarray(xyz, dtype=np.float64), plane) > clearance]
+        return np.ones(len(xyz), dtype=bool)
+    return _residual(xyz, plane) > clearance
