@@ -1,5 +1,6 @@
-"""``pc2d adapt`` end to end on the tiny preset: the simulated world as a user's PLY folder (no poses, intensity
-0-255) becomes a fine-tuned model, every scan labelled in its own file and a label-free report."""
+"""``pc2d adapt`` end to end on the tiny preset: the simulated world as a user's scan folder (no poses, intensity
+0-255 or 0-1) becomes a fine-tuned model, every scan labelled in its own file type and a label-free report.
+PLY runs by default (about 35 s); .bin, .pcd, .las and .laz with ``-m slow``."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from pc2d.cli import app
@@ -17,15 +19,36 @@ FAST = ["models2d.overrides=[iterations=20,data.val_views=4]", "models3d.overrid
         'fusion.overrides=["counts={car: 2, conic: 2, top: 1, bottom: 1}"]']
 
 
-def test_adapt_labels_every_scan_in_its_own_format(sk_tiny: Path, tmp_path: Path) -> None:
-    from plyfile import PlyData
+def labels_back(path: Path) -> np.ndarray:
+    """The labels of a written-back file, read with the file type's own library."""
+    if path.suffix == ".label":
+        return np.fromfile(path, dtype=np.uint32)
+    if path.suffix == ".ply":
+        from plyfile import PlyData
 
+        return np.asarray(PlyData.read(str(path))["vertex"]["label"])
+    if path.suffix == ".pcd":
+        from pypcd4 import PointCloud
+
+        return np.asarray(PointCloud.from_path(path).pc_data["label"])
+    import laspy
+
+    return np.asarray(laspy.read(path).classification)
+
+
+# (file type, intensity scale): the PLY run is the default test, the other types the slow ones
+TYPES = [(".ply", 255.0), *(pytest.param(t, s, marks=pytest.mark.slow) for t, s in
+                            [(".bin", 1.0), (".pcd", 255.0), (".las", 255.0), (".laz", 255.0)])]
+
+
+@pytest.mark.parametrize("suffix,scale", TYPES)
+def test_adapt_labels_every_scan_in_its_own_format(sk_tiny: Path, tmp_path: Path, suffix: str, scale: float) -> None:
     src, rec = sk.Sequence(sk_tiny, "00"), tmp_path / "my_drive"
     sizes = []
     for i in range(src.num_scans):
         pts = src.points(i)
-        pts[:, 3] = np.round(pts[:, 3] * 255)
-        folder.write_scan(rec / f"frame{i}.ply", pts)
+        pts[:, 3] = np.round(pts[:, 3] * 255) if scale == 255 else pts[:, 3]
+        folder.write_scan(rec / f"frame{i}{suffix}", pts)
         sizes.append(len(pts))
     out = tmp_path / "out"
     result = CliRunner().invoke(app, ["adapt", "--target", str(rec), "--out", str(out), "--preset", "tiny", *FAST])
@@ -33,7 +56,7 @@ def test_adapt_labels_every_scan_in_its_own_format(sk_tiny: Path, tmp_path: Path
     assert len(sk.read_poses(rec / "poses.txt")) == src.num_scans  # estimated by KISS-ICP on the way
     labelled = out / "predict" / "labelled"
     for i, n in enumerate(sizes):
-        labels = np.asarray(PlyData.read(str(labelled / f"frame{i}.ply"))["vertex"]["label"])
+        labels = labels_back(labelled / (f"frame{i}.label" if suffix == ".bin" else f"frame{i}{suffix}"))
         assert len(labels) == n and 1 <= labels.min() and labels.max() <= 10
     assert (labelled / "classes.txt").read_text().splitlines()[1] == "1 car"
     report = json.loads((out / "adapt_report" / "report.json").read_text())
@@ -42,7 +65,7 @@ def test_adapt_labels_every_scan_in_its_own_format(sk_tiny: Path, tmp_path: Path
     for name in [*report["pictures"], "confidence.png", "report.md"]:
         assert (out / "adapt_report" / name).stat().st_size > 500, name
     scene = json.loads(next((out / "prepare" / "target").glob("*/meta.json")).read_text())
-    assert abs(scene["sensor_height"] - 1.73) < 0.05 and scene["intensity_range"] == 255.0
+    assert abs(scene["sensor_height"] - 1.73) < 0.05 and scene["intensity_range"] == scale
 
 
 def test_adapt_config_with_a_real_source(tmp_path: Path) -> None:

@@ -134,3 +134,8 @@ def test_georeferenced_scan_is_refused(sk_tiny: Path, tmp_path: Path) -> None:
     folder.write_scan(tmp_path / "rec" / "utm.las", pts)
     with pytest.raises(DataError, match="sensor frame"):
         folder.Sequence(tmp_path / "rec", intensity_range=1.0).points(0)
+
+
+def test_constant_las_gps_time_is_no_timestamp(sk_tiny: Path, tmp_path: Path) -> None:
+    write_folder(world_scans(sk_tiny, 1), tmp_path / "rec", ".las", False, 255.0)  # point format 6: gps_time = 0
+    assert folder.Sequence(tmp_path / "rec").points_and_times(0)[1] is None  # deskewing on zeros aborts KISS-ICP

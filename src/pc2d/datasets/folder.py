@@ -104,8 +104,18 @@ def read_scan_times(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
         raise DataError(path, f"cannot be read as {path.suffix.lower()} ({type(e).__name__}: {e})") from None
     points = _columns(path, fields)
     semantickitti.check_finite(path, points[:, :3])
-    time = next((f for f in TIME_FIELDS if f in fields), None)
-    return points, None if time is None else np.asarray(fields[time], dtype=np.float64)
+    return points, _point_times(path, fields)
+
+
+def _point_times(path: Path, fields: dict[str, np.ndarray]) -> np.ndarray | None:
+    """The first time field, unless it is constant (LAS point formats 6+ always have a gps_time, often 0)."""
+    name = next((f for f in TIME_FIELDS if f in fields), None)
+    if name is None:
+        return None
+    times = np.asarray(fields[name], dtype=np.float64)
+    if not np.isfinite(times).all():
+        raise DataError(path, f"the {name} field has NaN/inf timestamps")
+    return times if times.size and np.ptp(times) > 0 else None
 
 
 def _columns(path: Path, fields: dict[str, np.ndarray]) -> np.ndarray:
