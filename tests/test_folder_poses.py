@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 from pc2d.cli import app
 from pc2d.datasets import folder
 from pc2d.datasets import semantickitti as sk
-from pc2d.datasets.odometry import drift, estimate_poses, registered_share
+from pc2d.datasets.odometry import drift, ensure_poses, estimate_poses, registered_share
 from pc2d.errors import DataError
 from pc2d.scenes.geometry import relative_poses
 
@@ -100,3 +100,31 @@ def test_per_point_timestamps_are_read_and_deskew(sk_tiny: Path, tmp_path: Path)
     folder.write_scan(tmp_path / "rec" / "6.ply", src.points(6))  # no time column
     with pytest.raises(DataError, match="no per-point timestamps"):
         estimate_poses(folder.Sequence(tmp_path / "rec"), progress=False)
+
+
+def test_read_only_folder_says_so(sk_tiny: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    def refuse(path: Path, poses: np.ndarray) -> None:  # what a read-only folder does (the tests run as root)
+        raise PermissionError(13, "Permission denied", str(path))
+
+    src = sk.Sequence(sk_tiny, "00")
+    for i in range(3):
+        folder.write_scan(tmp_path / "rec" / f"{i}.bin", src.points(i))
+    monkeypatch.setattr(sk, "write_poses", refuse)
+    with pytest.raises(DataError, match="cannot be written .Permission denied.") as e:
+        ensure_poses(folder.Sequence(tmp_path / "rec"), progress=False)
+    assert e.value.path == tmp_path / "rec" / "poses.txt"
+
+
+def test_a_labels_folder_beside_the_scans_is_ignored(sk_tiny: Path, tmp_path: Path) -> None:
+    from pc2d.config import load_config
+    from pc2d.scenes.config import PrepareConfig
+    from pc2d.scenes.prepare import prepare_dataset
+
+    src = sk.Sequence(sk_tiny, "00")
+    for i in range(4):
+        folder.write_scan(tmp_path / "rec" / f"{i}.bin", src.points(i))
+    (tmp_path / "rec" / "labels").mkdir()  # e.g. the user's own annotation attempts
+    sk.write_poses(tmp_path / "rec" / "poses.txt", src.lidar_poses[:4])
+    cfg = load_config(PrepareConfig, ["tiny", {"dataset": "folder", "root": str(tmp_path / "rec"),
+                                               "out": str(tmp_path / "sc")}], [], group="scenes")
+    assert len(prepare_dataset(cfg, progress=False)) == 1

@@ -76,8 +76,7 @@ def _units(values: Optional[list[str]]) -> Optional[list[str]]:
 def _poses(dataset: str, root: Path, max_range: float, voxel_size: Optional[float], ground: str,
            force: bool) -> None:
     from pc2d.datasets.folder import Sequence
-    from pc2d.datasets.odometry import estimate_poses
-    from pc2d.datasets.semantickitti import write_poses
+    from pc2d.datasets.odometry import write_estimated_poses
     from pc2d.errors import ConfigError
 
     if dataset != "folder":
@@ -86,8 +85,8 @@ def _poses(dataset: str, root: Path, max_range: float, voxel_size: Optional[floa
     if seq.poses_path.exists() and not force:
         typer.echo(f"{seq.poses_path} exists (pass --force to estimate it again)")
         return
-    write_poses(seq.poses_path, estimate_poses(seq, max_range, voxel_size, ground))
-    typer.echo(f"wrote {seq.poses_path} ({seq.num_scans} LiDAR poses, KITTI 3x4 rows, scan 0 = identity)")
+    path = write_estimated_poses(seq, max_range, voxel_size, ground)
+    typer.echo(f"wrote {path} ({seq.num_scans} LiDAR poses, KITTI 3x4 rows, scan 0 = identity)")
 
 
 def register(app: typer.Typer) -> None:

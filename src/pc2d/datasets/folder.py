@@ -249,6 +249,8 @@ class Sequence:
     def scan_path(self, i: int) -> Path:
         return self.files[i]
 
+    has_labels = False  # a scan folder is an unlabelled target, whatever else the folder holds
+
     def label_path(self, i: int) -> Path:
         """Where ground-truth labels would be (a scan folder has none: the target is unlabelled)."""
         return self.root / "labels" / f"{self.frames[i]}.label"

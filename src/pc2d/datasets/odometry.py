@@ -62,14 +62,26 @@ def estimate_poses(seq: Any, max_range: float = 100.0, voxel_size: float | None 
     return poses
 
 
-def ensure_poses(seq: Any, max_range: float = 100.0, ground: str = "drop", progress: bool = True) -> Path:
-    """The folder's poses file; estimated with KISS-ICP and written beside the scans when it is missing."""
+def write_estimated_poses(seq: Any, max_range: float = 100.0, voxel_size: float | None = None,
+                          ground: str = "drop", progress: bool = True) -> Path:
+    """Estimate the folder's poses and write them as its poses file (KITTI rows); returns the file."""
     from pc2d.datasets.semantickitti import write_poses
 
+    poses = estimate_poses(seq, max_range, voxel_size, ground, progress)
+    try:
+        write_poses(seq.poses_path, poses)
+    except OSError as e:
+        raise DataError(seq.poses_path, f"cannot be written ({e.strerror}): copy the scans to a writable folder, "
+                                        "or run pc2d poses there") from None
+    return Path(seq.poses_path)
+
+
+def ensure_poses(seq: Any, max_range: float = 100.0, ground: str = "drop", progress: bool = True) -> Path:
+    """The folder's poses file; estimated with KISS-ICP and written beside the scans when it is missing."""
     path = Path(seq.poses_path)
     if not path.exists():
         print(f"{path}: no poses file, estimating the poses with KISS-ICP (pc2d poses) ...", file=sys.stderr)
-        write_poses(path, estimate_poses(seq, max_range, ground=ground, progress=progress))
+        write_estimated_poses(seq, max_range, ground=ground, progress=progress)
         print(f"wrote {path} ({seq.num_scans} poses, KITTI rows)", file=sys.stderr)
     return path
 

@@ -266,6 +266,11 @@ class Sequence:
         """The ``.bin`` of scan ``i``."""
         return self.dir / "velodyne" / f"{self.frames[i]}.bin"
 
+    @property
+    def has_labels(self) -> bool:
+        """Whether the sequence is labelled (a ``labels`` folder): then every scan needs its ``.label``."""
+        return (self.dir / "labels").is_dir()
+
     def label_path(self, i: int) -> Path:
         """The ``.label`` of scan ``i`` (may not exist: test sequences have none)."""
         return self.dir / "labels" / f"{self.frames[i]}.label"

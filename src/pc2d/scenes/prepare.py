@@ -181,7 +181,7 @@ def kitti_scene(cfg: PrepareConfig, seq: Any, span: SceneSpan) -> tuple[dict[str
     """One SemanticKITTI/SynLiDAR/scan-folder scene: frames of ``span`` registered into its first frame."""
     frames = list(span.frames)
     poses = relative_poses(seq.lidar_poses[frames])
-    labelled = (seq.dir / "labels").is_dir()
+    labelled = seq.has_labels
 
     def load(i: int) -> tuple[np.ndarray, np.ndarray | None]:
         labels = seq.labels(frames[i])
