@@ -152,6 +152,8 @@ def test_a_split_the_root_does_not_hold_is_an_error(sk_root: Path, tmp_path: Pat
 
 def test_synlidar_uses_lidar_poses_as_they_are(tmp_path: Path) -> None:
     root = write_sequence(tmp_path / "sl", "05", lidar_frame=True)
+    for i in range(NUM_SCANS):  # SynLiDAR ids (SemanticKITTI's 40 and 50 are unknown to SynLiDAR)
+        sk.write_labels(root / "sequences/05/labels" / f"{i:06d}.label", np.minimum(scan(i)[1], 2))
     (path,) = prep.prepare_dataset(cfg_for(root, tmp_path / "out", dataset="synlidar", scans_per_scene=7,
                                            normals=False, equalise=False), progress=False)
     s = Scene.load(path)
@@ -210,8 +212,8 @@ class FakeNuScenes:
         p[:, 3] *= 255
         return p
 
-    def labels(self, sweep) -> np.ndarray:
-        return self.data[int(sweep.token[-1])][1].astype(np.uint8)
+    def labels(self, sweep) -> np.ndarray:  # lidarseg ids (SemanticKITTI's 40 and 50 are unknown to nuScenes)
+        return np.minimum(self.data[int(sweep.token[-1])][1], 24).astype(np.uint8)
 
 
 def test_nuscenes_key_frame_labels_are_propagated_to_sweeps(tmp_path: Path) -> None:

@@ -66,9 +66,38 @@ def load_config(
         ov = list(overrides)
         if ov:
             cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(ov))
-        return OmegaConf.to_object(cfg)  # type: ignore[return-value]
+        result = OmegaConf.to_object(cfg)
     except OmegaConfBaseException as e:
         raise ConfigError(f"config for {schema.__name__}: {e.msg if hasattr(e, 'msg') else e}") from e
+    check_ranges(result)
+    return result  # type: ignore[return-value]
+
+
+# Keys whose values no library accepts outside a range, whatever the stage: (test on the key, bound, text).
+RANGE_RULES: tuple[tuple[Any, float, bool, str], ...] = (
+    (lambda k: k == "lr", 0.0, True, "> 0"),
+    (lambda k: k == "min_lr" or k.endswith("_lr_mult") or k == "weight_decay", 0.0, False, ">= 0"),
+    (lambda k: k in ("width", "height"), 0.0, True, "> 0"),
+    (lambda k: k == "epochs" or k.endswith("iterations"), 0.0, False, ">= 0"),
+    (lambda k: k == "batch_size", 1.0, False, ">= 1"),
+)
+
+
+def check_ranges(cfg: Any, prefix: str = "") -> None:
+    """Refuse, by its dotted key, a value that would reach a library as a crash or a silent no-op
+    (``lr=-1``, ``views.width=0``, ``iterations=-5``); nested dataclasses are checked too."""
+    if not dataclasses.is_dataclass(cfg):
+        return
+    for f in dataclasses.fields(cfg):
+        value, key = getattr(cfg, f.name), f"{prefix}{f.name}"
+        if dataclasses.is_dataclass(value):
+            check_ranges(value, f"{key}.")
+            continue
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            continue
+        for applies, bound, strict, text in RANGE_RULES:
+            if applies(f.name) and not (value > bound if strict else value >= bound):
+                raise ConfigError(f"{key}={value} must be {text}")
 
 
 def to_dict(cfg: Any) -> dict[str, Any]:

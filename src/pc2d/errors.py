@@ -24,3 +24,10 @@ class ConfigError(Pc2dError, ValueError):
 
 class MissingDependencyError(Pc2dError, ImportError):
     """An optional heavy backend (CUDA, MinkowskiEngine, ...) is needed for a feature but is not installed."""
+
+
+def warn(path: str | Path | None, problem: str) -> None:
+    """One ``warning: <file>: <problem>`` line on stderr: for inputs that are skipped rather than refused."""
+    import sys
+
+    print(f"warning: {path}: {problem}" if path is not None else f"warning: {problem}", file=sys.stderr)

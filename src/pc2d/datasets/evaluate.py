@@ -67,7 +67,7 @@ def _kitti_pairs(root: Path, pred: Path, sequences: list[str] | None,
     def pairs() -> Iterator[Pair]:
         for seq in seqs:
             for i in range(seq.num_scans):
-                num_points = seq.scan_path(i).stat().st_size // 16
+                num_points = seq.num_points(i)
                 gt = seq.labels(i, num_points)
                 if gt is None:
                     continue

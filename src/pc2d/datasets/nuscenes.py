@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pc2d.datasets.semantickitti import check_finite, write_image_labels
+from pc2d.datasets.semantickitti import check_finite, record_count, write_image_labels
 from pc2d.errors import DataError
 from pc2d.io import write_bytes, write_text
 from pc2d.taxonomy import get_raw_system
@@ -349,8 +349,16 @@ class NuScenesReader:
     def _to_world(self, sd: dict) -> np.ndarray:
         cs = self.nusc.get("calibrated_sensor", sd["calibrated_sensor_token"])
         ego = self.nusc.get("ego_pose", sd["ego_pose_token"])
-        return pose_to_matrix(ego["translation"], ego["rotation"]) @ pose_to_matrix(cs["translation"],
-                                                                                    cs["rotation"])
+        return self._pose(ego, "ego_pose") @ self._pose(cs, "calibrated_sensor")
+
+    def _pose(self, record: dict, table: str) -> np.ndarray:
+        """A record's (translation, rotation) as a matrix; a non-finite or zero quaternion blames the table row."""
+        values = np.asarray([*record["translation"], *record["rotation"]], dtype=np.float64)
+        if values.shape != (7,) or not np.isfinite(values).all() or not np.linalg.norm(values[3:]) > 0:
+            raise DataError(self.root / self.version / f"{table}.json",
+                            f"record {record['token']}: translation/rotation not 3 + 4 finite numbers "
+                            "(with a non-zero quaternion)")
+        return pose_to_matrix(record["translation"], record["rotation"])
 
     def _chain(self, scene_name: str, channel: str) -> list[dict]:
         first = self.nusc.get("sample", self._scene(scene_name)["first_sample_token"])
@@ -389,21 +397,26 @@ class NuScenesReader:
             mask = self.root / MASK_DIR / f"{sd['token']}.png"
             out.append(CameraInfo(token=sd["token"], path=self.root / sd["filename"],
                                   timestamp_us=int(sd["timestamp"]), is_key_frame=bool(sd["is_key_frame"]),
-                                  camera_to_world=self._to_world(sd), intrinsic=np.array(cs["camera_intrinsic"]),
+                                  camera_to_world=self._to_world(sd), intrinsic=self._intrinsic(cs),
                                   width=int(sd["width"]), height=int(sd["height"]),
                                   mask_path=mask if mask.exists() else None))
         return out
 
+    def _intrinsic(self, cs: dict) -> np.ndarray:
+        """A camera's 3x3 intrinsic matrix, checked (a broken one would project every point to NaN)."""
+        k = np.asarray(cs["camera_intrinsic"], dtype=np.float64)
+        if k.shape != (3, 3) or not np.isfinite(k).all():
+            raise DataError(self.root / self.version / "calibrated_sensor.json",
+                            f"record {cs['token']}: camera_intrinsic is not a finite 3x3 matrix")
+        return k
+
     def points(self, sweep: SweepInfo) -> np.ndarray:
         """(N, 4) float32 x, y, z, intensity (raw 0..255) in the sweep's LiDAR frame; the ring is dropped."""
         path = sweep.path
-        if not path.exists():
-            raise DataError(path, "sweep file not found")
-        size = path.stat().st_size
-        if size % 20:
-            raise DataError(path, f"size {size} bytes is not a multiple of 20 (5 float32 per point)")
+        record_count(path, 20, "5 float32")
         points = np.fromfile(path, dtype=np.float32).reshape(-1, 5)[:, :4]
         check_finite(path, points[:, :3])
+        check_finite(path, points[:, 3:], "intensity")
         return np.ascontiguousarray(points)
 
     def label_path(self, sweep: SweepInfo) -> Path | None:
@@ -419,7 +432,7 @@ class NuScenesReader:
         if not path.exists():
             raise DataError(path, "lidarseg label file not found")
         labels = np.fromfile(path, dtype=np.uint8)
-        num_points = sweep.path.stat().st_size // 20
+        num_points = record_count(sweep.path, 20, "5 float32")
         if labels.size != num_points:
             raise DataError(path, f"has {labels.size} labels but the sweep has {num_points} points")
         return labels

@@ -21,36 +21,51 @@ SynLiDAR_with_poses) are LiDAR poses already, which ``Sequence(..., lidar_frame_
 
 from __future__ import annotations
 
+import re
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
-from pc2d.errors import DataError
+from pc2d.errors import DataError, warn
 from pc2d.io import atomic_path, write_bytes, write_text
 
 CALIB_KEYS = ("P0", "P1", "P2", "P3", "Tr")
+FRAME_NAME = re.compile(r"\d+")  # scan stems: 000000, 000001, ... (anything else in velodyne/ is not a scan)
+
+
+def is_layout_name(name: str) -> bool:
+    """Whether a folder entry may be data: hidden and temporary names (``.00.tmp-PID``) never are."""
+    return not name.startswith(".")
+
+
+def record_count(path: str | Path, record_bytes: int, what: str) -> int:
+    """Number of fixed-size records of a binary scan file, blaming the file itself when its size does not fit."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(path, "scan file not found" if not path.exists() else "is not a file")
+    size = path.stat().st_size
+    if size % record_bytes:
+        raise DataError(path, f"size {size} bytes is not a multiple of {record_bytes} ({what} per point)")
+    return size // record_bytes
 
 
 def read_points(path: str | Path) -> np.ndarray:
-    """Read a ``.bin`` scan as (N, 4) float32; the size must be a multiple of 16 bytes and coordinates finite."""
-    path = Path(path)
-    if not path.exists():
-        raise DataError(path, "scan file not found")
-    size = path.stat().st_size
-    if size % 16:
-        raise DataError(path, f"size {size} bytes is not a multiple of 16 (4 float32 per point)")
+    """Read a ``.bin`` scan as (N, 4) float32; the size must be a multiple of 16 bytes and every value finite."""
+    record_count(path, 16, "4 float32")
     points = np.fromfile(path, dtype=np.float32).reshape(-1, 4)
     check_finite(path, points[:, :3])
+    check_finite(path, points[:, 3:], "intensity")
     return points
 
 
-def check_finite(path: str | Path | None, xyz: np.ndarray) -> None:
-    """Reject NaN/inf coordinates early: they silently poison voxelisation, KNN and rendering downstream."""
-    bad = ~np.isfinite(xyz).all(axis=1)
+def check_finite(path: str | Path | None, values: np.ndarray, what: str = "coordinates") -> None:
+    """Reject NaN/inf coordinates or intensities early: they silently poison voxelisation, KNN, equalisation
+    and rendering downstream."""
+    bad = ~np.isfinite(values).all(axis=1)
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
-        raise DataError(path, f"{int(bad.sum())} points have NaN/inf coordinates (first at index {first})")
+        raise DataError(path, f"{int(bad.sum())} points have NaN/inf {what} (first at index {first})")
 
 
 def write_points(path: str | Path, points: np.ndarray) -> None:
@@ -103,6 +118,8 @@ def _matrix_rows(path: Path, what: str) -> np.ndarray:
             raise DataError(path, f"line {n}: not numbers") from None
         if len(values) != 12:
             raise DataError(path, f"line {n}: {len(values)} values, a {what} row needs 12 (3x4)")
+        if not np.isfinite(values).all():
+            raise DataError(path, f"line {n}: NaN/inf in a {what} row")
         rows.append(values)
     return _to_homogeneous(np.array(rows, dtype=np.float64).reshape(-1, 12))
 
@@ -150,6 +167,8 @@ def read_calib(path: str | Path) -> dict[str, np.ndarray]:
             raise DataError(path, f"line {n}: not numbers") from None
         if not sep or values.size != 12:
             raise DataError(path, f"line {n}: expected 'KEY: 12 numbers'")
+        if not np.isfinite(values).all():
+            raise DataError(path, f"line {n}: NaN/inf in the {key.strip()} matrix")
         calib[key.strip()] = _to_homogeneous(values[None])[0]
     if "Tr" not in calib:
         raise DataError(path, "no 'Tr' row (the LiDAR -> camera transform)")
@@ -177,9 +196,12 @@ def read_times(path: str | Path) -> np.ndarray:
     if not path.exists():
         raise DataError(path, "times file not found")
     try:
-        return np.loadtxt(path, dtype=np.float64, ndmin=1)
+        times = np.loadtxt(path, dtype=np.float64, ndmin=1)
     except ValueError as e:
         raise DataError(path, f"not one number per line ({e})") from None
+    if not np.isfinite(times).all():
+        raise DataError(path, f"line {int(np.flatnonzero(~np.isfinite(times))[0]) + 1}: NaN/inf timestamp")
+    return times
 
 
 def write_times(path: str | Path, times: np.ndarray) -> None:
@@ -233,11 +255,28 @@ def write_prediction(pred_root: str | Path, seq: str, frame: str, raw_ids: np.nd
 
 
 def sequence_names(root: str | Path) -> list[str]:
-    """The sequence folders under ``<root>/sequences``, sorted."""
+    """The sequence folders under ``<root>/sequences``, sorted (hidden and temporary folders are not sequences)."""
     seq_dir = Path(root) / "sequences"
     if not seq_dir.is_dir():
         raise DataError(seq_dir, "not a dataset root: no 'sequences' folder")
-    return sorted(p.name for p in seq_dir.iterdir() if p.is_dir())
+    return sorted(p.name for p in seq_dir.iterdir() if p.is_dir() and is_layout_name(p.name))
+
+
+def scan_frames(velodyne: Path) -> list[str]:
+    """The frame ids of ``velodyne/``: ``<digits>.bin`` files; anything else there is skipped with a warning."""
+    frames, stray = [], []
+    for p in velodyne.iterdir():
+        if not is_layout_name(p.name):
+            continue
+        if p.suffix == ".bin" and FRAME_NAME.fullmatch(p.stem) and p.is_file():
+            frames.append(p.stem)
+        else:
+            stray.append(p.name)
+    if stray:
+        shown = ", ".join(sorted(stray)[:3]) + (", ..." if len(stray) > 3 else "")
+        warn(velodyne, f"ignored {len(stray)} entr{'y' if len(stray) == 1 else 'ies'} that are not "
+                       f"NNNNNN.bin scans: {shown}")
+    return sorted(frames)
 
 
 class Sequence:
@@ -253,7 +292,7 @@ class Sequence:
             raise DataError(self.dir, f"sequence not found (the dataset has: {', '.join(known) or 'none'})")
         if not (self.dir / "velodyne").is_dir():
             raise DataError(self.dir / "velodyne", "sequence has no velodyne folder")
-        self.frames: list[str] = sorted(p.stem for p in (self.dir / "velodyne").glob("*.bin"))
+        self.frames: list[str] = scan_frames(self.dir / "velodyne")
         if not self.frames:
             raise DataError(self.dir / "velodyne", "no .bin scans")
 
@@ -270,6 +309,10 @@ class Sequence:
         """The ``.label`` of scan ``i`` (may not exist: test sequences have none)."""
         return self.dir / "labels" / f"{self.frames[i]}.label"
 
+    def num_points(self, i: int) -> int:
+        """Points of scan ``i`` from its file size (a size that is not a multiple of 16 blames the ``.bin``)."""
+        return record_count(self.scan_path(i), 16, "4 float32")
+
     def points(self, i: int) -> np.ndarray:
         """Scan ``i`` as (N, 4) float32 in its own LiDAR frame."""
         return read_points(self.scan_path(i))
@@ -280,7 +323,7 @@ class Sequence:
         if not path.exists():
             return None
         if num_points is None:
-            num_points = self.scan_path(i).stat().st_size // 16
+            num_points = self.num_points(i)
         return read_labels(path, num_points) & np.uint32(0xFFFF)
 
     @cached_property

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from pc2d.errors import DataError
+from pc2d.errors import DataError, warn
 from pc2d.models3d.augment import augment
 from pc2d.models3d.config import DataConfig, SelfTrainConfig, Train3DConfig
 from pc2d.models3d.selection import class_thresholds, select
@@ -50,9 +50,11 @@ class ScanSource:
         self._pseudo_files = self._index_pseudo()
         if require_labels:
             self.refs = [r for r in self.refs if self.has_labels(r)]
+            self._drop_empty()
             if not self.refs:
                 where = self.pseudo if self.pseudo is not None else Path(cfg.root)
-                raise DataError(where, f"no labelled scan in the selected {cfg.dataset} sequences/scenes")
+                raise DataError(where, f"no labelled scan with points in the selected {cfg.dataset} "
+                                       "sequences/scenes")
         self.thresholds = self._pseudo_thresholds() if self.pseudo is not None and cfg.pseudo_top_p > 0 else None
 
     # ------------------------------------------------------------------ opening
@@ -67,7 +69,12 @@ class ScanSource:
         from pc2d.datasets.splits import get_split
 
         wanted = set(get_split(self.cfg.dataset, self.cfg.split))
-        return [g for g in available if g in wanted]
+        chosen = [g for g in available if g in wanted]
+        if not chosen:
+            raise DataError(self.cfg.root, f"holds no {self.cfg.dataset} {self.cfg.split}-split sequence/scene "
+                                           f"(it has: {', '.join(available[:8]) or 'none'}); pass another "
+                                           "--split, --split all or --sequences")
+        return chosen
 
     def _open_kitti(self) -> None:
         from pc2d.datasets import semantickitti, synlidar
@@ -111,9 +118,26 @@ class ScanSource:
             raise DataError(path, "missing: data.pseudo_top_p needs the confidences of `pc2d pseudo-label`")
         return np.load(path)
 
+    def _drop_empty(self) -> None:
+        """Training never sees a scan without points (sparse convolutions fail on it): skip them, and say so."""
+        empty = [r for r in self.refs if self.num_points(r) == 0]
+        if empty:
+            warn(self.cfg.root, f"skipped {len(empty)} scan(s) without points, e.g. {empty[0].group}/"
+                                f"{empty[0].frame}")
+            drop = set(empty)
+            self.refs = [r for r in self.refs if r not in drop]
+
     # ------------------------------------------------------------------ access
     def __len__(self) -> int:
         return len(self.refs)
+
+    def num_points(self, ref: ScanRef) -> int:
+        """Points of a scan from its file size (no read)."""
+        if self.nusc is not None:
+            from pc2d.datasets.semantickitti import record_count
+
+            return record_count(self._sweeps[ref.frame].path, 20, "5 float32")
+        return self.seqs[ref.group].num_points(ref.index)
 
     def label_file(self, ref: ScanRef) -> Path | None:
         """The file holding the labels a run reads for ``ref`` (None: nuScenes GT of a non-key frame)."""

@@ -89,7 +89,9 @@ def _predict_dataset(checkpoint: str | Path, model: torch.nn.Module, meta: dict[
     split = data.split if data.split != "all" else "test"
     todo = [i for i in range(len(source)) if overwrite or not source.output_path(i, out, split).exists()]
     for i in tqdm(todo, desc="predict", unit="scan", disable=not progress):
-        source.write_labels(i, predict_scan(model, source.points(i), data), out, split)
+        points = source.points(i)  # a scan without points gets an empty prediction file, as it has no label
+        ids = predict_scan(model, points, data) if len(points) else np.zeros(0, np.int64)
+        source.write_labels(i, ids, out, split)
     write_json(Path(out) / "predict.json", {"checkpoint": str(checkpoint), "dataset": data.dataset,
                                             "root": data.root, "taxonomy": data.taxonomy,
                                             "groups": sorted({r.group for r in source.refs}),

@@ -5,6 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Optional
 
+import numpy as np
+
+from pc2d.errors import ConfigError
+
 DATASETS = ("semantickitti", "nuscenes", "synlidar")
 
 # Per-dataset crop defaults of the authors' release (official-facts §2.2, §2.3): a near cube of half-size
@@ -44,8 +48,43 @@ class PrepareConfig:
     colour_max_depth: float = 50.0
     colour_point_size: int = 3  # splat size (pixels) of the depth map
 
+    def __post_init__(self) -> None:
+        """Refuse values that would otherwise crop every point, crash Open3D or loop forever, naming the key."""
+        checks = [
+            (self.dataset in DATASETS, "dataset", f"must be one of {', '.join(DATASETS)}"),
+            (self.scans_per_scene >= 1, "scans_per_scene", "must be >= 1"),
+            (self.extension >= 0, "extension", "must be >= 0"),
+            (self.extension_step >= 1, "extension_step", "must be >= 1"),
+            (self.radius_close is None or self.radius_close >= 0, "radius_close", "must be >= 0"),
+            (self.normals_knn >= 3, "normals_knn", "must be >= 3 (a plane needs three neighbours)"),
+            (self.normals_radius is None or self.normals_radius > 0, "normals_radius", "must be > 0"),
+            (self.normals_voxel >= 0, "normals_voxel", "must be >= 0"),
+            (self.propagate_k >= 1, "propagate_k", "must be >= 1"),
+            (self.colour_frame_margin >= 0, "colour_frame_margin", "must be >= 0"),
+            (self.colour_frame_step >= 1, "colour_frame_step", "must be >= 1"),
+            (self.colour_depth_margin >= 0, "colour_depth_margin", "must be >= 0"),
+            (self.colour_max_depth > 0, "colour_max_depth", "must be > 0"),
+            (self.colour_point_size >= 1, "colour_point_size", "must be >= 1"),
+        ]
+        for ok, key, problem in checks:
+            if not ok:
+                raise ConfigError(f"prepare config: {key}={getattr(self, key)!r} {problem}")
+        if self.box_far is not None:
+            check_box(self.box_far)
+
     def crop(self) -> tuple[float, list[list[float]]]:
         """The effective crop (radius_close, box_far) for this dataset."""
         r, box = CROP_DEFAULTS[self.dataset]
         return (r if self.radius_close is None else float(self.radius_close),
                 box if self.box_far is None else [list(map(float, b)) for b in self.box_far])
+
+
+def check_box(box_far: list[list[float]]) -> None:
+    """``box_far`` must be three finite [min, max] rows with min < max (a one-row box would be broadcast)."""
+    try:
+        box = np.asarray(box_far, dtype=np.float64)
+    except (TypeError, ValueError):
+        box = np.zeros(0)
+    if box.shape != (3, 2) or not np.isfinite(box).all() or not (box[:, 0] < box[:, 1]).all():
+        raise ConfigError(f"prepare config: box_far={box_far!r} must be [[xmin, xmax], [ymin, ymax], [zmin, zmax]] "
+                          "with finite min < max")

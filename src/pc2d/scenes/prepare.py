@@ -31,9 +31,9 @@ from typing import Any
 import numpy as np
 
 from pc2d.config import to_dict
-from pc2d.errors import ConfigError, DataError
+from pc2d.errors import ConfigError, DataError, warn
 from pc2d.scenes.chunks import SceneSpan, sequence_scenes
-from pc2d.scenes.config import DATASETS, PrepareConfig
+from pc2d.scenes.config import PrepareConfig
 from pc2d.scenes.geometry import crop_mask, relative_poses, transform
 from pc2d.scenes.intensity import equalise_scans
 from pc2d.scenes.normals import scene_normals
@@ -42,6 +42,10 @@ from pc2d.scenes.scene import is_complete, write_scene
 
 # A scan loader: index in the scene's frame list -> ((N, 4) float32 x, y, z, remission, raw labels or None).
 ScanLoader = Callable[[int], tuple[np.ndarray, "np.ndarray | None"]]
+
+
+class EmptySceneError(DataError):
+    """No point of a scene survives the crop (or its scans are empty): the scene is skipped, never written."""
 
 
 @dataclass
@@ -62,7 +66,8 @@ def assemble(load: ScanLoader, poses: np.ndarray, cfg: PrepareConfig, scene_pass
     """
     from pc2d.taxonomy import get_raw_system
 
-    unlabelled = get_raw_system(cfg.dataset).unlabelled_id
+    raw = get_raw_system(cfg.dataset)
+    unlabelled = raw.unlabelled_id
     radius, box = cfg.crop()
     cols: dict[str, list[np.ndarray]] = {k: [] for k in ("points", "rem", "labels", "source", "point_index")}
     sizes = np.zeros(len(poses), np.int64)
@@ -70,6 +75,8 @@ def assemble(load: ScanLoader, poses: np.ndarray, cfg: PrepareConfig, scene_pass
         pts, lab = load(i)
         if lab is not None and len(lab) != len(pts):
             raise DataError(paths(i), f"has {len(lab)} labels for a scan of {len(pts)} points")
+        if lab is not None:
+            check_label_ids(paths(i), lab, raw.ids, cfg.dataset)
         sizes[i] = len(pts)
         keep = np.flatnonzero(crop_mask(pts, radius, box)).astype(np.int32)
         cols["points"].append(transform(pts[keep], poses[i]))
@@ -83,6 +90,9 @@ def assemble(load: ScanLoader, poses: np.ndarray, cfg: PrepareConfig, scene_pass
     else:
         intensity = [np.clip(r, 0, 1) for r in cols["rem"]]
     counts = [len(k) for k in cols["point_index"]]
+    if not sum(counts):
+        raise EmptySceneError(None, f"no point of the scene's {len(poses)} scan(s) is left after the crop "
+                                        f"({int(sizes.sum())} before it; radius_close={radius}, box_far={box})")
     return {
         "points": np.concatenate(cols["points"]),
         "intensity": np.concatenate(intensity),
@@ -93,6 +103,16 @@ def assemble(load: ScanLoader, poses: np.ndarray, cfg: PrepareConfig, scene_pass
         "scan_sizes": sizes,
         "poses": poses,
     }
+
+
+def check_label_ids(path: str, labels: np.ndarray, known: np.ndarray, dataset: str) -> None:
+    """Refuse raw ids the dataset's class system does not know now, rather than at ``pc2d generate``."""
+    ids = np.unique(np.asarray(labels))
+    unknown = ids[~np.isin(ids, known)]
+    if unknown.size:
+        shown = ", ".join(str(int(i)) for i in unknown[:8]) + (", ..." if unknown.size > 8 else "")
+        raise DataError(path, f"label ids unknown to the {dataset} class system: {shown} "
+                              "(see `pc2d taxonomy show` for the known ids)")
 
 
 def add_normals(arrays: dict[str, np.ndarray], cfg: PrepareConfig) -> None:
@@ -280,10 +300,9 @@ def nuscenes_jobs(cfg: PrepareConfig) -> list[Job]:
 def select_sequences(cfg: PrepareConfig, available: list[str] | None = None) -> list[str]:
     """Explicit ``sequences``, else the named split intersected with what the dataset holds, else all."""
     if available is None:
-        seq_root = Path(cfg.root) / "sequences"
-        if not seq_root.is_dir():
-            raise DataError(seq_root, "missing: a SemanticKITTI/SynLiDAR root holds sequences/<seq>/")
-        available = sorted(p.name for p in seq_root.iterdir() if p.is_dir())
+        from pc2d.datasets.semantickitti import sequence_names
+
+        available = sequence_names(cfg.root)
     if cfg.sequences:
         return [str(s) for s in cfg.sequences]
     if cfg.split == "all":
@@ -302,21 +321,27 @@ def prepare_dataset(cfg: PrepareConfig, progress: bool = True) -> list[Path]:
     """Prepare every selected scene into ``cfg.out/<scene name>/``; finished scenes are skipped (resume)."""
     from tqdm import tqdm
 
-    if cfg.dataset not in DATASETS:
-        raise ConfigError(f"dataset must be one of {', '.join(DATASETS)}, not {cfg.dataset!r}")
     if not cfg.root or not cfg.out:
         raise ConfigError("prepare needs root and out")
-    if cfg.scans_per_scene < 1 or cfg.extension_step < 1:
-        raise ConfigError("scans_per_scene and extension_step must be >= 1")
     if cfg.colourise and cfg.dataset == "synlidar":
         raise ConfigError("colourise: SynLiDAR has no camera images")
     jobs = nuscenes_jobs(cfg) if cfg.dataset == "nuscenes" else kitti_jobs(cfg)
     out = Path(cfg.out)
-    paths = []
+    paths, empty = [], 0
     for job in tqdm(jobs, desc=f"prepare {cfg.dataset}", unit="scene", disable=not progress):
         path = out / job.name
         if not is_complete(path):
-            arrays, meta = job.build()
+            try:
+                arrays, meta = job.build()
+            except EmptySceneError as e:
+                warn(e.path, f"scene {job.name} skipped: {e.problem}")
+                empty += 1
+                continue
             write_scene(path, arrays, meta)
         paths.append(path)
+    if empty:
+        warn(out, f"{empty} of {len(jobs)} scene(s) skipped because no point was left in them")
+    if not paths:
+        raise DataError(Path(cfg.root), "no scene with points: every scan is empty or cropped away "
+                                        "(check the scans and the crop settings radius_close/box_far)")
     return paths
