@@ -6,9 +6,13 @@ Stage modules import their heavy dependencies (torch, open3d, transformers) insi
 
 from __future__ import annotations
 
+import errno
+import os
 import sys
+import traceback
 
 import typer
+from typer.exceptions import TyperException
 
 from pc2d.errors import Pc2dError
 
@@ -37,13 +41,72 @@ def _register_all() -> None:
 _register_all()
 
 
-def main() -> None:
-    """Console entry point: runs the app and turns pc2d's own errors into one clear line and exit code 2."""
+@app.callback()
+def _options(debug: bool = typer.Option(False, "--debug", envvar="PC2D_DEBUG",
+                                        help="Show the full traceback of an error (for bug reports).")) -> None:
+    """Root options; ``--debug`` is kept in the environment so that ``main`` (and sub-processes) see it."""
+    if debug:
+        os.environ["PC2D_DEBUG"] = "1"
+
+
+INTERRUPTED = "interrupted; run the same command again to resume"
+OS_HINTS = {
+    errno.EROFS: "the file system is read-only: choose another --out",
+    errno.ENOSPC: "the disk is full: free some space, then run the same command again to resume",
+    errno.EDQUOT: "the disk quota is exceeded: free some space, then run the same command again to resume",
+    errno.EACCES: "permission denied: fix the permissions or choose another --out",
+    errno.EPERM: "operation not permitted: fix the permissions or choose another --out",
+    errno.ENOTDIR: "a path component is a file where a folder is expected: choose another path",
+    errno.EEXIST: "it exists already (a file where a folder is expected?): choose another path",
+    errno.EISDIR: "it is a folder where a file is expected: choose another path",
+    errno.ENOENT: "no such file or folder: check the path",
+}
+
+
+def os_error_line(e: OSError) -> str:
+    """One line for an operating-system error: the file, what happened and what to do."""
+    where = " -> ".join(str(f) for f in (e.filename, e.filename2) if f is not None)
+    hint = OS_HINTS.get(e.errno or -1, "check the path, the free space and the permissions")
+    what = e.strerror or type(e).__name__
+    return f"{where}: {what}; {hint}" if where else f"{what}; {hint}"
+
+
+def error_line(e: BaseException) -> tuple[str, int]:
+    """(message, exit status) of an error that ends a command."""
+    import yaml
+
+    if isinstance(e, KeyboardInterrupt):
+        return INTERRUPTED, 130
+    if isinstance(e, Pc2dError):
+        return str(e), 2
+    if isinstance(e, OSError):
+        return os_error_line(e), 2
+    if isinstance(e, yaml.YAMLError):
+        return f"YAML syntax error: {' '.join(str(e).split())}; fix the file", 2
+    return (f"unexpected {type(e).__name__}: {' '.join(str(e).split())[:300]} (a bug? run again with --debug "
+            "and report the traceback)"), 1
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point: every error ends as one line on stderr and exit status 2 (130 when interrupted);
+    ``--debug`` or ``PC2D_DEBUG=1`` shows the traceback as well."""
     try:
-        app()
-    except Pc2dError as e:
-        typer.secho(f"error: {e}", fg=typer.colors.RED, err=True)
-        sys.exit(2)
+        status = app(args=argv, standalone_mode=False)
+    except typer.Exit as e:
+        sys.exit(e.exit_code)
+    except typer.Abort:
+        typer.secho(INTERRUPTED, fg=typer.colors.RED, err=True)
+        sys.exit(130)
+    except TyperException as e:  # usage errors: click's own message and status
+        e.show()
+        sys.exit(getattr(e, "exit_code", 2))
+    except (Exception, KeyboardInterrupt) as e:
+        if os.environ.get("PC2D_DEBUG", "") not in ("", "0"):
+            traceback.print_exc()
+        message, status = error_line(e)
+        typer.secho(f"error: {message}" if status != 130 else message, fg=typer.colors.RED, err=True)
+        sys.exit(status)
+    sys.exit(status if isinstance(status, int) else 0)
 
 
 if __name__ == "__main__":

@@ -38,10 +38,14 @@ def preset_path(name_or_path: str | Path, group: str | None = None) -> Path:
 
 def load_yaml(path: str | Path) -> dict[str, Any]:
     """Read a YAML file into a plain dict (empty file -> {})."""
+    import yaml
+
     try:
         data = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
-    except (OSError, OmegaConfBaseException) as e:
-        raise ConfigError(f"{path}: cannot read config: {e}") from e
+    except (OSError, OmegaConfBaseException, yaml.YAMLError) as e:
+        raise ConfigError(f"{path}: cannot read config: {' '.join(str(e).split())}") from e
+    if data is not None and not isinstance(data, dict):
+        raise ConfigError(f"{path}: a config file must hold a mapping of keys, not a {type(data).__name__}")
     return data or {}
 
 
