@@ -86,11 +86,12 @@ def _config(preset: Optional[list[str]], overrides: Optional[list[str]]) -> obje
 def split_scenes(root: Path) -> dict[str, list[Path]]:
     """Scene folders per split: ``root/train`` and ``root/val`` if present, else every scene for both."""
     from pc2d.errors import DataError
+    from pc2d.scenes.scene import scene_folders
 
     def scenes_in(d: Path) -> list[Path]:
         if (d / "meta.json").is_file():
             return [d]
-        return sorted(p.parent for p in d.glob("*/meta.json"))
+        return scene_folders(d)
 
     found = {s: scenes_in(root / s) for s in ("train", "val") if (root / s).is_dir()}
     found = {s: v for s, v in found.items() if v} or {s: scenes_in(root) for s in ("train", "val")}

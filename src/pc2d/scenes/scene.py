@@ -163,6 +163,15 @@ class Scene:
         return out
 
 
+def scene_folders(root: str | Path) -> list[Path]:
+    """The complete scene folders directly under ``root``, sorted; hidden and temporary ones
+    (``.NAME.tmp-PID`` of an interrupted write) are never scenes."""
+    root = Path(root)
+    if not root.is_dir():
+        return []
+    return sorted(p for p in root.iterdir() if not p.name.startswith(".") and is_complete(p))
+
+
 def is_complete(root: str | Path) -> bool:
     """A scene folder exists and is complete (used to skip finished work on a re-run)."""
     root = Path(root)
