@@ -31,6 +31,8 @@ def register(app: typer.Typer) -> None:
                      "settings"),
         device: str = typer.Option("cpu", "--device", help="torch device: cpu, cuda (under torchrun: the rank's GPU)"),
         quiet: bool = typer.Option(False, "--quiet", help="no progress bars"),
+        force: bool = typer.Option(False, "--force", help="replace pseudo-labels that --out holds from other "
+                                                          "settings, ensemble or scenes instead of refusing"),
         overrides: Optional[list[str]] = typer.Argument(None, help="config overrides key=value"),
     ) -> None:
         from pc2d.config import load_config
@@ -42,7 +44,7 @@ def register(app: typer.Typer) -> None:
         scene_dirs = find_scenes(scenes)
         with process_group(device):
             ens = load_ensemble(ensemble, rank_device(device))
-            done = pseudo_label_scenes(scene_dirs, ens, cfg, out, device, progress=not quiet)
+            done = pseudo_label_scenes(scene_dirs, ens, cfg, out, device, progress=not quiet, force=force)
             rank, world = dist_env()
             typer.echo(f"rank {rank}/{world}: labelled {len(done)} scene(s), "
                        f"{len(scene_dirs)} in total, into {out}")

@@ -21,6 +21,7 @@ from pc2d.errors import DataError
 from pc2d.fusion import outputs
 from pc2d.fusion.config import FusionConfig
 from pc2d.fusion.pseudo_label import pseudo_label_scene
+from pc2d.scenes.scene import scene_folders
 
 
 def find_scenes(root: str | Path) -> list[Path]:
@@ -28,7 +29,7 @@ def find_scenes(root: str | Path) -> list[Path]:
     root = Path(root)
     if (root / "meta.json").exists():
         return [root]
-    scenes = sorted(p for p in root.iterdir() if (p / "meta.json").exists()) if root.is_dir() else []
+    scenes = scene_folders(root)
     if not scenes:
         raise DataError(root, "no prepared scenes here (expected folders with meta.json, see `pc2d prepare`)")
     return scenes
@@ -70,14 +71,66 @@ def process_group(device: str):
             dist.destroy_process_group()
 
 
+RECORD = "pseudo_label.json"
+
+
+def ensemble_digest(ensemble: Any) -> str:
+    """sha256 of every member's modality, weights and parameters: the ensemble's identity, whatever its files."""
+    import hashlib
+
+    h = hashlib.sha256(ensemble.taxonomy.encode())
+    for m in ensemble.members:
+        h.update(repr((m.modality, float(m.weight), getattr(m, "class_weights", None))).encode())
+        model = getattr(m, "model", None)
+        if model is None:  # a member with its own predictor (the oracle): its plain settings are its identity
+            h.update(repr(sorted((k, v) for k, v in vars(m).items() if isinstance(v, (bool, int, float, str))))
+                     .encode())
+            continue
+        for name, t in model.state_dict().items():
+            h.update(name.encode())
+            h.update(t.detach().cpu().contiguous().reshape(-1).view(torch.uint8).numpy().tobytes())
+    return h.hexdigest()
+
+
+def fingerprint(scene_dirs: list[Path], ensemble: Any, cfg: FusionConfig) -> dict[str, Any]:
+    """What makes a pseudo-label: the fusion settings, the ensemble and the folders of the prepared scenes."""
+    return {"config": to_dict(cfg), "ensemble_sha256": ensemble_digest(ensemble),
+            "scene_folders": sorted({str(Path(p).resolve().parent) for p in scene_dirs})}
+
+
+def claim_output(out: Path, fp: dict[str, Any], force: bool) -> None:
+    """Refuse pseudo-labels of other settings, ensemble or scenes in ``out`` (``force``: remove them)."""
+    from pc2d.io import write_json
+    from pc2d.rerun import check_fingerprint
+
+    previous = [out / n for n in ("scenes", "lidarseg", "pseudo_internal", "pseudo_confidence", RECORD)]
+    previous += [p for n in ("predictions", "pseudo_internal", "pseudo_confidence")
+                 for p in out.glob(f"sequences/*/{n}")]
+    check_fingerprint(out / RECORD, fp, force, previous, "pseudo-labels")
+    if dist_env()[0] == 0:
+        write_json(out / RECORD, {"fingerprint": fp, "version": __version__})
+
+
 def pseudo_label_scenes(scene_dirs: list[Path], ensemble: Any, cfg: FusionConfig, out: str | Path,
-                        device: str = "cpu", progress: bool = True) -> list[str]:
-    """Pseudo-label this rank's share of ``scene_dirs`` into ``out``; returns the names of scenes it labelled."""
+                        device: str = "cpu", progress: bool = True, force: bool = False) -> list[str]:
+    """Pseudo-label this rank's share of ``scene_dirs`` into ``out``; returns the names of scenes it labelled.
+
+    A folder of pseudo-labels made with other settings, ensemble or scenes is refused (``force``: replaced).
+    """
+    from pc2d.rerun import output_lock
+
+    out = Path(out)
+    with output_lock(out):
+        claim_output(out, fingerprint(scene_dirs, ensemble, cfg), force)
+        return _pseudo_label_scenes(scene_dirs, ensemble, cfg, out, device, progress)
+
+
+def _pseudo_label_scenes(scene_dirs: list[Path], ensemble: Any, cfg: FusionConfig, out: Path, device: str,
+                         progress: bool) -> list[str]:
     from tqdm import tqdm
 
     from pc2d.scenes.scene import Scene
 
-    out = Path(out)
     rank, world = dist_env()
     dev = rank_device(device)
     taxonomy = cfg.taxonomy or ensemble.taxonomy

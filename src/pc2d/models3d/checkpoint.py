@@ -28,9 +28,41 @@ def save_checkpoint(path: str | Path, state: dict[str, Any]) -> Path:
     return Path(path)
 
 
+REQUIRED = ("model", "config", "num_classes")
+
+
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
-    """The raw checkpoint dict; a clear DataError for a missing, truncated or foreign file."""
-    return load_torch(path, FORMAT, "3D checkpoint")
+    """The raw checkpoint dict; a clear DataError for a missing, truncated, foreign or incomplete file."""
+    state = load_torch(path, FORMAT, "3D checkpoint")
+    missing = [k for k in REQUIRED if k not in state]
+    if missing or not isinstance(state["config"], dict):
+        raise DataError(path, f"incomplete 3D checkpoint: no {', '.join(missing) or 'config dict'} "
+                              "(was it written by `pc2d train-3d`?)")
+    return state
+
+
+def check_resume(cfg: Train3DConfig) -> None:
+    """``--resume`` continues ``last.pt`` only with the model and data it was trained with (else the weights
+    would not fit, or the run would mix two trainings): name what changed."""
+    from pc2d.rerun import changes
+
+    last = Path(cfg.out) / "last.pt"
+    if not last.exists():
+        return
+    old = checkpoint_config(read_checkpoint(last))
+    diff = changes(_identity(old), _identity(cfg))
+    if diff:
+        raise DataError(last, f"was trained with other settings ({'; '.join(diff[:4])}); resume with those, "
+                              "or choose another --out")
+
+
+def _identity(cfg: Train3DConfig) -> dict[str, Any]:
+    """What a resumed run must share with the checkpoint: the network and what it learns from."""
+    from pc2d.config import to_dict
+
+    d = to_dict(cfg)
+    return {"model": d["model"], "init": d["init"],
+            "data": {k: d["data"][k] for k in ("dataset", "root", "labels", "taxonomy", "features", "voxel_size")}}
 
 
 def checkpoint_config(state: dict[str, Any]) -> Train3DConfig:

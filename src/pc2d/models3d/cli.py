@@ -55,14 +55,20 @@ def train_3d_cmd(
     cfg = load_config(Train3DConfig, preset, keys + list(overrides or []), group="models3d")
     if sequences:  # set after parsing: a dotlist would read "08" as the number 8
         cfg.data.sequences = _groups(sequences)
-    if self_train:
-        from pc2d.models3d.self_train import self_train as run_self_train
+    from pc2d.models3d.checkpoint import check_resume
+    from pc2d.rerun import output_lock
 
-        path = run_self_train(cfg, resume=resume)
-    else:
-        from pc2d.models3d.train import train_3d
+    with output_lock(cfg.out):
+        if resume:
+            check_resume(cfg)
+        if self_train:
+            from pc2d.models3d.self_train import self_train as run_self_train
 
-        path = train_3d(cfg, resume=resume)
+            path = run_self_train(cfg, resume=resume)
+        else:
+            from pc2d.models3d.train import train_3d
+
+            path = train_3d(cfg, resume=resume)
     typer.echo(f"checkpoint: {path}")
 
 
@@ -78,6 +84,8 @@ def predict_cmd(
     all_sweeps: bool = typer.Option(False, help="nuScenes: predict every sweep, not only the key frames."),
     device: str = typer.Option("auto", help="auto, cpu, cuda or cuda:N."),
     overwrite: bool = typer.Option(False, help="Re-predict scans whose prediction file already exists."),
+    force: bool = typer.Option(False, "--force", help="Replace the predictions --out holds from another "
+                                                      "checkpoint or dataset instead of refusing."),
     threads: Optional[int] = typer.Option(None, help="torch CPU threads (default: the checkpoint's `threads`; "
                                                      "0 = torch's setting)."),
 ) -> None:
@@ -88,5 +96,5 @@ def predict_cmd(
     data = DataConfig(dataset=dataset, root=str(root), split=split, sequences=_groups(sequences),
                       nuscenes_version=nuscenes_version, all_sweeps=all_sweeps)
     validate(Train3DConfig(data=data))
-    n = predict_dataset(checkpoint, data, out, device=device, overwrite=overwrite, threads=threads)
+    n = predict_dataset(checkpoint, data, out, device=device, overwrite=overwrite, threads=threads, force=force)
     typer.echo(f"predicted {n} scans into {out}")

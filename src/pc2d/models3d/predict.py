@@ -58,24 +58,30 @@ def scan_confidence(model: torch.nn.Module, points: np.ndarray, cfg: Any) -> tup
     return conf.cpu().numpy().astype(np.float32), idx.cpu().numpy().astype(np.int64) + 1
 
 
+RECORD = "predict.json"
+
+
 def predict_dataset(checkpoint: str | Path, data: DataConfig, out: str | Path, device: str = "auto",
-                    overwrite: bool = False, progress: bool = True, threads: int | None = None) -> int:
+                    overwrite: bool = False, progress: bool = True, threads: int | None = None,
+                    force: bool = False) -> int:
     """Write native predictions of every selected scan under ``out``; skips scans already written.
 
     ``data`` names the dataset/root/split to predict; voxel size, features, intensity normalisation and taxonomy
     come from the checkpoint's training config, and so does the CPU thread count unless ``threads`` is given.
+    A folder of predictions of another checkpoint or dataset is refused (``force``: they are removed first).
     Returns the number of scans predicted now.
     """
     from pc2d.models3d.checkpoint import load_checkpoint
     from pc2d.models3d.train import torch_threads
+    from pc2d.rerun import output_lock
 
     model, meta = load_checkpoint(checkpoint, "cpu")
-    with torch_threads(meta["cfg"].threads if threads is None else threads):
-        return _predict_dataset(checkpoint, model, meta, data, out, device, overwrite, progress)
+    with torch_threads(meta["cfg"].threads if threads is None else threads), output_lock(out):
+        return _predict_dataset(checkpoint, model, meta, data, out, device, overwrite, progress, force)
 
 
 def _predict_dataset(checkpoint: str | Path, model: torch.nn.Module, meta: dict[str, Any], data: DataConfig,
-                     out: str | Path, device: str, overwrite: bool, progress: bool) -> int:
+                     out: str | Path, device: str, overwrite: bool, progress: bool, force: bool) -> int:
     from pc2d.models3d.data import ScanSource
     from pc2d.models3d.train import resolve_device
 
@@ -87,13 +93,32 @@ def _predict_dataset(checkpoint: str | Path, model: torch.nn.Module, meta: dict[
                          "intensity": trained.intensity, "taxonomy": trained.taxonomy, "labels": "gt"})
     source = ScanSource(data, require_labels=False)
     split = data.split if data.split != "all" else "test"
+    claim_output(Path(out), checkpoint, data, source, force)
     todo = [i for i in range(len(source)) if overwrite or not source.output_path(i, out, split).exists()]
     for i in tqdm(todo, desc="predict", unit="scan", disable=not progress):
         points = source.points(i)  # a scan without points gets an empty prediction file, as it has no label
         ids = predict_scan(model, points, data) if len(points) else np.zeros(0, np.int64)
         source.write_labels(i, ids, out, split)
-    write_json(Path(out) / "predict.json", {"checkpoint": str(checkpoint), "dataset": data.dataset,
-                                            "root": data.root, "taxonomy": data.taxonomy,
-                                            "groups": sorted({r.group for r in source.refs}),
-                                            "num_scans": len(source)})
     return len(todo)
+
+
+def fingerprint(checkpoint: str | Path, data: DataConfig) -> dict[str, Any]:
+    """What makes a prediction file: the checkpoint's content and the dataset it reads (not the selection)."""
+    from pc2d.rerun import file_digest
+
+    return {"checkpoint_sha256": file_digest(checkpoint), "dataset": data.dataset,
+            "root": str(Path(data.root).resolve()), "taxonomy": data.taxonomy,
+            "nuscenes_version": data.nuscenes_version}
+
+
+def claim_output(out: Path, checkpoint: str | Path, data: DataConfig, source: Any, force: bool) -> None:
+    """Refuse predictions of another checkpoint or dataset in ``out`` (``force``: remove them); record ours,
+    with every sequence/scene the folder holds predictions of (this run's and earlier ones)."""
+    from pc2d.rerun import check_fingerprint, read_record
+
+    fp = fingerprint(checkpoint, data)
+    previous = [out / "lidarseg", *(p for p in out.glob("sequences/*/predictions"))]
+    check_fingerprint(out / RECORD, fp, force, [*previous, out / RECORD], "predictions")
+    groups = set((read_record(out / RECORD) or {}).get("groups", [])) | {r.group for r in source.refs}
+    write_json(out / RECORD, {"fingerprint": fp, "checkpoint": str(checkpoint), "dataset": data.dataset,
+                              "root": data.root, "taxonomy": data.taxonomy, "groups": sorted(groups)})

@@ -13,7 +13,8 @@ def register(app: typer.Typer) -> None:
     """Add this stage's commands to the main app."""
     app.command("prepare", help=(
         "Register native LiDAR scans into prepared scene folders (crop, registration, intensity "
-        "equalisation, labels, normals, optional camera colour). Resumable: complete scenes are skipped."
+        "equalisation, labels, normals, optional camera colour). Resumable: complete scenes are skipped; a folder "
+        "prepared with other settings is refused (or replaced with --force)."
     ))(prepare)
     scene_app = typer.Typer(help="Inspect and export prepared scene folders.", no_args_is_help=True)
     scene_app.command("info", help="Print a scene's meta.json summary and per-point counts.")(info)
@@ -33,6 +34,8 @@ def prepare(
     overrides: Optional[list[str]] = typer.Argument(
         None, help="key=value overrides of PrepareConfig, e.g. scans_per_scene=30 colourise=true."),
     quiet: bool = typer.Option(False, help="No progress bar."),
+    force: bool = typer.Option(False, "--force", help="Replace scenes that --out holds from other settings "
+                                                      "instead of refusing."),
 ) -> None:
     from pc2d.config import load_config
     from pc2d.scenes.config import PrepareConfig
@@ -42,7 +45,7 @@ def prepare(
     if sequences:
         base["sequences"] = [s for item in sequences for s in item.split(",") if s]
     cfg = load_config(PrepareConfig, [*(preset or []), base], overrides or [], group="scenes")
-    paths = prepare_dataset(cfg, progress=not quiet)
+    paths = prepare_dataset(cfg, progress=not quiet, force=force)
     typer.echo(f"{len(paths)} scene(s) in {out}")
 
 

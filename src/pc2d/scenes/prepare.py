@@ -317,15 +317,52 @@ def select_sequences(cfg: PrepareConfig, available: list[str] | None = None) -> 
     return chosen
 
 
-def prepare_dataset(cfg: PrepareConfig, progress: bool = True) -> list[Path]:
-    """Prepare every selected scene into ``cfg.out/<scene name>/``; finished scenes are skipped (resume)."""
-    from tqdm import tqdm
+RECORD = "prepare.json"
+
+
+def fingerprint(cfg: PrepareConfig) -> dict[str, Any]:
+    """What makes a scene: every setting and the dataset root, not which sequences are selected."""
+    fp = {k: v for k, v in to_dict(cfg).items() if k not in ("out", "split", "sequences")}
+    fp["root"] = str(Path(cfg.root).resolve())
+    return fp
+
+
+def check_output(cfg: PrepareConfig, force: bool) -> None:
+    """Refuse a folder of scenes prepared with other settings (``force``: remove them)."""
+    from pc2d.rerun import check_fingerprint
+
+    out = Path(cfg.out)
+    scenes = [p.parent for p in out.glob("*/meta.json")]
+    check_fingerprint(out / RECORD, fingerprint(cfg), force, [*scenes, out / RECORD], "prepared scenes")
+
+
+def write_record(cfg: PrepareConfig) -> None:
+    """Record the settings of the folder's scenes (before its first scene is written)."""
+    from pc2d.io import write_json
+
+    write_json(Path(cfg.out) / RECORD, {"fingerprint": fingerprint(cfg)})
+
+
+def prepare_dataset(cfg: PrepareConfig, progress: bool = True, force: bool = False) -> list[Path]:
+    """Prepare every selected scene into ``cfg.out/<scene name>/``; finished scenes are skipped (resume).
+
+    A folder prepared with other settings is refused (``force``: its scenes are removed first).
+    """
+    from pc2d.rerun import output_lock
 
     if not cfg.root or not cfg.out:
         raise ConfigError("prepare needs root and out")
+    with output_lock(cfg.out):
+        return _prepare(cfg, progress, force)
+
+
+def _prepare(cfg: PrepareConfig, progress: bool, force: bool) -> list[Path]:
+    from tqdm import tqdm
+
     if cfg.colourise and cfg.dataset == "synlidar":
         raise ConfigError("colourise: SynLiDAR has no camera images")
     jobs = nuscenes_jobs(cfg) if cfg.dataset == "nuscenes" else kitti_jobs(cfg)
+    check_output(cfg, force)
     out = Path(cfg.out)
     paths, empty = [], 0
     for job in tqdm(jobs, desc=f"prepare {cfg.dataset}", unit="scene", disable=not progress):
@@ -337,6 +374,8 @@ def prepare_dataset(cfg: PrepareConfig, progress: bool = True) -> list[Path]:
                 warn(e.path, f"scene {job.name} skipped: {e.problem}")
                 empty += 1
                 continue
+            if not (out / RECORD).exists():
+                write_record(cfg)
             write_scene(path, arrays, meta)
         paths.append(path)
     if empty:

@@ -25,6 +25,8 @@ def register(app: typer.Typer) -> None:
         lidar: str = typer.Option(None, help="LiDAR model from configs/sim/lidar/ (hdl64, hdl32, synlidar) instead "
                                   "of the format's own, e.g. to separate the sensor gap from the scene gap."),
         progress: bool = typer.Option(True, help="Show a progress bar per sequence."),
+        force: bool = typer.Option(False, "--force", help="Replace a dataset that --out holds from another "
+                                   "config (seed, sizes, sensor...) instead of refusing."),
         overrides: list[str] = typer.Argument(None, help="Config overrides key=value, e.g. style.road_width=[8,12] "
                                               "lidar.range_noise=0.05 camera.enabled=false."),
     ) -> None:
@@ -32,7 +34,8 @@ def register(app: typer.Typer) -> None:
 
         SemanticKITTI: sequences/XX/{velodyne,labels,image_2,image_2_labels,poses.txt,calib.txt,times.txt};
         nuScenes: v1.0-mini tables with lidarseg on key frames, CAM_FRONT, pc2d_camera_masks; SynLiDAR:
-        sequences/XX/{velodyne,labels,poses.txt,times.txt}. Sequences already written are skipped.
+        sequences/XX/{velodyne,labels,poses.txt,times.txt}. Sequences already written are skipped; a root
+        simulated with another config is refused (or replaced with --force).
         """
         from pc2d.sim.config import check, load_sim_config
         from pc2d.sim.simulate import sequence_names, simulate as run
@@ -42,6 +45,6 @@ def register(app: typer.Typer) -> None:
         if sequences is not None:
             cfg.sequences = sequence_names(cfg, sequences)
             check(cfg)
-        run(cfg, out, progress=progress)
+        run(cfg, out, progress=progress, force=force)
         typer.echo(f"wrote {cfg.format} dataset ({len(cfg.sequences)} x {cfg.num_scans} scans, "
                    f"sequences {', '.join(cfg.sequences)}) to {out}")

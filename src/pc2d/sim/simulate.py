@@ -19,8 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pc2d.config import to_dict
-from pc2d.io import atomic_path, write_json
+from pc2d.io import atomic_path
 from pc2d.sim.classes import raw_ids
 from pc2d.sim.config import SimConfig
 from pc2d.sim.sensors import CameraImage, Caster, LidarScan, beam_directions, lidar_scan, render_camera
@@ -142,12 +141,19 @@ def sequence_names(cfg: SimConfig, count: int) -> list[str]:
     return names[:count]
 
 
-def simulate(cfg: SimConfig, out: str | Path, progress: bool = True) -> Path:
-    """Write the dataset of ``cfg`` under ``out`` (skipping sequences already written); returns ``out``."""
+def simulate(cfg: SimConfig, out: str | Path, progress: bool = True, force: bool = False) -> Path:
+    """Write the dataset of ``cfg`` under ``out`` (skipping sequences already written); returns ``out``.
+
+    A root simulated with another config is refused (``force``: replaced), see ``pc2d.sim.rerun``.
+    """
+    from pc2d.rerun import output_lock
+    from pc2d.sim.rerun import claim_root
+
     out = Path(out)
     write = {"semantickitti": _write_kitti_like, "synlidar": _write_kitti_like, "nuscenes": _write_nuscenes}
-    write[cfg.format](cfg, out, progress)
-    write_json(out / "pc2d_simulation.json", {"generator": "pc2d.sim", "config": to_dict(cfg)})
+    with output_lock(out):
+        claim_root(cfg, out, force)
+        write[cfg.format](cfg, out, progress)
     return out
 
 
