@@ -44,7 +44,8 @@ _register_all()
 @app.callback()
 def _options(debug: bool = typer.Option(False, "--debug", envvar="PC2D_DEBUG",
                                         help="Show the full traceback of an error (for bug reports).")) -> None:
-    """Root options; ``--debug`` is kept in the environment so that ``main`` (and sub-processes) see it."""
+    """Root options; ``--debug`` is kept in the environment (for ``main`` and sub-processes, until ``main``
+    returns)."""
     if debug:
         os.environ["PC2D_DEBUG"] = "1"
 
@@ -90,10 +91,9 @@ def error_line(e: BaseException) -> tuple[str, int]:
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: every error ends as one line on stderr and exit status 2 (130 when interrupted);
     ``--debug`` or ``PC2D_DEBUG=1`` shows the traceback as well."""
+    debug = os.environ.get("PC2D_DEBUG")
     try:
         status = app(args=argv, standalone_mode=False)
-    except typer.Exit as e:
-        sys.exit(e.exit_code)
     except typer.Abort:
         typer.secho(INTERRUPTED, fg=typer.colors.RED, err=True)
         sys.exit(130)
@@ -106,7 +106,19 @@ def main(argv: list[str] | None = None) -> None:
         message, status = error_line(e)
         typer.secho(f"error: {message}" if status != 130 else message, fg=typer.colors.RED, err=True)
         sys.exit(status)
+    finally:
+        _restore_env("PC2D_DEBUG", debug)
+    if status == 130:  # typer turns Ctrl-C into this status
+        typer.secho(INTERRUPTED, fg=typer.colors.RED, err=True)
     sys.exit(status if isinstance(status, int) else 0)
+
+
+def _restore_env(name: str, value: str | None) -> None:
+    """Undo ``--debug``'s setting when ``main`` is called in-process (tests, notebooks)."""
+    if value is None:
+        os.environ.pop(name, None)
+    else:
+        os.environ[name] = value
 
 
 if __name__ == "__main__":
