@@ -167,20 +167,34 @@ def open_sequence(cfg: PrepareConfig, seq: str) -> Any:
     if num_poses != s.num_scans:
         raise DataError(s.dir / "poses.txt", f"has {num_poses} poses for {s.num_scans} scans")
     _ = s.lidar_poses  # parse (and check) poses and calib before any scene is built
+    check_file_sizes(s)
     return s
+
+
+def check_file_sizes(seq: Any) -> None:
+    """Every scan's ``.bin`` and ``.label`` sizes agree, checked from the sizes alone before any scene is
+    written (a content error, NaN or an unknown id, is found when its scene is built)."""
+    from pc2d.datasets.semantickitti import read_labels
+
+    labelled = (seq.dir / "labels").is_dir()
+    for i in range(seq.num_scans):
+        n = seq.num_points(i)
+        path = seq.label_path(i)
+        if labelled and not path.exists():
+            raise DataError(path, "missing (the sequence has labels for other scans)")
+        if labelled:
+            size = path.stat().st_size
+            if size != 4 * n:
+                read_labels(path, n)  # the precise message: not a multiple of 4, or the count
 
 
 def kitti_scene(cfg: PrepareConfig, seq: Any, span: SceneSpan) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """One SemanticKITTI/SynLiDAR scene: frames of ``span`` registered into its first frame."""
     frames = list(span.frames)
     poses = relative_poses(seq.lidar_poses[frames])
-    labelled = (seq.dir / "labels").is_dir()
 
-    def load(i: int) -> tuple[np.ndarray, np.ndarray | None]:
-        labels = seq.labels(frames[i])
-        if labels is None and labelled:
-            raise DataError(seq.label_path(frames[i]), "missing (the sequence has labels for other scans)")
-        return seq.points(frames[i]), labels
+    def load(i: int) -> tuple[np.ndarray, np.ndarray | None]:  # label files: checked by check_file_sizes
+        return seq.points(frames[i]), seq.labels(frames[i])
 
     arrays = assemble(load, poses, cfg, scene_pass=True, remission_scale=1.0,
                       paths=lambda i: str(seq.label_path(frames[i])))
