@@ -63,6 +63,8 @@ def _kitti_pairs(root: Path, pred: Path, sequences: list[str] | None,
         if not sequences:
             raise DataError(pred / "sequences", "no prediction sequences")
     seqs = [semantickitti.Sequence(root, s, lidar_frame_poses=lidar_frame_poses) for s in sequences]
+    for seq in seqs:
+        check_no_stray_predictions(seq, pred)
 
     def pairs() -> Iterator[Pair]:
         for seq in seqs:
@@ -78,6 +80,16 @@ def _kitti_pairs(root: Path, pred: Path, sequences: list[str] | None,
                 yield gt, seq.label_path(i), predicted, path
 
     return sequences, pairs()
+
+
+def check_no_stray_predictions(seq: semantickitti.Sequence, pred: Path) -> None:
+    """A prediction file of a scan the sequence does not have means the trees do not match: say so."""
+    folder = semantickitti.prediction_path(pred, seq.seq, "x").parent
+    frames = set(seq.frames)
+    stray = sorted(p for p in folder.glob("*.label") if p.stem not in frames) if folder.is_dir() else []
+    if stray:
+        raise DataError(stray[0], f"a prediction for a scan that {seq.dir} does not have "
+                                  f"({len(stray)} such file(s)); is --root the dataset these predictions are of?")
 
 
 def _nuscenes_pairs(root: Path, pred: Path, scenes: list[str] | None,
