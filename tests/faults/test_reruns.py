@@ -308,3 +308,16 @@ def test_simulate_killed_then_resumed_is_byte_identical(sk_tiny: Path, tmp_path:
     run = run_pc2d(*simulate_args(out))
     assert run.code == 0, run.output
     assert snapshot(out) == snapshot(sk_tiny)
+
+
+# ---------------------------------------------------------------- generate
+
+
+def test_generate_again_with_another_seed(sk_scenes: Path, tmp_path: Path) -> None:
+    out = tmp_path / "pc2d"
+    args = ["generate", "--scenes", sk_scenes, "--out", out, "--preset", "tiny", "--split", "train", "--quiet",
+            "views.counts.car=1", "views.counts.conic=0", "views.counts.top=0", "views.counts.bottom=0"]
+    assert run_pc2d(*args).code == 0
+    before = snapshot(out)
+    assert_refused(run_pc2d(*args, "--seed", "1"), "info.json", "seed: 0 -> 1", "--out")
+    assert snapshot(out) == before

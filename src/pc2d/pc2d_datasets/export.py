@@ -40,13 +40,20 @@ from pc2d.pc2d_datasets.dataset import PC2DDataset, from_uint8, to_uint8
 def generate(scene_dirs: Sequence[Path], out: Path, modality: str, taxonomy: str, cfg: PC2DConfig, split: str,
              seed: int = 0, progress: bool = True) -> Path:
     """Export split ``split`` of the PC2D dataset of ``scene_dirs`` under ``out``; returns the manifest path."""
-    from tqdm import tqdm
+    from pc2d.rerun import output_lock
 
     ds = PC2DDataset(scene_dirs, modality, taxonomy, cfg, split, seed)
-    _check_info(out, _info(ds, cfg, seed))
-    root = Path(out) / split
+    with output_lock(out):
+        _check_info(out, _info(ds, cfg, seed))
+        return _export(ds, Path(out) / split, split, progress)
+
+
+def _export(ds: PC2DDataset, root: Path, split: str, progress: bool) -> Path:
+    """Render the views of ``ds`` not yet under ``root``, then write the split's manifest."""
+    from tqdm import tqdm
+
     entries = []
-    for i in tqdm(range(len(ds)), desc=f"generate {split} {modality}", unit="view", disable=not progress):
+    for i in tqdm(range(len(ds)), desc=f"generate {split} {ds.modality}", unit="view", disable=not progress):
         spec = ds.view(i)
         entry = _entry(ds, i, spec)
         image_path, label_path = root / entry["image"], root / entry["label"]
@@ -78,10 +85,14 @@ def _info(ds: PC2DDataset, cfg: PC2DConfig, seed: int) -> dict[str, Any]:
 def _check_info(out: Path, info: dict[str, Any]) -> None:
     """Write ``info.json``, or check that an existing one has the same settings (safe resume)."""
     path = Path(out) / "info.json"
-    if path.exists():
-        old = json.loads(path.read_text())
-        if json.loads(json.dumps(info)) != old:
-            raise ConfigError(f"{path}: this folder was generated with other settings; use a new --out")
+    from pc2d.rerun import changes, json_like, read_record
+
+    old = read_record(path)
+    if old is not None:
+        diff = changes(old, json_like(info))
+        if diff:
+            raise ConfigError(f"{path}: this folder was generated with other settings ({'; '.join(diff[:4])}); "
+                              "use a new --out")
         return
     write_json(path, info)
 
