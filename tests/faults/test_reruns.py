@@ -321,3 +321,11 @@ def test_generate_again_with_another_seed(sk_scenes: Path, tmp_path: Path) -> No
     before = snapshot(out)
     assert_refused(run_pc2d(*args, "--seed", "1"), "info.json", "seed: 0 -> 1", "--out")
     assert snapshot(out) == before
+
+
+def test_evaluate_nuscenes_prediction_of_an_unknown_token(ns_tiny: Path, tmp_path: Path) -> None:
+    pred = tmp_path / "pred" / "lidarseg" / "test"
+    pred.mkdir(parents=True)
+    np.zeros(3, np.uint8).tofile(pred / f"{'0' * 32}_lidarseg.bin")
+    assert_refused(run_pc2d("evaluate", "--dataset", "nuscenes", "--root", ns_tiny, "--pred", tmp_path / "pred"),
+                   f"{'0' * 32}_lidarseg.bin", "does not have")

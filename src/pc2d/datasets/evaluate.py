@@ -102,6 +102,11 @@ def _nuscenes_pairs(root: Path, pred: Path, scenes: list[str] | None,
         if tok in found:
             raise DataError(p, f"a second prediction for {tok} (also in {found[tok].parent.name}/)")
         found[tok] = p
+    known = {sd["token"] for sd in reader.nusc.sample_data}
+    stray = sorted(p for tok, p in found.items() if tok not in known)
+    if stray:
+        raise DataError(stray[0], f"a prediction for a sample_data token that {root} does not have "
+                                  f"({len(stray)} such file(s)); is --root the dataset these predictions are of?")
     if scenes is None:
         scenes = [s for s in reader.scene_names() if any(w.token in found for w in reader.key_frames(s))]
         if not scenes:
