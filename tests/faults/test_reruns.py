@@ -329,3 +329,31 @@ def test_evaluate_nuscenes_prediction_of_an_unknown_token(ns_tiny: Path, tmp_pat
     np.zeros(3, np.uint8).tofile(pred / f"{'0' * 32}_lidarseg.bin")
     assert_refused(run_pc2d("evaluate", "--dataset", "nuscenes", "--root", ns_tiny, "--pred", tmp_path / "pred"),
                    f"{'0' * 32}_lidarseg.bin", "does not have")
+
+
+def test_prepare_interrupted_with_ctrl_c_then_resumed(sk_tiny: Path, tmp_path: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out, clean = tmp_path / "out", tmp_path / "clean"
+    args = [str(a) for a in prepare_args(sk_tiny, out, "scans_per_scene=1")]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    proc = subprocess.Popen([sys.executable, "-m", "pc2d.cli", *args], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 60
+    while not (out / "00_000000_000000" / "meta.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    output, _ = proc.communicate()
+    assert proc.returncode == 130 and "interrupted; run the same command again to resume" in output, output
+    assert "Traceback" not in output
+    assert len([p for p in out.iterdir() if p.name.startswith("00_")]) < 12, "finished before the interrupt"
+    assert run_pc2d(*prepare_args(sk_tiny, out, "scans_per_scene=1")).code == 0
+    assert run_pc2d(*prepare_args(sk_tiny, clean, "scans_per_scene=1")).code == 0
+
+    def arrays(folder: Path) -> dict[str, str]:
+        return {k: v for k, v in snapshot(folder).items() if k.endswith(".npy")}
+
+    assert arrays(out) == arrays(clean) and len(arrays(out)) == 12 * 9
