@@ -357,3 +357,10 @@ def test_prepare_interrupted_with_ctrl_c_then_resumed(sk_tiny: Path, tmp_path: P
         return {k: v for k, v in snapshot(folder).items() if k.endswith(".npy")}
 
     assert arrays(out) == arrays(clean) and len(arrays(out)) == 12 * 9
+
+
+def test_simulate_never_writes_into_a_dataset_it_did_not_write(sk_root: Path) -> None:
+    (sk_root / "pc2d_simulation.json").unlink()  # as a real SemanticKITTI root
+    before = snapshot(sk_root)
+    assert_refused(run_pc2d(*simulate_args(sk_root, "--force")), sk_root / "sequences", "not written by")
+    assert snapshot(sk_root) == before

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from pc2d.config import to_dict
+from pc2d.errors import DataError
 from pc2d.io import write_json
 from pc2d.rerun import check_fingerprint, read_record
 from pc2d.sim.config import SimConfig
@@ -30,7 +31,14 @@ def fingerprint(cfg: SimConfig) -> dict[str, Any]:
 
 
 def claim_root(cfg: SimConfig, out: Path, force: bool) -> None:
-    """Refuse a root simulated with another config (``force``: remove that simulation); record this one."""
+    """Refuse a root simulated with another config (``force``: remove that simulation); record this one.
+
+    A folder that holds a dataset but no record (a real dataset, say) is never written into, even with force.
+    """
+    foreign = [out / name for name in OUTPUTS[cfg.format] if name != RECORD and (out / name).exists()]
+    if foreign and not (out / RECORD).exists():
+        raise DataError(foreign[0], "exists, but this folder was not written by `pc2d simulate` (no "
+                                    f"{RECORD}); choose another --out")
     check_fingerprint(out / RECORD, fingerprint(cfg), force, [out / name for name in OUTPUTS[cfg.format]],
                       "a simulated dataset")
     config = to_dict(cfg)
