@@ -76,18 +76,35 @@ class Scene:
         meta_path = root / "meta.json"
         if not meta_path.exists():
             raise DataError(root, "not a prepared scene (meta.json missing)")
-        meta = json.loads(meta_path.read_text())
-        for name in REQUIRED:
-            if not (root / f"{name}.npy").exists():
-                raise DataError(root / f"{name}.npy", "missing from the scene folder")
-        return cls(root=root, meta=meta)
+        try:
+            meta = json.loads(meta_path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise DataError(meta_path, f"not readable JSON ({e}); prepare the scene again") from None
+        scene = cls(root=root, meta=meta)
+        scene.check_lengths()
+        return scene
+
+    def check_lengths(self) -> None:
+        """Every array is readable and has a row per point (per scan for scan_sizes and poses): a truncated or
+        foreign file is named here, not deep inside a later stage. Reads the ``.npy`` headers only."""
+        n = self.meta.get("num_points")
+        for name in [*REQUIRED, *(o for o in OPTIONAL if self.has(o))]:
+            rows = len(self.array(name))
+            expected = len(self.array("poses")) if name == "scan_sizes" else n
+            if name != "poses" and expected is not None and rows != expected:
+                raise DataError(self.root / f"{name}.npy", f"has {rows} rows, the scene has {expected}; "
+                                                           "prepare the scene again")
 
     def array(self, name: str) -> np.ndarray:
         """Memory-map one array of the scene."""
         path = self.root / f"{name}.npy"
         if not path.exists():
             raise DataError(path, "missing from the scene folder")
-        return np.load(path, mmap_mode="r")
+        try:
+            return np.load(path, mmap_mode="r")
+        except (ValueError, EOFError) as e:
+            raise DataError(path, f"not a readable .npy array (truncated or corrupt?): {e}; prepare the scene "
+                                  "again") from None
 
     def has(self, name: str) -> bool:
         """Whether the optional array ``name`` exists."""
