@@ -79,8 +79,7 @@ def remove_stale_temporaries(folder: str | Path) -> int:
         for name in [*dirs, *files]:
             m = TEMP_NAME.fullmatch(name)
             if m and not _alive(int(m.group(1))):
-                path = Path(parent) / name
-                shutil.rmtree(path, ignore_errors=True) if path.is_dir() and not path.is_symlink() else path.unlink()
+                remove(Path(parent) / name)
                 removed += 1
         dirs[:] = [d for d in dirs if not TEMP_NAME.fullmatch(d)]
     return removed
@@ -152,10 +151,15 @@ def check_fingerprint(record_path: str | Path, fingerprint: dict[str, Any], forc
         raise DataError(folder, f"holds {what} made with other settings or inputs ({shown}); rerun with --force "
                                 "to replace them, or choose another --out")
     for path in outputs:
-        if path.is_dir() and not path.is_symlink():
-            shutil.rmtree(path)
-        elif path.exists() or path.is_symlink():
-            path.unlink()
+        remove(path)
+
+
+def remove(path: Path) -> None:
+    """Remove a file, link or folder tree if it exists."""
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path)
+    elif path.exists() or path.is_symlink():
+        path.unlink()
 
 
 def json_like(value: Any) -> Any:
