@@ -6,11 +6,13 @@ import errno
 import os
 import subprocess
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import pytest
-from faultkit import assert_refused, prepare_args, run_pc2d, snapshot
+from faultkit import assert_refused, predict_args, prepare_args, run_pc2d, snapshot
 
 INTERRUPTED = "interrupted; run the same command again to resume"
 
@@ -103,21 +105,44 @@ def test_usage_error_is_click_s_message(tmp_path: Path) -> None:
     assert run.code == 2 and "No such option" in run.output and "Traceback" not in run.output
 
 
-def test_second_writer_fails_at_once(sk_tiny: Path, tmp_path: Path) -> None:
-    out = tmp_path / "out"
-    out.mkdir()
-    holder = subprocess.Popen(  # another process holding the folder's lock, as a running pc2d does
+@contextmanager
+def lock_held_elsewhere(folder: Path) -> Iterator[None]:
+    """Another process holding ``folder``'s lock, as a running pc2d does."""
+    folder.mkdir(parents=True, exist_ok=True)
+    holder = subprocess.Popen(
         [sys.executable, "-c", "import fcntl, os, sys, time; fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT);"
-         "fcntl.flock(fd, fcntl.LOCK_EX); print('locked', flush=True); time.sleep(60)", str(out / ".pc2d.lock")],
+         "fcntl.flock(fd, fcntl.LOCK_EX); print('locked', flush=True); time.sleep(60)", str(folder / ".pc2d.lock")],
         stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout.readline().strip() == "locked"
-        before = snapshot(out)
-        assert_refused(run_pc2d(*prepare_args(sk_tiny, out)), out, "another pc2d process")
-        assert snapshot(out) == before
+        yield
     finally:
         holder.kill()
         holder.wait()
+
+
+def second_writer_args(command: str, root: Path, out: Path, checkpoint: Path, scenes: Path) -> list[object]:
+    """The arguments of ``command`` writing into ``out``."""
+    if command == "prepare":
+        return prepare_args(root, out)
+    if command == "simulate":
+        return ["simulate", "--preset", "tiny", "--out", out, "--no-progress"]
+    if command == "predict":
+        return predict_args(root, checkpoint, out)
+    if command == "generate":
+        return ["generate", "--scenes", scenes, "--out", out, "--preset", "tiny", "--quiet"]
+    return ["train-3d", "--dataset", "semantickitti", "--root", root, "--out", out, "--preset", "tiny"]
+
+
+@pytest.mark.parametrize("command", ["prepare", "simulate", "predict", "generate", "train-3d"])
+def test_second_writer_fails_at_once(sk_tiny: Path, tmp_path: Path, checkpoints: tuple[Path, Path],
+                                     sk_scenes: Path, command: str) -> None:
+    out = tmp_path / "out"
+    with lock_held_elsewhere(out):
+        before = snapshot(out)
+        run = run_pc2d(*second_writer_args(command, sk_tiny, out, checkpoints[0], sk_scenes))
+        assert_refused(run, out, "another pc2d process")
+        assert snapshot(out) == before
 
 
 def test_lock_of_a_killed_process_is_no_obstacle(sk_tiny: Path, tmp_path: Path) -> None:
