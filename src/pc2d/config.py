@@ -107,3 +107,13 @@ def check_ranges(cfg: Any, prefix: str = "") -> None:
 def to_dict(cfg: Any) -> dict[str, Any]:
     """A dataclass config as a plain dict (for meta.json, manifests and checkpoints)."""
     return dataclasses.asdict(cfg)
+
+
+def check_section(schema: type, values: Mapping[str, Any], key: str) -> None:
+    """A plain-dict section (overrides of another stage's config, e.g. ``fusion.placement``) is checked by that
+    config: unknown keys and out-of-range values are refused, by their dotted key, before any work starts."""
+    fields = {f.name for f in dataclasses.fields(schema)}
+    unknown = sorted(set(values) - fields)
+    if unknown:
+        raise ConfigError(f"{key}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(fields))}")
+    check_ranges(schema(**values), f"{key}.")

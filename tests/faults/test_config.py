@@ -52,3 +52,13 @@ def test_yaml_that_is_not_a_mapping(sk_tiny: Path, tmp_path: Path) -> None:
 
 def test_unknown_preset_lists_the_known_ones(sk_tiny: Path, tmp_path: Path) -> None:
     assert_refused(run_pc2d(*prepare_args(sk_tiny, tmp_path / "out", "--preset", "tinny")), "tinny", "tiny")
+
+
+@pytest.mark.parametrize("override, key", [("placement.width=0", "fusion.placement.width"),
+                                           ("placement.bogus=1", "bogus"), ("smooth_k=-1", "fusion.smooth_k"),
+                                           ("mesh_voxel=0", "fusion.mesh_voxel")])
+def test_pseudo_label_values(sk_scenes: Path, tmp_path: Path, override: str, key: str) -> None:
+    out = tmp_path / "pseudo"
+    assert_refused(run_pc2d("pseudo-label", "--scenes", sk_scenes, "--ensemble", tmp_path / "e.yaml", "--out", out,
+                            "--preset", "tiny", "--quiet", override), key)
+    assert not out.exists()

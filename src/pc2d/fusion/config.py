@@ -73,3 +73,20 @@ class FusionConfig:
         bad = {k: v for k, v in self.counts.items() if int(v) < 0}
         if bad:
             raise ConfigError(f"fusion.counts must be >= 0, got {bad}")
+        self._check_ranges()
+
+    def _check_ranges(self) -> None:
+        """Sizes and neighbour counts that would reach Open3D/torch as a crash or an empty result, and the
+        placement/render overrides, checked by their own configs."""
+        from pc2d.config import check_section
+        from pc2d.render.config import RenderConfig
+        from pc2d.views.placement import PlacementConfig
+
+        for key, positive in (("cull_cell", False), ("delta", False), ("mesh_voxel", True), ("mesh_splat", True),
+                              ("fill_unseen_k", False), ("smooth_k", False), ("smooth_radius", True),
+                              ("smooth_self", False)):
+            value = getattr(self, key)
+            if value < 0 or (positive and value == 0):
+                raise ConfigError(f"fusion.{key}={value} must be {'> 0' if positive else '>= 0'}")
+        check_section(PlacementConfig, self.placement, "fusion.placement")
+        check_section(RenderConfig, self.render, "fusion.render")
