@@ -30,7 +30,8 @@ def test_generate_view_size(sk_scenes: Path, tmp_path: Path, override: str, key:
 
 
 @pytest.mark.parametrize("override, key", [("lr=-1", "lr"), ("iterations=-3", "iterations"),
-                                           ("batch_size=0", "batch_size")])
+                                           ("batch_size=0", "batch_size"),
+                                           ("checkpoint_every=0", "checkpoint_every")])
 def test_train_3d_values(sk_tiny: Path, tmp_path: Path, override: str, key: str) -> None:
     out = tmp_path / "run"
     assert_refused(run_pc2d("train-3d", "--dataset", "semantickitti", "--root", sk_tiny, "--out", out,

@@ -115,6 +115,9 @@ def validate(cfg: Train3DConfig) -> Train3DConfig:
         (cfg.batch_size > 0, f"batch_size must be > 0, got {cfg.batch_size}"),
         (cfg.self_train.mode in ("threshold", "top_p"), f"self_train.mode {cfg.self_train.mode!r}"),
         (len(cfg.augment.scale) == 2, "augment.scale must be [min, max]"),
+        (cfg.log_every >= 1 and cfg.checkpoint_every >= 1, "log_every and checkpoint_every must be >= 1"),
+        (min(cfg.num_workers, cfg.threads, cfg.data.max_points, cfg.stop_at) >= 0,
+         "num_workers, threads, data.max_points and stop_at must be >= 0"),
     ]
     for ok, problem in checks:
         if not ok:
