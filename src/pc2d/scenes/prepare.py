@@ -91,8 +91,8 @@ def assemble(load: ScanLoader, poses: np.ndarray, cfg: PrepareConfig, scene_pass
         intensity = [np.clip(r, 0, 1) for r in cols["rem"]]
     counts = [len(k) for k in cols["point_index"]]
     if not sum(counts):
-        raise EmptySceneError(None, f"no point of the scene's {len(poses)} scan(s) is left after the crop "
-                                        f"({int(sizes.sum())} before it; radius_close={radius}, box_far={box})")
+        raise EmptySceneError(None, f"no point of its {len(poses)} scan(s) is left after the crop "
+                                    f"({int(sizes.sum())} before it; radius_close={radius}, box_far={box})")
     return {
         "points": np.concatenate(cols["points"]),
         "intensity": np.concatenate(intensity),
@@ -178,14 +178,13 @@ def check_file_sizes(seq: Any) -> None:
 
     labelled = (seq.dir / "labels").is_dir()
     for i in range(seq.num_scans):
-        n = seq.num_points(i)
-        path = seq.label_path(i)
-        if labelled and not path.exists():
+        n, path = seq.num_points(i), seq.label_path(i)
+        if not labelled:
+            continue
+        if not path.exists():
             raise DataError(path, "missing (the sequence has labels for other scans)")
-        if labelled:
-            size = path.stat().st_size
-            if size != 4 * n:
-                read_labels(path, n)  # the precise message: not a multiple of 4, or the count
+        if path.stat().st_size != 4 * n:
+            read_labels(path, n)  # raises the precise message: not a multiple of 4, or the count
 
 
 def kitti_scene(cfg: PrepareConfig, seq: Any, span: SceneSpan) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
