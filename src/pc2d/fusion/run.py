@@ -99,16 +99,24 @@ def fingerprint(scene_dirs: list[Path], ensemble: Any, cfg: FusionConfig) -> dic
 
 
 def claim_output(out: Path, fp: dict[str, Any], force: bool) -> None:
-    """Refuse pseudo-labels of other settings, ensemble or scenes in ``out`` (``force``: remove them)."""
+    """Refuse pseudo-labels of other settings, ensemble or scenes in ``out`` (``force``: remove them).
+
+    Under torchrun rank 0 alone checks, removes and records, and the other ranks wait for it (a refusal ends
+    rank 0, and torchrun then stops the others).
+    """
+    import torch.distributed as dist
+
     from pc2d.io import write_json
     from pc2d.rerun import check_fingerprint
 
-    previous = [out / n for n in ("scenes", "lidarseg", "pseudo_internal", "pseudo_confidence", RECORD)]
-    previous += [p for n in ("predictions", "pseudo_internal", "pseudo_confidence")
-                 for p in out.glob(f"sequences/*/{n}")]
-    check_fingerprint(out / RECORD, fp, force, previous, "pseudo-labels")
     if dist_env()[0] == 0:
+        previous = [out / n for n in ("scenes", "lidarseg", "pseudo_internal", "pseudo_confidence", RECORD)]
+        previous += [p for n in ("predictions", "pseudo_internal", "pseudo_confidence")
+                     for p in out.glob(f"sequences/*/{n}")]
+        check_fingerprint(out / RECORD, fp, force, previous, "pseudo-labels")
         write_json(out / RECORD, {"fingerprint": fp, "version": __version__})
+    if dist.is_available() and dist.is_initialized():
+        dist.barrier()
 
 
 def pseudo_label_scenes(scene_dirs: list[Path], ensemble: Any, cfg: FusionConfig, out: str | Path,
