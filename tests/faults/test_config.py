@@ -63,3 +63,11 @@ def test_pseudo_label_values(sk_scenes: Path, tmp_path: Path, override: str, key
     assert_refused(run_pc2d("pseudo-label", "--scenes", sk_scenes, "--ensemble", tmp_path / "e.yaml", "--out", out,
                             "--preset", "tiny", "--quiet", override), key)
     assert not out.exists()
+
+
+@pytest.mark.parametrize("override, key", [("optim.lr=-1", "optim.lr"), ("iterations=-1", "iterations")])
+def test_train_2d_values(sk_scenes: Path, tmp_path: Path, override: str, key: str) -> None:
+    out = tmp_path / "models2d"
+    assert_refused(run_pc2d("train-2d", "--out", out, "--scenes", sk_scenes, "--modality", "intensity",
+                            "--preset", "tiny", override), key)
+    assert not out.exists()
