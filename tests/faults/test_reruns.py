@@ -364,3 +364,48 @@ def test_simulate_never_writes_into_a_dataset_it_did_not_write(sk_root: Path) ->
     before = snapshot(sk_root)
     assert_refused(run_pc2d(*simulate_args(sk_root, "--force")), sk_root / "sequences", "not written by")
     assert snapshot(sk_root) == before
+
+
+def interrupt_on_call(monkeypatch: pytest.MonkeyPatch, module: object, name: str, call: int) -> None:
+    """``module.name`` raises KeyboardInterrupt (Ctrl-C) on its ``call``-th call, and works before."""
+    real, calls = getattr(module, name), []
+
+    def wrapped(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == call:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(module, name, wrapped)
+
+
+def test_predict_interrupted_then_resumed_is_byte_identical(sk_tiny: Path, checkpoints: tuple[Path, Path],
+                                                            predicted: Path, tmp_path: Path,
+                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    import pc2d.models3d.predict
+
+    out = tmp_path / "again"
+    with monkeypatch.context() as m:
+        interrupt_on_call(m, pc2d.models3d.predict, "predict_scan", 5)
+        assert_refused(run_pc2d(*predict_args(sk_tiny, checkpoints[0], out)), "interrupted", code=130)
+    assert len(list(out.glob("sequences/00/predictions/*.label"))) == 4
+    run = run_pc2d(*predict_args(sk_tiny, checkpoints[0], out))
+    assert run.code == 0 and "predicted 8 scans" in run.output, run.output
+    assert snapshot(out) == snapshot(predicted)
+
+
+def test_pseudo_label_interrupted_then_resumed_is_byte_identical(sk_scenes: Path, pseudo: Path, tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    from pc2d.fusion import outputs
+
+    out = tmp_path / "again"
+    with monkeypatch.context() as m:
+        interrupt_on_call(m, outputs, "write_meta", 2)
+        assert_refused(run_pc2d(*pseudo_args(sk_scenes, out, "0.0")), "interrupted", code=130)
+    run = run_pc2d(*pseudo_args(sk_scenes, out, "0.0"))
+    assert run.code == 0 and "labelled 2 scene(s)" in run.output, run.output
+
+    def files(folder: Path) -> dict[str, str]:  # timings.json holds seconds
+        return {k: v for k, v in snapshot(folder).items() if not k.endswith("timings.json")}
+
+    assert files(out) == files(pseudo)
