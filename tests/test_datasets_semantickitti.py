@@ -47,7 +47,9 @@ def test_points_and_labels_round_trip(tmp_path: Path) -> None:
 def test_poses_calib_times_round_trip(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
     poses = np.tile(np.eye(4), (3, 1, 1))
-    poses[:, :3, :] = rng.normal(size=(3, 3, 4))
+    rotations = np.linalg.qr(rng.normal(size=(3, 3, 3)))[0]  # poses are rigid: the reader checks it
+    poses[:, :3, :3] = rotations * np.sign(np.linalg.det(rotations))[:, None, None]
+    poses[:, :3, 3] = rng.normal(size=(3, 3))
     sk.write_poses(tmp_path / "poses.txt", poses)
     np.testing.assert_allclose(sk.read_poses(tmp_path / "poses.txt"), poses, rtol=1e-12)
     calib = {"P2": rng.normal(size=(3, 4)), "Tr": TR}

@@ -206,3 +206,15 @@ def test_nuscenes_nan_calibration(ns_root: Path, tmp_path: Path, column: int) ->
     rows[0]["translation"], rows[0]["rotation"] = values[:3], values[3:]
     table.write_text(json.dumps(rows))
     refused_prepare(ns_root, tmp_path, "calibrated_sensor.json", dataset="nuscenes")
+
+
+def test_pose_that_is_not_rigid(sk_root: Path, tmp_path: Path) -> None:
+    replace_line(sk_root / SEQ / "poses.txt", 6, " ".join(["0"] * 12))
+    refused_prepare(sk_root, tmp_path, "poses.txt", "line 6", "not a rotation")
+
+
+def test_calib_tr_that_is_not_rigid(sk_root: Path, tmp_path: Path) -> None:
+    calib = sk_root / SEQ / "calib.txt"
+    n = next(i for i, line in enumerate(calib.read_text().splitlines(), 1) if line.startswith("Tr:"))
+    replace_line(calib, n, "Tr: " + " ".join(["2"] * 12))
+    refused_prepare(sk_root, tmp_path, "calib.txt", "Tr")

@@ -120,8 +120,17 @@ def _matrix_rows(path: Path, what: str) -> np.ndarray:
             raise DataError(path, f"line {n}: {len(values)} values, a {what} row needs 12 (3x4)")
         if not np.isfinite(values).all():
             raise DataError(path, f"line {n}: NaN/inf in a {what} row")
+        if not is_rigid(np.reshape(values, (3, 4))):
+            raise DataError(path, f"line {n}: the {what}'s 3x3 part is not a rotation")
         rows.append(values)
     return _to_homogeneous(np.array(rows, dtype=np.float64).reshape(-1, 12))
+
+
+def is_rigid(m: np.ndarray, tol: float = 1e-2) -> bool:
+    """Whether the 3x3 part of a 3x4 transform is a rotation (an all-zero or scaled row would make every pose
+    after it singular or distorted)."""
+    r = np.asarray(m, dtype=np.float64)[:3, :3]
+    return bool(np.abs(r.T @ r - np.eye(3)).max() < tol and np.linalg.det(r) > 0)
 
 
 def _to_homogeneous(rows: np.ndarray) -> np.ndarray:
@@ -172,6 +181,8 @@ def read_calib(path: str | Path) -> dict[str, np.ndarray]:
         calib[key.strip()] = _to_homogeneous(values[None])[0]
     if "Tr" not in calib:
         raise DataError(path, "no 'Tr' row (the LiDAR -> camera transform)")
+    if not is_rigid(calib["Tr"]):
+        raise DataError(path, "the Tr row's 3x3 part is not a rotation (Tr is the rigid LiDAR -> camera transform)")
     return calib
 
 
