@@ -218,3 +218,9 @@ def test_calib_tr_that_is_not_rigid(sk_root: Path, tmp_path: Path) -> None:
     n = next(i for i, line in enumerate(calib.read_text().splitlines(), 1) if line.startswith("Tr:"))
     replace_line(calib, n, "Tr: " + " ".join(["2"] * 12))
     refused_prepare(sk_root, tmp_path, "calib.txt", "Tr")
+
+
+def test_prepare_a_sequence_the_dataset_lacks(sk_tiny: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    assert_refused(run_pc2d(*prepare_args(sk_tiny, out, "--sequences", "07")), "sequences/07", "has: 00")
+    assert not out.exists()

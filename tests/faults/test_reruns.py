@@ -409,3 +409,9 @@ def test_pseudo_label_interrupted_then_resumed_is_byte_identical(sk_scenes: Path
         return {k: v for k, v in snapshot(folder).items() if not k.endswith("timings.json")}
 
     assert files(out) == files(pseudo)
+
+
+def test_predict_a_sequence_the_dataset_lacks(sk_tiny: Path, checkpoints: tuple[Path, Path], tmp_path: Path) -> None:
+    out = tmp_path / "pred"
+    assert_refused(run_pc2d(*predict_args(sk_tiny, checkpoints[0], out, "--sequences", "07")), "07")
+    assert not out.exists()
