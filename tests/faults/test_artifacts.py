@@ -77,3 +77,11 @@ def test_train_3d_from_a_missing_pseudo_label_tree(sk_tiny: Path, tmp_path: Path
 @pytest.mark.xfail(strict=True, reason="pc2d.models3d.train opens its TensorBoard writer before the data")
 def test_train_3d_refused_leaves_no_output(sk_tiny: Path, tmp_path: Path) -> None:
     assert snapshot(train_without_pseudo_labels(sk_tiny, tmp_path)) == {}
+
+
+def test_export_las_with_a_labels_file_that_is_not_npy(sk_scenes: Path, tmp_path: Path) -> None:
+    labels = tmp_path / "labels.npy"
+    labels.write_text("not an array")
+    out = tmp_path / "scene.las"
+    assert_refused(run_pc2d("scene", "export-las", sk_scenes / SCENE, out, "--labels", labels), "labels.npy")
+    assert not out.exists()

@@ -81,6 +81,9 @@ def export_las(
     if labels is not None:
         if not labels.exists():
             raise DataError(labels, "not found")
-        lab = np.load(labels)
+        try:
+            lab = np.load(labels)
+        except (ValueError, EOFError) as e:
+            raise DataError(labels, f"not a readable .npy array: {e}") from None
     write(s, out, lab)
     typer.echo(f"wrote {out} ({s.num_points} points)")
