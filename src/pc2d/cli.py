@@ -84,6 +84,9 @@ def error_line(e: BaseException) -> tuple[str, int]:
         return os_error_line(e), 2
     if isinstance(e, yaml.YAMLError):
         return f"YAML syntax error: {' '.join(str(e).split())}; fix the file", 2
+    if isinstance(e, MemoryError) or type(e).__name__ == "OutOfMemoryError":  # torch's CUDA OOM
+        return ("out of memory: lower batch_size (or the number of points, views, threads), then run the same "
+                "command again to resume"), 2
     return (f"unexpected {type(e).__name__}: {' '.join(str(e).split())[:300]} (a bug? run again with --debug "
             "and report the traceback)"), 1
 

@@ -160,3 +160,13 @@ def test_failed_run_leaves_no_new_output_folder(tmp_path: Path) -> None:
     out = tmp_path / "out"
     assert_refused(run_pc2d(*prepare_args(tmp_path / "sk", out)), "poses.txt")
     assert not out.exists()
+
+
+def test_out_of_memory_is_one_line_with_advice(sk_tiny: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import pc2d.scenes.prepare
+
+    def oom(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(pc2d.scenes.prepare, "add_normals", oom)
+    assert_refused(run_pc2d(*prepare_args(sk_tiny, tmp_path / "out")), "out of memory", "batch_size")
