@@ -63,11 +63,13 @@ def _kitti_pairs(root: Path, pred: Path, sequences: list[str] | None,
         if not sequences:
             raise DataError(pred / "sequences", "no prediction sequences")
     seqs = [semantickitti.Sequence(root, s, lidar_frame_poses=lidar_frame_poses) for s in sequences]
+    for seq in seqs:
+        check_no_stray_predictions(seq, pred)
 
     def pairs() -> Iterator[Pair]:
         for seq in seqs:
             for i in range(seq.num_scans):
-                num_points = seq.scan_path(i).stat().st_size // 16
+                num_points = seq.num_points(i)
                 gt = seq.labels(i, num_points)
                 if gt is None:
                     continue
@@ -80,6 +82,16 @@ def _kitti_pairs(root: Path, pred: Path, sequences: list[str] | None,
     return sequences, pairs()
 
 
+def check_no_stray_predictions(seq: semantickitti.Sequence, pred: Path) -> None:
+    """A prediction file of a scan the sequence does not have means the trees do not match: say so."""
+    folder = semantickitti.prediction_path(pred, seq.seq, "x").parent
+    frames = set(seq.frames)
+    stray = sorted(p for p in folder.glob("*.label") if p.stem not in frames) if folder.is_dir() else []
+    if stray:
+        raise DataError(stray[0], f"a prediction for a scan that {seq.dir} does not have "
+                                  f"({len(stray)} such file(s)); is --root the dataset these predictions are of?")
+
+
 def _nuscenes_pairs(root: Path, pred: Path, scenes: list[str] | None,
                     version: str | None) -> tuple[list[str], Iterator[Pair]]:
     """(scenes, iterator of pairs) over the labelled key frames."""
@@ -90,6 +102,11 @@ def _nuscenes_pairs(root: Path, pred: Path, scenes: list[str] | None,
         if tok in found:
             raise DataError(p, f"a second prediction for {tok} (also in {found[tok].parent.name}/)")
         found[tok] = p
+    known = {sd["token"] for sd in reader.nusc.sample_data}
+    stray = sorted(p for tok, p in found.items() if tok not in known)
+    if stray:
+        raise DataError(stray[0], f"a prediction for a sample_data token that {root} does not have "
+                                  f"({len(stray)} such file(s)); is --root the dataset these predictions are of?")
     if scenes is None:
         scenes = [s for s in reader.scene_names() if any(w.token in found for w in reader.key_frames(s))]
         if not scenes:

@@ -35,9 +35,9 @@ from typing import Any
 import numpy as np
 
 from pc2d.config import to_dict
-from pc2d.errors import ConfigError, DataError
+from pc2d.errors import ConfigError, DataError, warn
 from pc2d.scenes.chunks import SceneSpan, sequence_scenes
-from pc2d.scenes.config import DATASETS, PrepareConfig
+from pc2d.scenes.config import PrepareConfig
 from pc2d.scenes.geometry import crop_mask, relative_poses, transform
 from pc2d.scenes.intensity import equalise_scans
 from pc2d.scenes.normals import scene_normals
@@ -46,6 +46,10 @@ from pc2d.scenes.scene import is_complete, write_scene
 
 # A scan loader: index in the scene's frame list -> ((N, 4) float32 x, y, z, remission, raw labels or None).
 ScanLoader = Callable[[int], tuple[np.ndarray, "np.ndarray | None"]]
+
+
+class EmptySceneError(DataError):
+    """No point of a scene survives the crop (or its scans are empty): the scene is skipped, never written."""
 
 
 @dataclass
@@ -66,7 +70,8 @@ def assemble(load: ScanLoader, poses: np.ndarray, cfg: PrepareConfig, scene_pass
     """
     from pc2d.taxonomy import get_raw_system
 
-    unlabelled = get_raw_system(cfg.dataset).unlabelled_id
+    raw = get_raw_system(cfg.dataset)
+    unlabelled = raw.unlabelled_id
     radius, box = cfg.crop()
     cols: dict[str, list[np.ndarray]] = {k: [] for k in ("points", "rem", "labels", "source", "point_index")}
     sizes = np.zeros(len(poses), np.int64)
@@ -74,6 +79,8 @@ def assemble(load: ScanLoader, poses: np.ndarray, cfg: PrepareConfig, scene_pass
         pts, lab = load(i)
         if lab is not None and len(lab) != len(pts):
             raise DataError(paths(i), f"has {len(lab)} labels for a scan of {len(pts)} points")
+        if lab is not None:
+            check_label_ids(paths(i), lab, raw.ids, cfg.dataset)
         sizes[i] = len(pts)
         keep = np.flatnonzero(crop_mask(pts, radius, box)).astype(np.int32)
         cols["points"].append(transform(pts[keep], poses[i]))
@@ -87,6 +94,9 @@ def assemble(load: ScanLoader, poses: np.ndarray, cfg: PrepareConfig, scene_pass
     else:
         intensity = [np.clip(r, 0, 1) for r in cols["rem"]]
     counts = [len(k) for k in cols["point_index"]]
+    if not sum(counts):
+        raise EmptySceneError(None, f"no point of its {len(poses)} scan(s) is left after the crop "
+                                    f"({int(sizes.sum())} before it; radius_close={radius}, box_far={box})")
     return {
         "points": np.concatenate(cols["points"]),
         "intensity": np.concatenate(intensity),
@@ -97,6 +107,16 @@ def assemble(load: ScanLoader, poses: np.ndarray, cfg: PrepareConfig, scene_pass
         "scan_sizes": sizes,
         "poses": poses,
     }
+
+
+def check_label_ids(path: str, labels: np.ndarray, known: np.ndarray, dataset: str) -> None:
+    """Refuse raw ids the dataset's class system does not know now, rather than at ``pc2d generate``."""
+    ids = np.unique(np.asarray(labels))
+    unknown = ids[~np.isin(ids, known)]
+    if unknown.size:
+        shown = ", ".join(str(int(i)) for i in unknown[:8]) + (", ..." if unknown.size > 8 else "")
+        raise DataError(path, f"label ids unknown to the {dataset} class system: {shown} "
+                              "(see `pc2d taxonomy show` for the known ids)")
 
 
 def add_normals(arrays: dict[str, np.ndarray], cfg: PrepareConfig) -> None:
@@ -150,6 +170,7 @@ def open_sequence(cfg: PrepareConfig, seq: str) -> Any:
     if num_poses != s.num_scans:
         raise DataError(s.dir / "poses.txt", f"has {num_poses} poses for {s.num_scans} scans")
     _ = s.lidar_poses  # parse (and check) poses and calib before any scene is built
+    check_file_sizes(s)
     return s
 
 
@@ -177,17 +198,29 @@ def folder_sensor_height(seq: Any, frames: list[int]) -> float | None:
     return height
 
 
+def check_file_sizes(seq: Any) -> None:
+    """Every scan's ``.bin`` and ``.label`` sizes agree, checked from the sizes alone before any scene is
+    written (a content error, NaN or an unknown id, is found when its scene is built)."""
+    from pc2d.datasets.semantickitti import read_labels
+
+    labelled = seq.has_labels
+    for i in range(seq.num_scans):
+        n, path = seq.num_points(i), seq.label_path(i)
+        if not labelled:
+            continue
+        if not path.exists():
+            raise DataError(path, "missing (the sequence has labels for other scans)")
+        if path.stat().st_size != 4 * n:
+            read_labels(path, n)  # raises the precise message: not a multiple of 4, or the count
+
+
 def kitti_scene(cfg: PrepareConfig, seq: Any, span: SceneSpan) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """One SemanticKITTI/SynLiDAR/scan-folder scene: frames of ``span`` registered into its first frame."""
     frames = list(span.frames)
     poses = relative_poses(seq.lidar_poses[frames])
-    labelled = seq.has_labels
 
-    def load(i: int) -> tuple[np.ndarray, np.ndarray | None]:
-        labels = seq.labels(frames[i])
-        if labels is None and labelled:
-            raise DataError(seq.label_path(frames[i]), "missing (the sequence has labels for other scans)")
-        return seq.points(frames[i]), labels
+    def load(i: int) -> tuple[np.ndarray, np.ndarray | None]:  # label files: checked by check_file_sizes
+        return seq.points(frames[i]), seq.labels(frames[i])
 
     arrays = assemble(load, poses, cfg, scene_pass=True, remission_scale=1.0,
                       paths=lambda i: str(seq.label_path(frames[i])))
@@ -313,10 +346,9 @@ def kitti_sequences(cfg: PrepareConfig) -> list[str]:
         from pc2d.datasets.folder import sequence_names
 
         return sequence_names(cfg.root)
-    seq_root = Path(cfg.root) / "sequences"
-    if not seq_root.is_dir():
-        raise DataError(seq_root, "missing: a SemanticKITTI/SynLiDAR root holds sequences/<seq>/")
-    return sorted(p.name for p in seq_root.iterdir() if p.is_dir())
+    from pc2d.datasets.semantickitti import sequence_names
+
+    return sequence_names(cfg.root)
 
 
 def select_sequences(cfg: PrepareConfig, available: list[str] | None = None) -> list[str]:
@@ -337,25 +369,70 @@ def select_sequences(cfg: PrepareConfig, available: list[str] | None = None) -> 
     return chosen
 
 
-def prepare_dataset(cfg: PrepareConfig, progress: bool = True) -> list[Path]:
-    """Prepare every selected scene into ``cfg.out/<scene name>/``; finished scenes are skipped (resume)."""
-    from tqdm import tqdm
+RECORD = "prepare.json"
 
-    if cfg.dataset not in DATASETS:
-        raise ConfigError(f"dataset must be one of {', '.join(DATASETS)}, not {cfg.dataset!r}")
+
+def fingerprint(cfg: PrepareConfig) -> dict[str, Any]:
+    """What makes a scene: every setting and the dataset root, not which sequences are selected."""
+    fp = {k: v for k, v in to_dict(cfg).items() if k not in ("out", "split", "sequences")}
+    fp["root"] = str(Path(cfg.root).resolve())
+    return fp
+
+
+def check_output(cfg: PrepareConfig, force: bool) -> None:
+    """Refuse a folder of scenes prepared with other settings (``force``: remove them)."""
+    from pc2d.rerun import check_fingerprint
+
+    out = Path(cfg.out)
+    scenes = [p.parent for p in out.glob("*/meta.json")]
+    check_fingerprint(out / RECORD, fingerprint(cfg), force, [*scenes, out / RECORD], "prepared scenes")
+
+
+def write_record(cfg: PrepareConfig) -> None:
+    """Record the settings of the folder's scenes (before its first scene is written)."""
+    from pc2d.io import write_json
+
+    write_json(Path(cfg.out) / RECORD, {"fingerprint": fingerprint(cfg)})
+
+
+def prepare_dataset(cfg: PrepareConfig, progress: bool = True, force: bool = False) -> list[Path]:
+    """Prepare every selected scene into ``cfg.out/<scene name>/``; finished scenes are skipped (resume).
+
+    A folder prepared with other settings is refused (``force``: its scenes are removed first).
+    """
+    from pc2d.rerun import output_lock
+
     if not cfg.root or not cfg.out:
         raise ConfigError("prepare needs root and out")
-    if cfg.scans_per_scene < 1 or cfg.extension_step < 1:
-        raise ConfigError("scans_per_scene and extension_step must be >= 1")
+    with output_lock(cfg.out):
+        return _prepare(cfg, progress, force)
+
+
+def _prepare(cfg: PrepareConfig, progress: bool, force: bool) -> list[Path]:
+    from tqdm import tqdm
+
     if cfg.colourise and cfg.dataset == "synlidar":
         raise ConfigError("colourise: SynLiDAR has no camera images")
     jobs = nuscenes_jobs(cfg) if cfg.dataset == "nuscenes" else kitti_jobs(cfg)
+    check_output(cfg, force)
     out = Path(cfg.out)
-    paths = []
+    paths, empty = [], 0
     for job in tqdm(jobs, desc=f"prepare {cfg.dataset}", unit="scene", disable=not progress):
         path = out / job.name
         if not is_complete(path):
-            arrays, meta = job.build()
+            try:
+                arrays, meta = job.build()
+            except EmptySceneError as e:
+                warn(e.path, f"scene {job.name} skipped: {e.problem}")
+                empty += 1
+                continue
+            if not (out / RECORD).exists():
+                write_record(cfg)
             write_scene(path, arrays, meta)
         paths.append(path)
+    if empty:
+        warn(out, f"{empty} of {len(jobs)} scene(s) skipped because no point was left in them")
+    if not paths:
+        raise DataError(Path(cfg.root), "no scene with points: every scan is empty or cropped away "
+                                        "(check the scans and the crop settings radius_close/box_far)")
     return paths
