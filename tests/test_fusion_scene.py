@@ -124,7 +124,7 @@ def test_frustum_cells_keep_every_visible_point(scene) -> None:
     import torch
 
     from pc2d.fusion.backproject import visible_points
-    from pc2d.fusion.cull import CellIndex
+    from pc2d.render.cull import CellIndex
     from pc2d.fusion.pseudo_label import inference_views
 
     sc, _ = scene
@@ -145,7 +145,7 @@ def test_frustum_cells_keep_every_visible_point(scene) -> None:
 def test_runs_closer_than_the_gap_merge(scene) -> None:
     import torch
 
-    from pc2d.fusion.cull import CellIndex
+    from pc2d.render.cull import CellIndex
     from pc2d.fusion.pseudo_label import inference_views
 
     sc, _ = scene

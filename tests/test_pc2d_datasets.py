@@ -134,3 +134,14 @@ def test_label_point_size_is_separate_from_the_image_one(scenes: Path) -> None:
     filled_image = int((item["image"].amax(0) > 0).sum())
     filled_label = int((item["label"] != 255).sum())
     assert filled_label > filled_image > 0
+
+
+@pytest.mark.parametrize("modality", ["intensity", "normals"])
+def test_culled_views_equal_whole_scene_views(dense: Path, modality: str) -> None:
+    """Training views rendered from the cells a view's frustum meets are the whole scene's renders, bit for bit."""
+    culled = PC2DDataset([dense / "street_x"], modality, "common10", tiny(cull_cell=1.0))
+    whole = PC2DDataset([dense / "street_x"], modality, "common10", tiny(cull_cell=0.0))
+    assert culled.scene_tensors(0).cells is not None and whole.scene_tensors(0).cells is None
+    for i in range(len(culled)):
+        a, b = culled[i], whole[i]
+        assert torch.equal(a["image"], b["image"]) and torch.equal(a["label"], b["label"]), i

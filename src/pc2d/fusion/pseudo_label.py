@@ -3,7 +3,7 @@
 Per batch of views: one z-buffer render per view (shared by every member: the geometry is the same, only the
 modality colours differ), one model forward per member, then per view the depth crop + occlusion test and the
 accumulation of the weighted ensemble scores and of each member's hard vote. Rendering and back-projection
-only read the runs of spatial cells that intersect the view's frustum (``pc2d.fusion.cull``), in place.
+only read the runs of spatial cells that intersect the view's frustum (``pc2d.render.cull``), in place.
 """
 
 from __future__ import annotations
@@ -20,11 +20,11 @@ from torch import Tensor
 
 from pc2d.fusion.backproject import fill_depth_holes, in_view, occlusion_test
 from pc2d.fusion.config import FusionConfig
-from pc2d.fusion.cull import CellIndex
 from pc2d.fusion.predictors import member_predictor
 from pc2d.fusion.voting import Accumulator, FusionResult, finalize
 from pc2d.models2d.precision import autocast, autocast_dtype
-from pc2d.render.zbuffer import Render, render, to_tensor
+from pc2d.render.cull import CellIndex, render_culled, view_ranges
+from pc2d.render.zbuffer import to_tensor
 
 DepthSource = Callable[[Any, Any, Tensor], "Tensor | None"]
 
@@ -130,14 +130,14 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
     for start in range(0, len(views), cfg.batch_size):
         cams = [c for _, c in views[start:start + cfg.batch_size]]
         with timer.phase("render"):
-            renders = [_render(points, cells, c, rcfg) for c in cams]
+            renders = [render_culled(points, cells, c, rcfg.image_point_size, rcfg.near, rcfg.far) for c in cams]
         with timer.phase("model"), autocast(dtype, device):
             probs = [(predict(renders, cams).float(), w) for predict, w in members]
         for b, (cam, r) in enumerate(zip(cams, renders)):
             with timer.phase("backproject"):
                 P = torch.as_tensor(cam.projection_matrix(), dtype=torch.float32, device=device)
                 pidx, pix, z = in_view(points, P, cam.width, cam.height, cfg.near, cfg.far,
-                                       _ranges(cells, cam, cfg.near, cfg.far, 1.0))
+                                       view_ranges(cells, cam, cfg.near, cfg.far, 1.0))
             with timer.phase("occlusion"):
                 depth = depth_of(cam, r, pix)
             with timer.phase("backproject"):
@@ -154,20 +154,6 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
     if timings is not None:
         timings.update(timer.seconds)
     return result
-
-
-def _ranges(cells: CellIndex | None, camera: Any, near: float, far: float, margin_px: float) -> Tensor | None:
-    """The runs of (cell-sorted) points a view may touch; None: all points."""
-    return None if cells is None else cells.ranges(camera, near, far, margin_px)
-
-
-def _render(points: Tensor, cells: CellIndex | None, camera: Any, rcfg: Any) -> Render:
-    """Render a view from its culled runs, indexed by scene point (the members' per-point features are in scene
-    order), with depth ties broken by scene index: the same render as that of the unsorted, unculled scene."""
-    margin = (rcfg.image_point_size - 1) / 2 + 1.0
-    return render(points, camera, rcfg.image_point_size, rcfg.near, rcfg.far,
-                  ranges=_ranges(cells, camera, rcfg.near, rcfg.far, margin),
-                  ids=None if cells is None else cells.order)
 
 
 def member_weight(member: Any, device: torch.device) -> float | Tensor:

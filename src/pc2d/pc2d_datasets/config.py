@@ -29,6 +29,9 @@ class PC2DConfig:
     val_length: int = 0
     voxel_size: float = 0.0  # > 0: render one point per voxel of this side (metres)
     cache_scenes: int = 4  # scenes kept in memory (as tensors) per process
+    # > 0: points sorted into cells of this side (metres) once per scene, so that a view reads only the cells
+    # its frustum meets (pc2d.render.cull; the same renders, several times faster on a 60-scan scene)
+    cull_cell: float = 2.0
 
     def __post_init__(self) -> None:
         unknown = set(self.val_counts) - set(FAMILIES)

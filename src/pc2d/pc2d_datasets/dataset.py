@@ -17,7 +17,7 @@ import torch
 
 from pc2d.pc2d_datasets.config import PC2DConfig, check_split
 from pc2d.render.modalities import check_modality, empty_label_value, label_image, modality_image, point_features
-from pc2d.render.zbuffer import render
+from pc2d.render.cull import CellIndex, render_culled
 from pc2d.scenes.scene import Scene
 from pc2d.views.camera import Camera
 from pc2d.views.placement import FAMILIES, heading_vectors, view_camera
@@ -34,11 +34,13 @@ class ViewSpec:
 
 @dataclass
 class SceneTensors:
-    """A scene ready to render: points, the modality's per-point colours and internal labels, as tensors."""
+    """A scene ready to render: points, the modality's per-point colours and internal labels, as tensors, and
+    optionally the points' cell index for culled renders."""
 
     points: torch.Tensor
     features: torch.Tensor
     labels: torch.Tensor
+    cells: CellIndex | None = None
 
 
 class PC2DDataset(torch.utils.data.Dataset):
@@ -101,9 +103,9 @@ class PC2DDataset(torch.utils.data.Dataset):
     def render_view(self, scene: int, camera: Camera) -> tuple[torch.Tensor, torch.Tensor]:
         """(3, H, W) float32 image quantised to 8 bits and (H, W) int64 label image of one camera."""
         data, rc = self.scene_tensors(scene), self.cfg.render
-        r_img = render(data.points, camera, rc.image_point_size, rc.near, rc.far)
-        r_lab = r_img if rc.label_point_size == rc.image_point_size else render(
-            data.points, camera, rc.label_point_size, rc.near, rc.far)
+        r_img = render_culled(data.points, data.cells, camera, rc.image_point_size, rc.near, rc.far)
+        r_lab = r_img if rc.label_point_size == rc.image_point_size else render_culled(
+            data.points, data.cells, camera, rc.label_point_size, rc.near, rc.far)
         image = modality_image(r_img, self.modality, data.features, camera, rc.depth_max, rc.normals_frame)
         return from_uint8(to_uint8(image)), label_image(r_lab, data.labels, self.empty_label)
 
@@ -113,7 +115,7 @@ class PC2DDataset(torch.utils.data.Dataset):
             self._cache.move_to_end(scene)
             return self._cache[scene]
         data = load_scene_tensors(self.scenes[scene], self.modality, self.taxonomy, self.cfg.voxel_size,
-                                  self.device)
+                                  self.device, self.cfg.cull_cell)
         self._cache[scene] = data
         while len(self._cache) > max(1, self.cfg.cache_scenes):
             self._cache.popitem(last=False)
@@ -121,8 +123,9 @@ class PC2DDataset(torch.utils.data.Dataset):
 
 
 def load_scene_tensors(scene: Scene, modality: str, taxonomy: str, voxel_size: float = 0.0,
-                       device: str = "cpu") -> SceneTensors:
-    """Points, per-point modality colours and labels mapped to ``taxonomy``, optionally one point per voxel."""
+                       device: str = "cpu", cull_cell: float = 0.0) -> SceneTensors:
+    """Points, per-point modality colours and labels mapped to ``taxonomy``, optionally one point per voxel;
+    with ``cull_cell`` > 0 the points are sorted into cells for culled renders (``render_culled``)."""
     from pc2d.scenes import voxel_downsample
     from pc2d.taxonomy import get_mapping
 
@@ -133,8 +136,9 @@ def load_scene_tensors(scene: Scene, modality: str, taxonomy: str, voxel_size: f
         keep, _ = voxel_downsample(points, voxel_size)
         points, labels = points[keep], labels[keep]
         features = features[torch.as_tensor(keep, device=device)] if len(features) else features
-    return SceneTensors(points=torch.as_tensor(np.ascontiguousarray(points), device=device),
-                        features=features, labels=torch.as_tensor(labels, device=device))
+    pts = torch.as_tensor(np.ascontiguousarray(points), device=device)
+    cells = CellIndex(pts, cull_cell) if cull_cell > 0 and len(pts) else None
+    return SceneTensors(points=pts, features=features, labels=torch.as_tensor(labels, device=device), cells=cells)
 
 
 def to_uint8(image: torch.Tensor) -> torch.Tensor:

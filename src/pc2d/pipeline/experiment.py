@@ -41,7 +41,7 @@ def simulate_stage(ctx: Context) -> dict[str, Any]:
         presets = spec.simulate.presets or ["demo"]
         cfg = load_sim_config(spec.dataset, presets[0], [f"seed={ctx.cfg.seed + (role == 'target')}",
                                                          *spec.simulate.overrides])
-        written[role] = str(simulate(cfg, data_root(ctx, role)))
+        written[role] = str(simulate(cfg, data_root(ctx, role), force=ctx.forced("simulate")))
     return written
 
 
@@ -57,7 +57,7 @@ def prepare_stage(ctx: Context) -> dict[str, Any]:
         cfg = load_config(PrepareConfig, [*ctx.cfg.prepare.presets, {
             "dataset": spec.dataset, "root": str(data_root(ctx, role)), "out": str(scenes_dir(ctx, role)),
             "split": split, "sequences": seqs}], ctx.cfg.prepare.overrides, group="scenes")
-        result[role] = [str(p) for p in prepare_dataset(cfg)]
+        result[role] = [str(p) for p in prepare_dataset(cfg, force=ctx.forced("prepare"))]
     return result
 
 
@@ -107,7 +107,7 @@ def pseudo_label_stage(ctx: Context) -> dict[str, Any]:
     ensemble = load_ensemble(ctx.results["train_2d"]["ensemble"], ctx.device)
     out = ctx.stage_dir("pseudo_label")
     done = pseudo_label_scenes(find_scenes(scenes_dir(ctx, "target")), ensemble, fusion_config(ctx), out,
-                               device=ctx.device)
+                               device=ctx.device, force=ctx.forced("pseudo_label"))
     return {"root": str(out), "scenes": done}
 
 
@@ -189,7 +189,7 @@ def _predict(ctx: Context, method: str, which: str) -> Path:
     seqs, split = units(spec, which)
     pred = ctx.stage_dir("evaluate") / which / method
     data = DataConfig(dataset=spec.dataset, root=str(data_root(ctx, "target")), split=split, sequences=seqs)
-    predict_dataset(ctx.results[method]["checkpoint"], data, pred, device=ctx.device)
+    predict_dataset(ctx.results[method]["checkpoint"], data, pred, device=ctx.device, force=ctx.forced("evaluate"))
     return pred
 
 

@@ -32,6 +32,11 @@ class Context:
     results: dict[str, dict[str, Any]] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)  # wall seconds per stage
     cpu_timings: dict[str, float] = field(default_factory=dict)  # CPU seconds per stage
+    force: frozenset[str] = frozenset()  # stages re-run on purpose: their outputs may be replaced
+
+    def forced(self, stage: str) -> bool:
+        """Whether ``stage`` runs with ``--force`` (its stage packages then replace what it wrote before)."""
+        return stage in self.force
 
     def stage_dir(self, name: str) -> Path:
         d = self.out / name
@@ -54,6 +59,7 @@ def marker(out: Path, name: str) -> Path:
 
 def run_stages(stages: Sequence[Stage], ctx: Context, force: Sequence[str] = ()) -> Context:
     """Run ``stages`` in order, skipping the finished ones (unless named in ``force``)."""
+    ctx.force = frozenset(force)
     for i, stage in enumerate(stages, 1):
         m = marker(ctx.out, stage.name)
         if m.exists() and stage.name not in force:

@@ -6,7 +6,7 @@ How it stays fast (2M points at 1024x512 in a few tens of ms on 2 CPU cores):
    the extrinsics), in float32, written as three contiguous rows;
 2. the frustum and depth range are culled on those rows; everything after runs on the kept points only
    (points go through in chunks of 256k so the temporaries stay in cache); a caller that knows where the
-   visible points lie (``pc2d.fusion.cull``) passes ``ranges`` of the array to read, and nothing else is read
+   visible points lie (``pc2d.render.cull``) passes ``ranges`` of the array to read, and nothing else is read
    (nor compacted: the few culled points of such ranges go to a spare canvas slot);
 3. one ``scatter_reduce_(..., "amin")`` on an int64 key per point that packs the depth in the high bits and the
    point index in the low bits. A positive float32's bit pattern orders like the float, so the key is exact:

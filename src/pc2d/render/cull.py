@@ -9,7 +9,8 @@ range [near, far]) is skipped; the kept cells come back as a few runs ``[start, 
 which the renderer and the back-projection read in place (no per-view copy). The kept points are a superset
 of those the view can draw or see, and the renderer breaks depth ties by scene index (its ``ids``), so renders
 and votes do not change. Working in the sorted order also keeps the per-point accumulators of one view close
-together in memory (scatters ~4x faster than in scene order).
+together in memory (scatters ~4x faster than in scene order). Both the PC2D datasets (training views) and the
+fusion (inference views, back-projection) render through ``render_culled``.
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 from torch import Tensor
+
+from pc2d.render.zbuffer import Render, render
 
 # Runs of kept cells closer than this many points are merged: reading a few culled points costs less than
 # another pass of the per-chunk kernels.
@@ -85,3 +88,20 @@ def frustum_planes(camera, near: float, far: float, margin_px: float = 0.0) -> T
     d = cam @ t + offsets
     scale = np.linalg.norm(normals, axis=1)
     return torch.from_numpy(np.c_[normals / scale[:, None], d / scale]).float()
+
+
+def view_ranges(cells: CellIndex | None, camera, near: float, far: float, margin_px: float) -> Tensor | None:
+    """The runs of (cell-sorted) points a view may touch; None: all points."""
+    return None if cells is None else cells.ranges(camera, near, far, margin_px)
+
+
+def render_culled(points: Tensor, cells: CellIndex | None, camera, point_size: int, near: float,
+                  far: float) -> Render:
+    """Render a view of the scene ``points`` from the culled runs of ``cells`` (its cell-sorted copy) when given,
+    indexed by scene point, with depth ties broken by scene index: the same render as that of the unsorted,
+    unculled scene (per-point features and labels stay in scene order)."""
+    if cells is None:
+        return render(points, camera, point_size, near, far)
+    margin = (point_size - 1) / 2 + 1.0
+    return render(cells.points, camera, point_size, near, far, ranges=view_ranges(cells, camera, near, far, margin),
+                  ids=cells.order)
