@@ -265,6 +265,15 @@ class Sequence:
         points[:, 3] /= np.float32(self.intensity_range)
         return points, times
 
+    def num_points(self, i: int) -> int:
+        """Points of scan ``i``: from the file size for a KITTI ``.bin``, else by reading the scan."""
+        path = self.files[i]
+        if path.suffix == ".bin":
+            from pc2d.datasets.semantickitti import record_count
+
+            return record_count(path, 16, "4 float32")
+        return len(read_scan_times(path)[0])
+
     def labels(self, i: int, num_points: int | None = None) -> None:
         """No ground truth in a scan folder."""
         return None
