@@ -18,8 +18,9 @@ model:
   stem_kernel: 3
   bn_momentum: 0.1
 iterations: 200  # pre-training (source-only, oracle)
-finetune_iterations: 120  # fine-tuning (the method, self-training)
+finetune_iterations: 100  # fine-tuning (the method, self-training, the oracle)
 batch_size: 2
+num_workers: 1  # one DataLoader worker reads and voxelises scans while the main process trains
 lr: 0.01
 warmup_iterations: 10
 log_every: 10
