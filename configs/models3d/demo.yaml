@@ -1,5 +1,6 @@
-# The CPU demo: 200 pre-training iterations (source-only, oracle) and 120 fine-tuning iterations (the method,
-# self-training) on the synthetic demo scans (~50k points), 0.4-0.7 s each on 2 free cores. Real datasets want
+# The CPU demo: 200 pre-training iterations (source-only) and 100 fine-tuning iterations (the method, the oracle,
+# self-training) on the synthetic demo scans (~50k points), about 1 s each on 2 free cores (20 iterations: 22.7 s
+# with the worker, 26.6 s without). Real datasets want
 # the paper preset on a GPU.
 data:
   split: all
