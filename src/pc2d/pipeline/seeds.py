@@ -105,8 +105,8 @@ def markdown(agg: dict[str, Any]) -> str:
     lines += ["", f"Share of the source-only -> oracle gap closed by the method: {pm(gap)} %.", "",
               "## Time per stage (s, mean over seeds)", "", "| stage | wall | CPU |", "|---|---|---|"]
     for k, st in agg["timings_s"].items():
-        cpu = agg["cpu_s"].get(k, {"mean": None})
-        lines.append(f"| {k} | {st['mean']:.0f} | {'-' if cpu['mean'] is None else f'{cpu['mean']:.0f}'} |")
+        cpu = agg["cpu_s"].get(k, {"mean": None})["mean"]
+        lines.append(f"| {k} | {st['mean']:.0f} | {'-' if cpu is None else round(cpu)} |")
     lines.append(f"| total | {agg['total_wall_s']['mean']:.0f} | {agg['total_cpu_s']['mean']:.0f} |")
     return "\n".join(lines) + "\n"
 
