@@ -74,7 +74,6 @@ def test_train_3d_from_a_missing_pseudo_label_tree(sk_tiny: Path, tmp_path: Path
     train_without_pseudo_labels(sk_tiny, tmp_path)
 
 
-@pytest.mark.xfail(strict=True, reason="pc2d.models3d.train opens its TensorBoard writer before the data")
 def test_train_3d_refused_leaves_no_output(sk_tiny: Path, tmp_path: Path) -> None:
     assert snapshot(train_without_pseudo_labels(sk_tiny, tmp_path)) == {}
 

@@ -169,8 +169,8 @@ def _train(cfg: Train3DConfig, resume: bool, progress: bool) -> Path:
     device = resolve_device(cfg.device, local_rank)
     if world > 1 and not torch.distributed.is_initialized():
         torch.distributed.init_process_group("nccl" if device.type == "cuda" else "gloo")
+    source = ScanSource(cfg.data, require_labels=True)  # first: a refused dataset leaves no run folder behind
     run = Run(Path(cfg.out), rank)
-    source = ScanSource(cfg.data, require_labels=True)
     total = total_iterations(cfg, len(source), world)
     if run.final.exists() and not resume:
         done = read_checkpoint(run.final)
