@@ -152,6 +152,27 @@ def test_resume_continues_exactly_after_a_crash(tmp_path) -> None:
     assert again.skipped and again.losses == []  # finished runs are skipped
 
 
+def test_a_folder_trained_with_other_settings_is_refused_unless_forced(tmp_path) -> None:
+    """Skipping or continuing a finished member is honest only with the same settings: another learning rate
+    or modality is refused naming what changed; more iterations continue; --force starts afresh."""
+    from pc2d.errors import DataError
+
+    cfg = tiny_cfg("iterations=10")
+    first = train_model(cfg, "intensity", Boxes(64, 0), None, tmp_path, 5)
+    with pytest.raises(DataError, match=r"optim\.lr: 0\.005 -> 0\.002.*--force"):
+        train_model(tiny_cfg("iterations=10", "optim.lr=0.002"), "intensity", Boxes(64, 0), None, tmp_path, 5)
+    with pytest.raises(DataError, match="modality: intensity -> depth"):
+        train_model(cfg, "depth", Boxes(64, 0), None, tmp_path, 5)
+    assert train_model(cfg, "intensity", Boxes(64, 0), None, tmp_path, 5).skipped
+    longer = train_model(tiny_cfg("iterations=12"), "intensity", Boxes(64, 0), None, tmp_path, 5, resume=True)
+    assert len(longer.losses) == 2 and not longer.skipped
+    forced = train_model(tiny_cfg("iterations=10", "optim.lr=0.002"), "intensity", Boxes(64, 0), None, tmp_path, 5,
+                         force=True)
+    assert len(forced.losses) == 10 and forced.losses[0] == first.losses[0]
+    meta = read_checkpoint(tmp_path / "checkpoint.pt")["meta"]
+    assert meta["train_config"]["optim"]["lr"] == 0.002
+
+
 def test_bf16_on_cpu_learns_with_fp32_weights(tmp_path) -> None:
     assert autocast_dtype("bf16", torch.device("cpu")) is torch.bfloat16
     assert autocast_dtype("auto", torch.device("cpu")) is None  # CPU runs stay fp32 unless asked

@@ -27,6 +27,7 @@ def train_2d(
     model: Optional[str] = typer.Option(None, help="Zoo model for --modality members (default: the preset's), e.g. segformer-b0, mask2former-swin-tiny."),
     preset: Optional[list[str]] = typer.Option(None, "--preset", help="Preset(s) of configs/models2d/ (tiny, demo, paper) or YAML paths; default demo."),
     resume: bool = typer.Option(False, help="Continue unfinished runs from <out>/<modality>/checkpoint.pt (model, optimizer, schedule, iteration)."),
+    force: bool = typer.Option(False, "--force", help="Replace a member trained with other settings (without: such a folder is refused)."),
     overrides: Optional[list[str]] = typer.Argument(None, help="key=value overrides of Train2DConfig, e.g. iterations=500 optim.lr=3e-4 model.pretrained=nvidia/mit-b0."),
 ) -> None:
     from pc2d.config import load_config
@@ -45,5 +46,5 @@ def train_2d(
     members += [MemberSpec(modality=m, model=model or cfg.model.name) for m in names]
     if not members:
         raise ConfigError("train-2d needs --ensemble FILE or at least one --modality")
-    path = train_ensemble(cfg, members, scenes, out, resume=resume)
+    path = train_ensemble(cfg, members, scenes, out, resume=resume, force=force)
     typer.echo(f"wrote {path}")

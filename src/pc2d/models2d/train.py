@@ -30,7 +30,7 @@ from pc2d.models2d.augment import augment_batch
 from pc2d.models2d.checkpoint import model_from_record, read_checkpoint, save_checkpoint
 from pc2d.models2d.config import Train2DConfig
 from pc2d.models2d.data import build_datasets
-from pc2d.errors import ConfigError
+from pc2d.errors import ConfigError, DataError
 from pc2d.models2d.ensemble import MemberSpec, class_weights_from_val, write_ensemble_file
 from pc2d.models2d.precision import autocast, autocast_dtype
 from pc2d.models2d.zoo import Segmenter2D, build_model, predict_probs
@@ -137,13 +137,48 @@ def optimizer_groups(model: Segmenter2D, lr: float, backbone_lr_mult: float, wei
             for (in_backbone, no_decay), ps in sorted(groups.items())]
 
 
+# Train2DConfig keys that may differ between a run and its continuation (how long, how often, where)
+RESUMABLE_KEYS = ("iterations", "checkpoint_every", "val_every", "log_every", "device", "data.num_workers")
+
+
+def same_run_or_refuse(record: dict[str, Any], cfg: Train2DConfig, modality: str, ckpt_path: Path,
+                       force: bool) -> dict[str, Any] | None:
+    """The existing checkpoint when it was trained with these settings (it may be skipped or continued); with
+    ``force`` its run is removed (None); otherwise a run with other settings is a DataError saying what changed."""
+    from pc2d.rerun import changes, json_like, remove
+
+    def settings(config: dict[str, Any], mod: str) -> dict[str, Any]:
+        flat = json_like({**config, "modality": mod})
+        for key in RESUMABLE_KEYS:
+            head, _, tail = key.partition(".")
+            table = flat.get(head) if tail else flat
+            if isinstance(table, dict):
+                table.pop(tail or head, None)
+        return flat
+
+    diff = changes(settings(record["meta"].get("train_config", {}), record["meta"].get("modality", "")),
+                   settings(to_dict(cfg), modality))
+    if not diff:
+        return record
+    if not force:
+        raise DataError(ckpt_path.parent, f"holds a 2D model trained with other settings ({'; '.join(diff[:4])}); "
+                                          "rerun with --force to replace it, or choose another --out")
+    for path in (ckpt_path, ckpt_path.parent / "tb"):
+        remove(path)
+    return None
+
+
 def train_model(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset | None, out_dir: str | Path,
-                num_classes: int, resume: bool = False, class_names: list[str] | None = None) -> TrainResult:
-    """Train (or resume, or skip when finished) one model; writes ``<out_dir>/checkpoint.pt`` and ``tb/``."""
+                num_classes: int, resume: bool = False, class_names: list[str] | None = None,
+                force: bool = False) -> TrainResult:
+    """Train (or resume, or skip when finished with the same settings) one model; writes
+    ``<out_dir>/checkpoint.pt`` and ``tb/``. A checkpoint of other settings is refused (``force``: replaced)."""
     out_dir = Path(out_dir)
     ckpt_path = out_dir / CHECKPOINT
     device = resolve_device(cfg.device, int(os.environ.get("LOCAL_RANK", "0")))
     record = read_checkpoint(ckpt_path) if ckpt_path.exists() else None
+    if record is not None:
+        record = same_run_or_refuse(record, cfg, modality, ckpt_path, force)
     if record is not None and record["meta"].get("iteration", 0) >= cfg.iterations:
         log.info("%s: finished (iteration %d), skipping", ckpt_path, record["meta"]["iteration"])
         return TrainResult(model_from_record(record, ckpt_path), ckpt_path, record["meta"]["iteration"],
@@ -292,7 +327,7 @@ def member_config(cfg: Train2DConfig, model_name: str) -> Train2DConfig:
 
 
 def train_ensemble(cfg: Train2DConfig, members: list[MemberSpec], scenes: str | Path | None, out: str | Path,
-                   resume: bool = False) -> Path:
+                   resume: bool = False, force: bool = False) -> Path:
     """Train one model per member (``<out>/<modality>/checkpoint.pt``) and write ``<out>/ensemble.yaml``."""
     from pc2d.taxonomy import get_system
 
@@ -305,7 +340,7 @@ def train_ensemble(cfg: Train2DConfig, members: list[MemberSpec], scenes: str | 
         run_cfg = member_config(cfg, spec.model)
         train_set, val_set = build_datasets(run_cfg, spec.modality, scenes)
         result = train_model(run_cfg, spec.modality, train_set, val_set, out / spec.modality, system.num_classes,
-                             resume=resume, class_names=list(system.classes))
+                             resume=resume, class_names=list(system.classes), force=force)
         trained.append(replace(spec, checkpoint=str(result.checkpoint)))
         vals.append(result.val)
     if cfg.member_class_weights == "val_iou":

@@ -86,7 +86,8 @@ def train_2d_stage(ctx: Context) -> dict[str, Any]:
     spec = ctx.cfg.models2d
     cfg = train2d_config(ctx)
     members = [MemberSpec(modality=m, model=spec.model or cfg.model.name) for m in spec.modalities]
-    path = train_ensemble(cfg, members, scenes_dir(ctx, "source"), ctx.stage_dir("train_2d"))
+    path = train_ensemble(cfg, members, scenes_dir(ctx, "source"), ctx.stage_dir("train_2d"),
+                          force=ctx.forced("train_2d"))
     vals = {m.modality: read_checkpoint(Path(path).parent / m.checkpoint)["meta"].get("val")
             for m in read_ensemble_file(path)[1]}
     return {"ensemble": str(path), "source_val_miou": {m: v and v["miou"] for m, v in vals.items()}}
