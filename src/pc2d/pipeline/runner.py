@@ -2,13 +2,15 @@
 
 A stage is a named function ``fn(ctx) -> dict`` that reads earlier stages' artifacts from ``ctx.out`` and writes
 its own under ``ctx.out / <stage name>``. Its returned dict (numbers, paths), its wall time and its CPU time (all
-threads of this process: machines differ in speed, and CPU seconds say how much work a stage is) go into
+threads of this process and of its DataLoader workers: machines differ in speed, and CPU seconds say how much
+work a stage is) go into
 ``<out>/<stage>/stage.json``; that file is the "finished" marker, written atomically after the stage succeeded.
 """
 
 from __future__ import annotations
 
 import json
+import resource
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -53,6 +55,13 @@ class Stage:
     help: str = ""
 
 
+def cpu_seconds() -> float:
+    """CPU seconds of this process (all threads) and of its finished children (DataLoader workers)."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
 def marker(out: Path, name: str) -> Path:
     return out / name / "stage.json"
 
@@ -70,9 +79,9 @@ def run_stages(stages: Sequence[Stage], ctx: Context, force: Sequence[str] = ())
             console.print(f"[dim][{i}/{len(stages)}] {stage.name}: finished earlier, skipped[/dim]")
             continue
         console.rule(f"[bold][{i}/{len(stages)}] {stage.name}[/bold] {stage.help}")
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0, c0 = time.perf_counter(), cpu_seconds()
         result = stage.fn(ctx) or {}
-        seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
+        seconds, cpu = time.perf_counter() - t0, cpu_seconds() - c0
         ctx.results[stage.name] = result
         ctx.timings[stage.name] = seconds
         ctx.cpu_timings[stage.name] = cpu
