@@ -205,3 +205,12 @@ def test_oracle_labels_through_the_pipeline_are_exact_and_teach_more_than_random
         ctx.results[name] = {"checkpoint": str(train_3d(run, progress=False))}
         val[name] = _score(ctx, _predict(ctx, name, "val"), "val")["miou"]
     assert val["oracle_labels"] > val["random_labels"] + 5.0, val
+
+
+def test_the_experiment_device_reaches_every_stage_config(tmp_path: Path) -> None:
+    from pc2d.pipeline.experiment import train2d_config, train3d_config
+    from pc2d.pipeline.runner import Context
+
+    ctx = Context(cfg=tiny_config(), out=tmp_path, device="cuda:1")  # configs only: nothing runs on it
+    assert train2d_config(ctx).device == "cuda:1"
+    assert train3d_config(ctx, "target", tmp_path / "x").device == "cuda:1"

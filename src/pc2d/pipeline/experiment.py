@@ -67,12 +67,12 @@ def scenes_dir(ctx: Context, role: str) -> Path:
 
 # ------------------------------------------------------------------------------------------- method stages
 def train2d_config(ctx: Context) -> Any:
-    """The experiment's 2D training config (its presets and overrides, its taxonomy and seed)."""
+    """The experiment's 2D training config (its presets and overrides, its taxonomy, seed and device)."""
     from pc2d.models2d.config import Train2DConfig
 
     spec = ctx.cfg.models2d
-    return load_config(Train2DConfig, [*spec.presets, {"taxonomy": ctx.cfg.taxonomy, "seed": ctx.cfg.seed}],
-                       spec.overrides, group="models2d")
+    own = {"taxonomy": ctx.cfg.taxonomy, "seed": ctx.cfg.seed, "device": ctx.device}
+    return load_config(Train2DConfig, [*spec.presets, own], spec.overrides, group="models2d")
 
 
 def train_2d_stage(ctx: Context) -> dict[str, Any]:
