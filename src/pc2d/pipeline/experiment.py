@@ -77,11 +77,9 @@ def train2d_config(ctx: Context) -> Any:
 
 def train_2d_stage(ctx: Context) -> dict[str, Any]:
     """One 2D model per modality on PC2D views of the source scenes; writes the ensemble file."""
-    from pc2d.models2d.ensemble import MemberSpec
-    from pc2d.models2d.train import train_ensemble
-
     from pc2d.models2d.checkpoint import read_checkpoint
-    from pc2d.models2d.ensemble import read_ensemble_file
+    from pc2d.models2d.ensemble import MemberSpec, read_ensemble_file
+    from pc2d.models2d.train import train_ensemble
 
     spec = ctx.cfg.models2d
     cfg = train2d_config(ctx)
