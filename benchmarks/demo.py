@@ -37,12 +37,11 @@ def main() -> None:
 
     agg = run_seeds(config, seeds, args.work, device=args.device)
     peak_mb = max(resource.getrusage(who).ru_maxrss for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
-    cases = [{"case": stage, "median_s": st["values"] and sorted(st["values"])[len(st["values"]) // 2],
-              "min_s": st["min"], "max_s": st["max"], "cpu_mean_s": agg["cpu_s"].get(stage, {}).get("mean"),
-              "peak_rss_mb": peak_mb / 1024.0} for stage, st in agg["timings_s"].items()]
-    cases.append({"case": "total", "median_s": sorted(agg["total_wall_s"]["values"])[len(seeds) // 2],
-                  "min_s": agg["total_wall_s"]["min"], "max_s": agg["total_wall_s"]["max"],
-                  "cpu_mean_s": agg["total_cpu_s"]["mean"], "peak_rss_mb": peak_mb / 1024.0})
+    walls = {**agg["timings_s"], "total": agg["total_wall_s"]}
+    cpus = {**agg["cpu_s"], "total": agg["total_cpu_s"]}
+    cases = [{"case": stage, "median_s": st["median"], "min_s": st["min"], "max_s": st["max"],
+              "cpu_mean_s": cpus.get(stage, {}).get("mean"), "peak_rss_mb": peak_mb / 1024.0}
+             for stage, st in walls.items()]
     load = os.getloadavg()
     params = {"preset": preset, "seeds": seeds, "work": str(args.work), "device": args.device,
               "load_average_at_end": [round(x, 2) for x in load],

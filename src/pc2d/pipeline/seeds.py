@@ -19,12 +19,12 @@ SECTIONS = ("methods", "val", "train_labels")
 
 
 def stats(values: Sequence[float | None]) -> dict[str, Any]:
-    """Mean, sample standard deviation (0 for one value), min, max and the values themselves (None dropped)."""
+    """Mean, sample standard deviation (0 for one value), median, min, max and the values (None dropped)."""
     xs = [float(v) for v in values if v is not None]
     if not xs:
-        return {"mean": None, "std": None, "min": None, "max": None, "values": list(values)}
+        return {"mean": None, "std": None, "median": None, "min": None, "max": None, "values": list(values)}
     return {"mean": statistics.fmean(xs), "std": statistics.stdev(xs) if len(xs) > 1 else 0.0,
-            "min": min(xs), "max": max(xs), "values": list(values)}
+            "median": statistics.median(xs), "min": min(xs), "max": max(xs), "values": list(values)}
 
 
 def aggregate(summaries: list[dict[str, Any]]) -> dict[str, Any]:

@@ -57,11 +57,12 @@ def per_class(counts: SequenceCounts, fmt: str, system: str) -> dict[str, dict[s
 
     mapping, classes = get_mapping(fmt, system), get_system(system).classes
     points = np.zeros(len(classes), dtype=np.int64)
-    for raw, n in counts.points.items():
-        points[int(mapping(np.array([raw]), unknown="ignore")[0])] += n
+    raws = np.array(list(counts.points), dtype=np.int64)
+    np.add.at(points, mapping(raws, unknown="ignore"), np.array(list(counts.points.values()), dtype=np.int64))
+    pairs = list(counts.instances.items())
+    cls_of = mapping(np.array([raw for (raw, _), _ in pairs], dtype=np.int64), unknown="ignore")
     instances: dict[int, set[int]] = {}
-    for (raw, inst), n in counts.instances.items():
-        cls = int(mapping(np.array([raw]), unknown="ignore")[0])
+    for ((_, inst), n), cls in zip(pairs, cls_of.tolist()):
         if cls > 0 and n >= MIN_INSTANCE_POINTS:
             instances.setdefault(cls, set()).add(inst)
     labelled = max(int(points[1:].sum()), 1)
