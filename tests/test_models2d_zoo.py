@@ -11,7 +11,8 @@ import torch
 
 from pc2d.errors import ConfigError
 from pc2d.models2d.config import Model2DConfig
-from pc2d.models2d.zoo import (SEGFORMER, SWIN, ZOO, balanced_weights, build_model, hf_config, mask_targets,
+from pc2d.losses import balanced_weights
+from pc2d.models2d.zoo import (SEGFORMER, SWIN, ZOO, build_model, hf_config, mask_targets,
                                predict_probs)
 
 TINY_SEGFORMER = {"hidden_sizes": [8, 16, 32, 64], "depths": [1, 1, 1, 1], "num_attention_heads": [1, 1, 2, 2],

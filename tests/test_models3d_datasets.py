@@ -65,3 +65,31 @@ def test_train_predict_evaluate_on_simulated_semantickitti(sk_tiny, tmp_path) ->
     ckpt = train_3d(cfg, progress=False)
     assert predict_dataset(ckpt, replace(cfg.data, split="all"), tmp_path / "pred", progress=False) == 12
     assert evaluate("semantickitti", sk_tiny, tmp_path / "pred", progress=False).report()["num_points"] > 0
+
+
+def test_fine_tuning_batches_mix_in_labelled_source_scans(sk_tiny, ns_tiny, tmp_path) -> None:
+    """With mix.share 0.5 every fine-tuning batch of 2 holds one target scan and one labelled source scan (its
+    own taxonomy mapping); with share 0 the batches are exactly those of a run without the option."""
+    from pc2d.models3d.data import TrainBatches, mix_source
+
+    base = tiny_cfg(sk_tiny, tmp_path / "run", "batch_size=2", "init=some.pt")
+    target = ScanSource(base.data, require_labels=True)
+    assert mix_source(base) is None  # off by default
+    mixed_cfg = replace(base, mix=replace(base.mix, share=0.5, dataset="nuscenes", root=str(ns_tiny)))
+    mixed = mix_source(mixed_cfg)
+    assert mixed is not None and mixed.cfg.dataset == "nuscenes" and mixed.cfg.voxel_size == base.data.voxel_size
+    assert mix_source(replace(mixed_cfg, init="")) is None  # pre-training never mixes
+    plain, both = TrainBatches(target, base), TrainBatches(target, mixed_cfg, mix=mixed)
+    n = len(target)
+    for it in range(6):  # without mixing: the permutation stream of a run without the option
+        assert plain.indices(it) == [(0, int(np.random.default_rng([0, s // n]).permutation(n)[s % n]))
+                                     for s in (2 * it, 2 * it + 1)]
+        assert [p for p, _ in both.indices(it)] == [0, 1]
+    seen = {i for it in range(len(mixed)) for p, i in both.indices(it) if p == 1}
+    assert seen == set(range(len(mixed)))  # an epoch of the mixed-in scans covers each once
+    batch = both[0]
+    assert batch["batch_size"] == 2
+    _, i = both.indices(0)[1]
+    second = batch["coords"][:, 0] == 1
+    source_ids = set(np.unique(mixed.labels(i, len(mixed.points(i)))).tolist())
+    assert second.any() and set(np.unique(batch["labels"][second]).tolist()) <= source_ids

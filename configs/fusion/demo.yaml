@@ -1,6 +1,6 @@
-# CPU demo: 60 views per scene at 512x256 (the demo's 2D models are trained at that size).
+# CPU demo: 60 views per scene at 256x128 (the demo's 2D models are trained at that size).
 counts: {car: 24, conic: 24, top: 6, bottom: 6}
-placement: {width: 512, height: 256}
+placement: {width: 256, height: 128}
 batch_size: 6
 occlusion: mesh
 # Beyond the paper: fine-tuning keeps the pseudo-labels that lead class 0 (buildings, poles) by the most, not

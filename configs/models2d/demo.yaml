@@ -1,8 +1,7 @@
 # The CPU demo: EfficientNet-Lite0 from its ImageNet weights (3.1M parameters, shipped by a pip package; the
-# paper also starts from ImageNet backbones) with an all-MLP decoder, 256x128 crops of 512x256 random demo views,
-# 250 iterations, one DataLoader worker rendering views while the main process trains (on 2 free cores 60
-# iterations take 46 s instead of 62 s). Held-out source views after 300 iterations (world seed 0): intensity
-# 29.5, depth 30.0, normals 40.3 mIoU; SegFormer-b0 from scratch, normals, 60 iterations: 17.8.
+# paper also starts from ImageNet backbones) with an all-MLP decoder, trained on whole 256x128 random demo views
+# (random resize 0.75-1.5, then a 256x128 crop or pad), 250 iterations, one DataLoader worker rendering views while
+# the main process trains. SegFormer-b0 from scratch, normals, 60 iterations: 17.8 mIoU on held-out views.
 # A short run, so no backbone lr multiplier and a larger learning rate than the paper's.
 model:
   name: efficientnet-lite0
@@ -14,6 +13,8 @@ optim:
 augment:
   crop_height: 128
   crop_width: 256
+  scale_min: 0.75
+  scale_max: 1.5
 data:
   pc2d_preset: demo
   val_views: 32

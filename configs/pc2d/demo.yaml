@@ -1,7 +1,9 @@
-# CPU demo: half-resolution views (512x256), the authors' family proportions at a tenth of their counts.
+# CPU demo: quarter-resolution views (256x128; the paper: 1024x512), the authors' family proportions at a tenth of
+# their counts. A 2D training crop is then the whole view: normals member on world seed 0, 250 iterations, held-out
+# source views: 36.3 mIoU with 128x256 crops of 512x256 views, 43.6 at 256x128 (car 20 -> 28, sidewalk 41 -> 52).
 views:
-  width: 512
-  height: 256
+  width: 256
+  height: 128
   counts: {car: 8, conic: 8, top: 2, bottom: 2}
 length: 1200  # random views (scene, family, anchor pose drawn per sample): 300 iterations x batch 4
 val_counts: {car: 2, conic: 2, top: 1, bottom: 1}

@@ -16,9 +16,13 @@ nuscenes:
   lidar: {azimuth_steps: 1080}
   camera: {scale: 0.4}
   style:
-    floor_parked: {car: 6, truck: 4, bus: 4, other_vehicle: 4, motorcycle: 16, bicycle: 18, pedestrian: 12,
+    # Cars are the common vehicle and trucks outnumber buses and other vehicles, as in nuScenes (car 4 %, truck
+    # 1.4 %, bus 0.4 % of its points): with 10 floor buses the buses (other-vehicle in common10) were 20-30 % of
+    # every scene, cars 0.3-15 %, and the 2D models learnt to call every large vehicle other-vehicle.
+    floor_parked: {car: 16, truck: 5, bus: 0, other_vehicle: 2, motorcycle: 16, bicycle: 18, pedestrian: 12,
                    barrier: 8, traffic_cone: 16}
-    floor_passing: {car: 4, truck: 6, bus: 6, other_vehicle: 6, bicyclist: 10, motorcyclist: 10, pedestrian: 6}
+    floor_passing: {car: 6, truck: 6, bus: 2, other_vehicle: 4, bicyclist: 10, motorcyclist: 10, pedestrian: 6}
+    moving_mix: {car: 0.72, truck: 0.10, bus: 0.02, other_vehicle: 0.03, bicyclist: 0.08, motorcyclist: 0.05}
 synlidar:
   sequences: ["00", "01", "02"]
   num_scans: 80

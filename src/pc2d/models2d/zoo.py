@@ -18,6 +18,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from pc2d.errors import ConfigError
+from pc2d.losses import balanced_weights
 from pc2d.models2d.config import Model2DConfig
 
 log = logging.getLogger(__name__)
@@ -185,15 +186,6 @@ class Segmenter2D(nn.Module):
     def _mask2former_loss(self, x: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
         mask_labels, class_labels = mask_targets(labels, self.ignore_index)
         return self.net(pixel_values=x, mask_labels=mask_labels, class_labels=class_labels).loss
-
-
-def balanced_weights(labels: torch.Tensor, num_classes: int, ignore_index: int) -> torch.Tensor:
-    """Per-class loss weights 1/sqrt(pixel count) in this batch, scaled so that the weighted pixel count equals
-    the plain one: rendered views are mostly road and background, and a short from-scratch run otherwise
-    learns little else."""
-    counts = torch.bincount(labels[labels != ignore_index].flatten(), minlength=num_classes)[:num_classes].float()
-    weight = torch.where(counts > 0, counts.clamp_min(1.0).rsqrt(), torch.zeros_like(counts))
-    return weight * counts.sum() / (weight * counts).sum().clamp_min(1e-12)
 
 
 def mask_targets(labels: torch.Tensor, ignore_index: int) -> tuple[list[torch.Tensor], list[torch.Tensor]]:

@@ -73,11 +73,31 @@ class SelfTrainConfig:
 
 
 @dataclass
+class MixConfig:
+    """Beyond the paper (which fine-tunes on the pseudo-labels alone): labelled scans of another dataset, the
+    source, in every fine-tuning batch, so that classes the pseudo-labels miss or get wrong keep the source
+    model's knowledge. Read with the run's own voxel size, features, intensity rule and taxonomy."""
+
+    share: float = 0.0  # share of each fine-tuning batch (rounded to whole scans) taken from these scans; 0: off
+    dataset: str = ""
+    root: str = ""
+    split: str = "all"
+    sequences: list[str] = field(default_factory=list)
+
+    def scans_per_batch(self, batch_size: int) -> int:
+        """Scans of a batch drawn from the mixed-in dataset: at least one when on, never the whole batch."""
+        if self.share <= 0 or batch_size < 2:
+            return 0
+        return min(batch_size - 1, max(1, round(self.share * batch_size)))
+
+
+@dataclass
 class Train3DConfig:
     data: DataConfig = field(default_factory=DataConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
     augment: AugmentConfig = field(default_factory=AugmentConfig)
     self_train: SelfTrainConfig = field(default_factory=SelfTrainConfig)
+    mix: MixConfig = field(default_factory=MixConfig)  # fine-tuning only (``init`` set)
     out: str = ""  # run folder: last.pt (resume), model.pt (final), tb/ (TensorBoard), config.json
     init: str = ""  # checkpoint to fine-tune from (empty: train from scratch = source pre-training)
     epochs: int = 36  # source pre-training length
@@ -88,6 +108,9 @@ class Train3DConfig:
     lr: float = 0.008
     weight_decay: float = 0.01
     momentum: float = 0.9  # sgd only
+    # Beyond the paper (mmdet3d: plain cross-entropy): weight each batch's classes by 1/sqrt(voxel count), as
+    # the 2D trainer's class_balance does, so that short runs learn the small classes too
+    class_balance: bool = False
     adam_eps: float = 5e-6  # mmdet3d's value; a larger eps also avoids fp16 NaNs (spconv#513)
     warmup_iterations: int = 125
     min_lr: float = 1e-5  # end of the cosine schedule
@@ -115,6 +138,9 @@ def validate(cfg: Train3DConfig) -> Train3DConfig:
         (cfg.batch_size > 0, f"batch_size must be > 0, got {cfg.batch_size}"),
         (cfg.self_train.mode in ("threshold", "top_p"), f"self_train.mode {cfg.self_train.mode!r}"),
         (len(cfg.augment.scale) == 2, "augment.scale must be [min, max]"),
+        (0.0 <= cfg.mix.share < 1.0, f"mix.share must be in [0, 1), got {cfg.mix.share}"),
+        (cfg.mix.share == 0 or (cfg.mix.dataset in DATASETS and cfg.mix.root),
+         "mix.share > 0 needs mix.dataset (a known format) and mix.root"),
         (cfg.log_every >= 1 and cfg.checkpoint_every >= 1, "log_every and checkpoint_every must be >= 1"),
         (min(cfg.num_workers, cfg.threads, cfg.data.max_points, cfg.stop_at) >= 0,
          "num_workers, threads, data.max_points and stop_at must be >= 0"),

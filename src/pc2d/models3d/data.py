@@ -8,7 +8,7 @@ as ``pc2d pseudo-label`` and ``pc2d predict`` write them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -208,35 +208,53 @@ class ScanSource:
 
 class TrainBatches:
     """Item ``it`` = the collated batch of training iteration ``it`` for one rank: fully determined by
-    (seed, it, rank), so a resumed run sees exactly the batches the uninterrupted run would have seen."""
+    (seed, it, rank), so a resumed run sees exactly the batches the uninterrupted run would have seen. With a
+    ``mix`` source, ``cfg.mix.scans_per_batch`` scans of every batch come from it (fine-tuning only)."""
 
-    def __init__(self, source: ScanSource, cfg: Train3DConfig, rank: int = 0, world: int = 1):
-        self.source, self.cfg, self.rank, self.world = source, cfg, rank, world
+    def __init__(self, source: ScanSource, cfg: Train3DConfig, rank: int = 0, world: int = 1,
+                 mix: ScanSource | None = None):
+        self.cfg, self.rank, self.world = cfg, rank, world
+        n_mix = cfg.mix.scans_per_batch(cfg.batch_size) if mix is not None else 0
+        self.parts = [(source, cfg.batch_size - n_mix)] + ([(mix, n_mix)] if n_mix else [])
+        self.source = source
 
-    def indices(self, it: int) -> list[int]:
-        """Scan indices of iteration ``it`` on this rank: a fresh permutation of all scans every epoch."""
-        n, b = len(self.source), self.cfg.batch_size
+    def indices(self, it: int) -> list[tuple[int, int]]:
+        """(part, scan index) of iteration ``it`` on this rank: per part (the run's scans, then the mixed-in
+        ones), a fresh permutation of all its scans every epoch."""
         out = []
-        for j in range(b):
-            s = (it * self.world + self.rank) * b + j
-            perm = np.random.default_rng([self.cfg.seed, s // n]).permutation(n)
-            out.append(int(perm[s % n]))
+        for part, (src, b) in enumerate(self.parts):
+            n = len(src)
+            for j in range(b):
+                s = (it * self.world + self.rank) * b + j
+                key = [self.cfg.seed, s // n] if part == 0 else [self.cfg.seed, s // n, part]
+                out.append((part, int(np.random.default_rng(key).permutation(n)[s % n])))
         return out
 
-    def sample(self, i: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
-        pts = self.source.points(i)
-        labels = self.source.labels(i, len(pts))
+    def sample(self, part: int, i: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        src = self.parts[part][0]
+        pts = src.points(i)
+        labels = src.labels(i, len(pts))
         d = self.cfg.data
         if d.max_points and len(pts) > d.max_points:
             keep = np.sort(rng.choice(len(pts), d.max_points, replace=False))
             pts, labels = pts[keep], labels[keep]
         xyz = augment(pts[:, :3], self.cfg.augment, rng)
-        return make_sample(xyz, self.source.intensity(pts), labels, d.voxel_size, d.features,
-                           self.source.num_classes)
+        return make_sample(xyz, src.intensity(pts), labels, d.voxel_size, d.features, src.num_classes)
 
     def __getitem__(self, it: int) -> dict[str, object]:
         rng = np.random.default_rng([self.cfg.seed, it, self.rank, 1])
-        return collate([self.sample(i, rng) for i in self.indices(it)])
+        return collate([self.sample(part, i, rng) for part, i in self.indices(it)])
 
     def __len__(self) -> int:  # the DataLoader asks; iteration count is set by the sampler
         return 2**62
+
+
+def mix_source(cfg: Train3DConfig) -> ScanSource | None:
+    """The labelled scans ``cfg.mix`` mixes into fine-tuning batches (None when off or when pre-training), read
+    with the run's voxel size, features, intensity rule and taxonomy."""
+    m = cfg.mix
+    if not cfg.init or m.scans_per_batch(cfg.batch_size) == 0:
+        return None
+    data = replace(cfg.data, dataset=m.dataset, root=m.root, split=m.split, sequences=list(m.sequences), labels="gt",
+                   pseudo_top_p=0.0, nuscenes_version="", all_sweeps=False)
+    return ScanSource(data, require_labels=True)

@@ -26,9 +26,10 @@ from torch import nn
 from pc2d.config import to_dict
 from pc2d.errors import ConfigError, DataError
 from pc2d.io import write_json
+from pc2d.losses import balanced_weights
 from pc2d.models3d.checkpoint import read_checkpoint, save_checkpoint
 from pc2d.models3d.config import Train3DConfig, validate
-from pc2d.models3d.data import ScanSource, TrainBatches
+from pc2d.models3d.data import ScanSource, TrainBatches, mix_source
 from pc2d.models3d.minkunet import MinkUNet, build_model
 from pc2d.models3d.predict import batch_tensors
 
@@ -85,11 +86,13 @@ def init_model(cfg: Train3DConfig, num_classes: int) -> MinkUNet:
     return model
 
 
-def loss_fn(logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
-    """Cross-entropy with class 0 ignored (0 when a batch has no labelled voxel, instead of NaN)."""
+def loss_fn(logits: torch.Tensor, labels: torch.Tensor, class_balance: bool = False) -> torch.Tensor:
+    """Cross-entropy with class 0 ignored (0 when a batch has no labelled voxel, instead of NaN), optionally
+    with the batch's class-balanced weights (``pc2d.losses.balanced_weights``)."""
     if not bool((labels > 0).any()):
         return logits.sum() * 0.0
-    return F.cross_entropy(logits.float(), labels, ignore_index=0)
+    weight = balanced_weights(labels, logits.shape[1], ignore_index=0) if class_balance else None
+    return F.cross_entropy(logits.float(), labels, weight=weight, ignore_index=0)
 
 
 class _Autocast:
@@ -170,6 +173,7 @@ def _train(cfg: Train3DConfig, resume: bool, progress: bool) -> Path:
     if world > 1 and not torch.distributed.is_initialized():
         torch.distributed.init_process_group("nccl" if device.type == "cuda" else "gloo")
     source = ScanSource(cfg.data, require_labels=True)  # first: a refused dataset leaves no run folder behind
+    mixed = mix_source(cfg)
     run = Run(Path(cfg.out), rank)
     total = total_iterations(cfg, len(source), world)
     if run.final.exists() and not resume:
@@ -200,7 +204,7 @@ def _train(cfg: Train3DConfig, resume: bool, progress: bool) -> Path:
         net = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
     amp = _Autocast(cfg.precision, device)
     end = min(total, cfg.stop_at) if cfg.stop_at > 0 else total
-    loader = torch.utils.data.DataLoader(TrainBatches(source, cfg, rank, world), batch_size=None,
+    loader = torch.utils.data.DataLoader(TrainBatches(source, cfg, rank, world, mixed), batch_size=None,
                                          sampler=range(start, end), num_workers=cfg.num_workers,
                                          collate_fn=_identity)
 
@@ -217,7 +221,7 @@ def _train(cfg: Train3DConfig, resume: bool, progress: bool) -> Path:
         labels = torch.from_numpy(batch["labels"]).to(device)
         with amp():
             logits = net(feats, coords, batch["batch_size"])
-        loss = loss_fn(logits, labels)
+        loss = loss_fn(logits, labels, cfg.class_balance)
         opt.zero_grad(set_to_none=True)
         amp.scaler.scale(loss).backward()
         amp.scaler.step(opt)

@@ -110,15 +110,21 @@ def pseudo_label_stage(ctx: Context) -> dict[str, Any]:
     return {"root": str(out), "scenes": done}
 
 
-def train3d_config(ctx: Context, role: str, out: Path, labels: str = "gt", init: str = "") -> Any:
+def train3d_config(ctx: Context, role: str, out: Path, labels: str = "gt", init: str = "",
+                   mix_source: bool = False) -> Any:
+    """The 3D run on ``role``'s training scans; ``mix_source``: the preset's ``mix.share`` of every fine-tuning
+    batch comes from the labelled source scans (else mixing is off)."""
     from pc2d.models3d.config import Train3DConfig
 
     spec: DataSpec = getattr(ctx.cfg, role)
     seqs, split = units(spec, "train")
     data = {"dataset": spec.dataset, "root": str(data_root(ctx, role)), "labels": labels,
             "taxonomy": ctx.cfg.taxonomy, "split": split, "sequences": seqs}
+    src_seqs, src_split = units(ctx.cfg.source, "train")
+    mix = {"dataset": ctx.cfg.source.dataset, "root": str(data_root(ctx, "source")), "split": src_split,
+           "sequences": src_seqs} if mix_source else {"share": 0.0}
     return load_config(Train3DConfig, [*ctx.cfg.models3d.presets, {
-        "data": data, "out": str(out), "init": init, "seed": ctx.cfg.seed, "device": ctx.device}],
+        "data": data, "out": str(out), "init": init, "seed": ctx.cfg.seed, "device": ctx.device, "mix": mix}],
         ctx.cfg.models3d.overrides, group="models3d")
 
 
@@ -134,7 +140,7 @@ def finetuned_stage(ctx: Context) -> dict[str, Any]:
     from pc2d.models3d.train import train_3d
 
     cfg = train3d_config(ctx, "target", ctx.stage_dir("finetuned"), labels=ctx.results["pseudo_label"]["root"],
-                         init=ctx.results["source_only"]["checkpoint"])
+                         init=ctx.results["source_only"]["checkpoint"], mix_source=True)
     return {"checkpoint": str(train_3d(cfg))}
 
 
@@ -143,7 +149,7 @@ def self_training_stage(ctx: Context) -> dict[str, Any]:
     from pc2d.models3d.self_train import self_labels_dir, self_train
 
     cfg = train3d_config(ctx, "target", ctx.stage_dir("self_training"),
-                         init=ctx.results["source_only"]["checkpoint"])
+                         init=ctx.results["source_only"]["checkpoint"], mix_source=True)
     checkpoint = self_train(cfg)
     return {"checkpoint": str(checkpoint), "labels": str(self_labels_dir(cfg))}
 
