@@ -10,15 +10,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from pc2d.scenes.geometry import voxel_keys
 from pc2d.scenes.intensity import equalise
 
 
 def voxelize(xyz: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
-    """Grid coords (M, 3) int32 of the occupied voxels (shifted to start at 0) and inverse (N,) int64."""
-    grid = np.floor(np.asarray(xyz, dtype=np.float64) / voxel_size).astype(np.int64)
-    grid -= grid.min(0) if len(grid) else 0
-    coords, inverse = np.unique(grid, axis=0, return_inverse=True)
-    return coords.astype(np.int32), inverse.reshape(-1).astype(np.int64)
+    """Grid coords (M, 3) int32 of the occupied voxels (shifted to start at 0), in lexicographic (x, y, z)
+    order, and inverse (N,) int64."""
+    if len(xyz) == 0:
+        return np.zeros((0, 3), np.int32), np.zeros(0, np.int64)
+    grid, key = voxel_keys(xyz, voxel_size)
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    return grid[first].astype(np.int32), inverse.reshape(-1).astype(np.int64)
 
 
 def voxel_mean(values: np.ndarray, inverse: np.ndarray, num_voxels: int) -> np.ndarray:

@@ -41,9 +41,16 @@ def voxel_downsample(points: np.ndarray, voxel: float) -> tuple[np.ndarray, np.n
     if voxel <= 0 or n == 0:
         idx = np.arange(n, dtype=np.int64)
         return idx, idx.copy()
-    keys = np.floor(np.asarray(points[:, :3], dtype=np.float64) / voxel).astype(np.int64)
-    keys -= keys.min(axis=0)
-    span = keys.max(axis=0) + 1
-    flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
+    _, flat = voxel_keys(points, voxel)
     _, rep_index, inverse = np.unique(flat, return_index=True, return_inverse=True)
     return rep_index.astype(np.int64), inverse.astype(np.int64).ravel()
+
+
+def voxel_keys(points: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
+    """Integer voxel coordinates (N, 3) of ``points`` shifted to start at 0, and one int64 key per point that
+    orders like the coordinates (x, then y, then z): a 1-D ``np.unique`` of the keys groups the voxels several
+    times faster than ``np.unique(coords, axis=0)``, which sorts rows as byte strings."""
+    grid = np.floor(np.asarray(points[:, :3], dtype=np.float64) / voxel).astype(np.int64)
+    grid -= grid.min(axis=0)
+    span = grid.max(axis=0) + 1
+    return grid, (grid[:, 0] * span[1] + grid[:, 1]) * span[2] + grid[:, 2]
