@@ -17,12 +17,26 @@ nuscenes:
   camera: {scale: 0.4}
   style:
     # Cars are the common vehicle and trucks outnumber buses and other vehicles, as in nuScenes (car 4 %, truck
-    # 1.4 %, bus 0.4 % of its points): with 10 floor buses the buses (other-vehicle in common10) were 20-30 % of
-    # every scene, cars 0.3-15 %, and the 2D models learnt to call every large vehicle other-vehicle.
-    floor_parked: {car: 16, truck: 5, bus: 0, other_vehicle: 2, motorcycle: 16, bicycle: 18, pedestrian: 12,
-                   barrier: 8, traffic_cone: 16}
-    floor_passing: {car: 6, truck: 6, bus: 2, other_vehicle: 4, bicyclist: 10, motorcyclist: 10, pedestrian: 6}
+    # 1.4 %, bus 0.4 % of its points). A 4-s scene is a 30 m stretch: the floors of one scene are a third of
+    # those of an 80-scan target sequence, and the source meets the 10-instance floor over its five scenes (with
+    # ten floor buses and trucks per scene they took 20-45 % of every scene's points, cars 1-15 %, and the 2D
+    # models called every large vehicle other-vehicle).
+    floor_parked: {car: 10, truck: 1, bus: 0, other_vehicle: 1, motorcycle: 6, bicycle: 6, pedestrian: 6,
+                   barrier: 4, traffic_cone: 6}
+    floor_passing: {car: 4, truck: 2, bus: 1, other_vehicle: 1, bicyclist: 4, motorcyclist: 4, pedestrian: 4}
+    parked_per_100m: 5.0
+    parked_mix: {car: 0.82, truck: 0.06, other_vehicle: 0.02, motorcycle: 0.06, bicycle: 0.04}
     moving_mix: {car: 0.72, truck: 0.10, bus: 0.02, other_vehicle: 0.03, bicyclist: 0.08, motorcyclist: 0.05}
+    # Vegetation and terrain as common as in nuScenes (15 % and 7 % of its points; here they were 1-9 % and
+    # 0.5-3 %), and in the target's forms (hedges, bushes, yards): with the downtown defaults the 2D models
+    # called target hedges and bushes cars or trucks and target lawns road.
+    hedge_prob: 0.35
+    bushes: 3.0
+    yard_trees: 1.5
+    tree_spacing: 10.0
+    setback: [2.0, 8.0]
+    verge_width: [1.5, 4.0]
+    building_prob: 0.85
 synlidar:
   sequences: ["00", "01", "02"]
   num_scans: 80
