@@ -1,7 +1,7 @@
 """2D precision: SegFormer-b0 training step and inference in fp32 and with ``amp=bf16`` autocast, as ratios.
 
 The demo trains SegFormer-b0 on the CPU on 128x256 crops, batch 4; inference runs on whole 512x256 views. Each
-case times the same model and batch under both precisions in one run (``pc2d.models2d.precision``, as the
+case times the same model and batch under both precisions in one run (``pc2d.runtime``, as the
 2D trainer and the pseudo-labelling use it), and the bf16 case records ``speedup`` = fp32 median / bf16 median. ``--quick``: the demo crop only, few repeats.
 Run: ``python benchmarks/amp2d.py [--quick] [--device cuda]``.
 """
@@ -20,7 +20,7 @@ def cases_for(width: int, height: int, batch: int, repeat: int, device: str) -> 
     import torch
 
     from pc2d.models2d.config import Model2DConfig
-    from pc2d.models2d.precision import autocast, autocast_dtype
+    from pc2d.runtime import autocast, autocast_dtype
     from pc2d.models2d.zoo import build_model, predict_probs
 
     torch.manual_seed(0)

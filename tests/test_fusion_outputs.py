@@ -152,7 +152,8 @@ TORCHRUN_SCRIPT = '''
 import sys
 sys.path.insert(0, {tests!r})
 from test_fusion_scene import cfg, oracle
-from pc2d.fusion.run import process_group, pseudo_label_scenes
+from pc2d.fusion.run import pseudo_label_scenes
+from pc2d.runtime import process_group
 with process_group("cpu"):
     pseudo_label_scenes(sys.argv[2:], oracle(), cfg(), sys.argv[1], progress=False)
 '''

@@ -24,7 +24,7 @@ from pc2d.models2d.checkpoint import read_checkpoint
 from pc2d.models2d.config import AugmentConfig, Train2DConfig
 from pc2d.models2d.data import build_datasets
 from pc2d.models2d.ensemble import class_weights_from_val, load_ensemble
-from pc2d.models2d.precision import autocast_dtype
+from pc2d.runtime import autocast_dtype
 from pc2d.models2d.train import batch_indices, param_groups, train_model
 from pc2d.models2d.zoo import build_model, predict_probs
 

@@ -183,16 +183,15 @@ def _ddp_worker(rank: int, world: int, port: int, cfg: Train3DConfig, dump: str)
     from pc2d.models3d import train
 
     captured = {}
-    real_sync = train._sync_buffers
+    real_sync = train.sync_buffers
 
-    def sync_and_capture(model, w):  # the weights each rank holds at the end of training
-        real_sync(model, w)
+    def sync_and_capture(model):  # the weights each rank holds at the end of training
+        real_sync(model)
         captured.update({k: v.detach().clone() for k, v in model.state_dict().items()})
 
-    train._sync_buffers = sync_and_capture
-    train.train_3d(cfg, progress=False)
+    train.sync_buffers = sync_and_capture
+    train.train_3d(cfg, progress=False)  # joins the process group and leaves it
     torch.save(captured, f"{dump}/rank{rank}.pt")
-    torch.distributed.destroy_process_group()
 
 
 def test_ddp_two_cpu_processes_end_with_identical_weights(toy, tmp_path) -> None:

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from pc2d.errors import DataError
+from pc2d.runtime import dist_env
 
 LOCK_NAME = ".pc2d.lock"
 TEMP_NAME = re.compile(r"\..+\.(?:tmp|old)-(\d+)")
@@ -36,7 +37,7 @@ def output_lock(folder: str | Path) -> Iterator[Path]:
     """
     folder = Path(folder)
     key = folder.resolve()
-    if key in _HELD or int(os.environ.get("RANK", 0)) > 0:
+    if key in _HELD or not dist_env().main:
         _HELD[key] = _HELD.get(key, 0) + 1
         try:
             yield folder

@@ -37,14 +37,15 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         from pc2d.config import load_config
         from pc2d.fusion.config import FusionConfig
-        from pc2d.fusion.run import dist_env, find_scenes, process_group, pseudo_label_scenes, rank_device
+        from pc2d.fusion.run import find_scenes, pseudo_label_scenes
         from pc2d.models2d.ensemble import load_ensemble
+        from pc2d.runtime import process_group, resolve_device
 
         cfg = load_config(FusionConfig, preset or [], overrides or [], group="fusion")
         scene_dirs = find_scenes(scenes)
-        with process_group(device):
-            ens = load_ensemble(ensemble, rank_device(device))
+        dev = resolve_device(device)
+        with process_group(dev) as info:
+            ens = load_ensemble(ensemble, dev)
             done = pseudo_label_scenes(scene_dirs, ens, cfg, out, device, progress=not quiet, force=force)
-            rank, world = dist_env()
-            typer.echo(f"rank {rank}/{world}: labelled {len(done)} scene(s), "
+            typer.echo(f"rank {info.rank}/{info.world}: labelled {len(done)} scene(s), "
                        f"{len(scene_dirs)} in total, into {out}")

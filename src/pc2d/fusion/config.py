@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from typing import Any, Optional
 
 from pc2d.errors import ConfigError
-from pc2d.models2d.config import AMP
+from pc2d.runtime import check_amp
 
 OCCLUSION = ("mesh", "zbuffer", "none")
 LABEL_FROM = ("scores", "votes")
@@ -27,7 +27,7 @@ class FusionConfig:
     render: dict[str, Any] = field(default_factory=dict)
     seed: int = 0  # views of a scene are seeded by (seed, scene name): same views on any rank
     batch_size: int = 8  # views per model forward pass
-    # 2D inference precision (pc2d.models2d.precision): auto = bf16/fp16 on CUDA, fp32 on the CPU; bf16 also
+    # 2D inference precision (pc2d.runtime): auto = bf16/fp16 on CUDA, fp32 on the CPU; bf16 also
     # autocasts on the CPU (1.5x faster SegFormer-b0 inference, benchmarks/amp2d.py); none = fp32 everywhere
     amp: str = "auto"
     # per-view culling by cubic cells of this size (m) before rendering / back-projection; 0 = off (same
@@ -66,8 +66,7 @@ class FusionConfig:
             raise ConfigError(f"fusion.confidence must be one of {CONFIDENCE}, got {self.confidence!r}")
         if not 0 <= self.near < self.far:
             raise ConfigError(f"fusion needs 0 <= near < far, got near={self.near} far={self.far}")
-        if self.amp not in AMP:
-            raise ConfigError(f"fusion.amp must be one of {AMP}, got {self.amp!r}")
+        check_amp(self.amp, "fusion.amp")
         if self.batch_size < 1 or self.zbuffer_fill < 1:
             raise ConfigError("fusion.batch_size and zbuffer_fill must be >= 1")
         bad = {k: v for k, v in self.counts.items() if int(v) < 0}

@@ -22,7 +22,7 @@ from pc2d.fusion.backproject import fill_depth_holes, in_view, occlusion_test
 from pc2d.fusion.config import FusionConfig
 from pc2d.fusion.predictors import member_predictor
 from pc2d.fusion.voting import Accumulator, FusionResult, finalize
-from pc2d.models2d.precision import autocast, autocast_dtype
+from pc2d.runtime import autocast, autocast_dtype
 from pc2d.render.cull import CellIndex, render_culled, view_ranges
 from pc2d.render.zbuffer import to_tensor
 

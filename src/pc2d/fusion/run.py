@@ -7,9 +7,7 @@ single-process run. A scene whose ``meta.json`` exists is skipped (resume); an i
 
 from __future__ import annotations
 
-import os
 import time
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +19,7 @@ from pc2d.errors import DataError
 from pc2d.fusion import outputs
 from pc2d.fusion.config import FusionConfig
 from pc2d.fusion.pseudo_label import pseudo_label_scene
+from pc2d.runtime import barrier, dist_env, resolve_device
 from pc2d.scenes.scene import scene_folders
 
 
@@ -35,40 +34,9 @@ def find_scenes(root: str | Path) -> list[Path]:
     return scenes
 
 
-def dist_env() -> tuple[int, int]:
-    """(rank, world size) from the ``torchrun`` environment; (0, 1) outside it."""
-    return int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1))
-
-
 def shard(items: list, rank: int, world: int) -> list:
     """The items rank ``rank`` of ``world`` processes: ``items[rank::world]``."""
     return list(items[rank::world])
-
-
-def rank_device(device: str) -> torch.device:
-    """``cuda`` under torchrun means this process's GPU (``LOCAL_RANK``)."""
-    d = torch.device(device)
-    if d.type == "cuda" and d.index is None:
-        return torch.device("cuda", int(os.environ.get("LOCAL_RANK", 0)))
-    return d
-
-
-@contextmanager
-def process_group(device: str):
-    """Join the torchrun process group (gloo on CPU, nccl on CUDA) for the final barrier; no-op alone."""
-    import torch.distributed as dist
-
-    rank, world = dist_env()
-    joined = world > 1 and dist.is_available() and not dist.is_initialized()
-    if joined:
-        dist.init_process_group("nccl" if torch.device(device).type == "cuda" else "gloo")
-    try:
-        yield
-        if joined:
-            dist.barrier()
-    finally:
-        if joined:
-            dist.destroy_process_group()
 
 
 RECORD = "pseudo_label.json"
@@ -104,19 +72,16 @@ def claim_output(out: Path, fp: dict[str, Any], force: bool) -> None:
     Under torchrun rank 0 alone checks, removes and records, and the other ranks wait for it (a refusal ends
     rank 0, and torchrun then stops the others).
     """
-    import torch.distributed as dist
-
     from pc2d.io import write_json
     from pc2d.rerun import check_fingerprint
 
-    if dist_env()[0] == 0:
+    if dist_env().main:
         previous = [out / n for n in ("scenes", "lidarseg", "pseudo_internal", "pseudo_confidence", RECORD)]
         previous += [p for n in ("predictions", "pseudo_internal", "pseudo_confidence")
                      for p in out.glob(f"sequences/*/{n}")]
         check_fingerprint(out / RECORD, fp, force, previous, "pseudo-labels")
         write_json(out / RECORD, {"fingerprint": fp, "version": __version__})
-    if dist.is_available() and dist.is_initialized():
-        dist.barrier()
+    barrier()
 
 
 def pseudo_label_scenes(scene_dirs: list[Path], ensemble: Any, cfg: FusionConfig, out: str | Path,
@@ -139,8 +104,9 @@ def _pseudo_label_scenes(scene_dirs: list[Path], ensemble: Any, cfg: FusionConfi
 
     from pc2d.scenes.scene import Scene
 
-    rank, world = dist_env()
-    dev = rank_device(device)
+    info = dist_env()
+    rank, world = info.rank, info.world
+    dev = resolve_device(device)
     taxonomy = cfg.taxonomy or ensemble.taxonomy
     mine = shard(sorted(scene_dirs, key=lambda p: Path(p).name), rank, world)
     done = []

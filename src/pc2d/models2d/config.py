@@ -9,7 +9,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
-AMP = ("auto", "bf16", "fp16", "none")  # mixed-precision settings (pc2d.models2d.precision)
 
 
 @dataclass
@@ -88,6 +87,8 @@ class Train2DConfig:
     checkpoint_every: int = 5000
     val_every: int = 5000  # 0: validate only at the end
     log_every: int = 50
-    amp: str = "auto"  # auto (bf16 on CUDA when supported, else fp16), bf16, fp16, none; CPU: bf16 or fp32
+    # mixed precision (pc2d.runtime): auto (bf16 on CUDA when supported, else fp16), bf16, fp16, none; CPU: bf16
+    # or fp32
+    amp: str = "auto"
     device: str = "auto"  # auto, cpu, cuda, cuda:N
     seed: int = 0

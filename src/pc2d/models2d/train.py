@@ -14,14 +14,12 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import torch
-import torch.distributed as dist
 from torch import nn
 from torch.utils.data import DataLoader, Dataset
 
@@ -32,8 +30,9 @@ from pc2d.models2d.config import Train2DConfig
 from pc2d.models2d.data import build_datasets
 from pc2d.errors import ConfigError, DataError
 from pc2d.models2d.ensemble import MemberSpec, class_weights_from_val, write_ensemble_file
-from pc2d.models2d.precision import autocast, autocast_dtype
 from pc2d.models2d.zoo import Segmenter2D, build_model, predict_probs
+from pc2d.runtime import (DistInfo, autocast, autocast_dtype, dist_env, epoch_order, grad_scaler, process_group,
+                          resolve_device, sync_buffers, wrap_ddp)
 
 log = logging.getLogger(__name__)
 
@@ -53,36 +52,6 @@ class TrainResult:
     skipped: bool = False
 
 
-@dataclass
-class DistInfo:
-    rank: int = 0
-    world: int = 1
-    local_rank: int = 0
-    owns_group: bool = False  # whether this run created the process group (and so destroys it)
-
-    @property
-    def main(self) -> bool:
-        return self.rank == 0
-
-
-def init_distributed(device_type: str) -> DistInfo:
-    """Join the ``torchrun`` process group named by the environment (WORLD_SIZE > 1); no-op otherwise."""
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    if world <= 1:
-        return DistInfo()
-    owns = not dist.is_initialized()
-    if owns:
-        dist.init_process_group(backend="nccl" if device_type == "cuda" else "gloo")
-    return DistInfo(dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", "0")), owns)
-
-
-def resolve_device(name: str, local_rank: int) -> torch.device:
-    """``auto`` is the process's GPU under torchrun when CUDA is there, else the CPU."""
-    if name == "auto":
-        return torch.device(f"cuda:{local_rank}") if torch.cuda.is_available() else torch.device("cpu")
-    return torch.device(name)
-
-
 def iteration_seed(seed: int, rank: int, iteration: int) -> int:
     """One reproducible seed per (run seed, process, iteration)."""
     return ((seed * 1_000_003 + rank) * 1_000_003 + iteration) % (2**63)
@@ -90,14 +59,9 @@ def iteration_seed(seed: int, rank: int, iteration: int) -> int:
 
 def batch_indices(n: int, iteration: int, batch: int, rank: int, world: int, seed: int) -> list[int]:
     """Dataset indices of this process's share of a global batch: epochs of seeded permutations, no repeats."""
-    k = (iteration * world + rank) * batch + torch.arange(batch)
-    epochs, pos = k // n, k % n
-    out = torch.empty(batch, dtype=torch.long)
-    for e in epochs.unique().tolist():
-        perm = torch.randperm(n, generator=torch.Generator().manual_seed(seed * 7919 + e))
-        sel = epochs == e
-        out[sel] = perm[pos[sel]]
-    return out.tolist()
+    first = (iteration * world + rank) * batch
+    return epoch_order(range(first, first + batch), n,
+                       lambda e: torch.randperm(n, generator=torch.Generator().manual_seed(seed * 7919 + e)))
 
 
 class IterationBatches:
@@ -175,7 +139,7 @@ def train_model(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: 
     ``<out_dir>/checkpoint.pt`` and ``tb/``. A checkpoint of other settings is refused (``force``: replaced)."""
     out_dir = Path(out_dir)
     ckpt_path = out_dir / CHECKPOINT
-    device = resolve_device(cfg.device, int(os.environ.get("LOCAL_RANK", "0")))
+    device = resolve_device(cfg.device)
     record = read_checkpoint(ckpt_path) if ckpt_path.exists() else None
     if record is not None:
         record = same_run_or_refuse(record, cfg, modality, ckpt_path, force)
@@ -183,13 +147,9 @@ def train_model(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: 
         log.info("%s: finished (iteration %d), skipping", ckpt_path, record["meta"]["iteration"])
         return TrainResult(model_from_record(record, ckpt_path), ckpt_path, record["meta"]["iteration"],
                            val=record["meta"].get("val"), skipped=True)
-    dinfo = init_distributed(device.type)
-    try:
+    with process_group(device) as dinfo:
         return _run(cfg, modality, train_set, val_set, out_dir, num_classes, record if resume else None,
                     class_names, device, dinfo)
-    finally:
-        if dinfo.owns_group:
-            dist.destroy_process_group()
 
 
 def _run(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset | None, out_dir: Path,
@@ -204,7 +164,7 @@ def _run(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset
     total, power = cfg.iterations, cfg.optim.poly_power
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda it: max(0.0, 1.0 - it / total) ** power)
     dtype = autocast_dtype(cfg.amp, device)
-    scaler = torch.amp.GradScaler(device.type, enabled=dtype == torch.float16)
+    scaler = grad_scaler(dtype, device)
     start = 0
     if record is not None:
         model.load_state_dict(record["state_dict"])
@@ -213,11 +173,8 @@ def _run(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset
         scheduler.load_state_dict(state["scheduler"])
         scaler.load_state_dict(state["scaler"])
         start = int(record["meta"]["iteration"])
-    net: nn.Module = model
-    if dinfo.world > 1:
-        # Mask2Former's Swin keeps a final LayerNorm that its pixel decoder never uses
-        net = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None,
-                                                  find_unused_parameters=model.kind == "mask2former")
+    # Mask2Former's Swin keeps a final LayerNorm that its pixel decoder never uses
+    net = wrap_ddp(model, device, find_unused_parameters=model.kind == "mask2former")
     loader = DataLoader(train_set, batch_sampler=IterationBatches(len(train_set), start, cfg.iterations,
                                                                   cfg.batch_size, dinfo.rank, dinfo.world, cfg.seed),
                         num_workers=cfg.data.num_workers, pin_memory=device.type == "cuda")
@@ -244,8 +201,8 @@ def _run(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset
             if writer is not None:
                 writer.add_scalar("val/miou", meta["val"]["miou"], done)
             bar.write(f"[{modality}] iteration {done}: val mIoU {100 * meta['val']['miou']:.1f}")
-        if dinfo.world > 1 and done == cfg.iterations:
-            _share_buffers(model)
+        if done == cfg.iterations:
+            sync_buffers(model)
         if dinfo.main and (done % cfg.checkpoint_every == 0 or done == cfg.iterations):
             meta["iteration"] = done
             save_checkpoint(out_dir / CHECKPOINT, model, meta, {
@@ -280,12 +237,6 @@ def _step(net: nn.Module, model: Segmenter2D, optimizer: torch.optim.Optimizer, 
     if not math.isfinite(value):
         log.warning("iteration %d: non-finite loss %s", it, value)
     return value
-
-
-def _share_buffers(model: nn.Module) -> None:
-    """Give every process rank 0's buffers (BatchNorm running statistics), so that all end identical."""
-    for buffer in model.buffers():
-        dist.broadcast(buffer, src=0)
 
 
 def validate(model: Segmenter2D, dataset: Dataset, num_classes: int, batch_size: int, device: torch.device,
@@ -349,6 +300,6 @@ def train_ensemble(cfg: Train2DConfig, members: list[MemberSpec], scenes: str | 
         weights = class_weights_from_val([v["iou"] for v in vals])
         trained = [replace(spec, class_weights=w) for spec, w in zip(trained, weights)]
     path = out / "ensemble.yaml"
-    if int(os.environ.get("RANK", "0")) == 0:
+    if dist_env().main:
         write_ensemble_file(path, cfg.taxonomy, trained)
     return path

@@ -26,9 +26,7 @@ result against dense ``conv3d`` / ``conv_transpose3d``, forward and backward, ma
 
 from __future__ import annotations
 
-import contextlib
 import functools
-from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -36,6 +34,7 @@ import torch
 from torch import nn
 
 from pc2d.errors import ConfigError, MissingDependencyError
+from pc2d.runtime import torch_threads
 
 BACKENDS = ("spconv", "minkowski")
 
@@ -43,16 +42,6 @@ BACKENDS = ("spconv", "minkowski")
 def _tv_as_torch(t: Any) -> torch.Tensor:
     """A torch view (shared memory, no copy) of a CPU cumm ``tv.Tensor``."""
     return torch.from_numpy(t.numpy_view())
-
-
-@contextlib.contextmanager
-def _one_thread() -> Iterator[None]:
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(n)
 
 
 class _TorchCpuOps:
@@ -69,14 +58,14 @@ class _TorchCpuOps:
         """out[:n] = inp[inds] with n = len(inds)."""
         idx = _tv_as_torch(inds).long()
         dst = _tv_as_torch(out)
-        with _one_thread():
+        with torch_threads(1):
             torch.index_select(_tv_as_torch(inp), 0, idx, out=dst[: idx.numel()])
 
     @staticmethod
     def scatter_add_cpu(out: Any, inp: Any, inds: Any) -> None:
         """out[inds] += inp[:n] with n = len(inds) (index_add_ accumulates repeated indices correctly)."""
         idx = _tv_as_torch(inds).long()
-        with _one_thread():
+        with torch_threads(1):
             _tv_as_torch(out).index_add_(0, idx, _tv_as_torch(inp)[: idx.numel()])
 
 
@@ -94,7 +83,7 @@ def _single_threaded_on_cpu(fn: Callable[..., Any]) -> Callable[..., Any]:
     def wrapper(features: torch.Tensor, *args: Any, **kwargs: Any) -> Any:
         if features.is_cuda:
             return fn(features, *args, **kwargs)
-        with _one_thread():
+        with torch_threads(1):
             return fn(features, *args, **kwargs)
 
     return wrapper

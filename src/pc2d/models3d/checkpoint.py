@@ -65,9 +65,16 @@ def _identity(cfg: Train3DConfig) -> dict[str, Any]:
             "data": {k: d["data"][k] for k in ("dataset", "root", "labels", "taxonomy", "features", "voxel_size")}}
 
 
+# ``precision`` of checkpoints written before the 2D and 3D trainers shared ``amp`` (pc2d.runtime)
+PRECISION_AMP = {"fp32": "none", "bf16": "bf16", "fp16": "fp16"}
+
+
 def checkpoint_config(state: dict[str, Any]) -> Train3DConfig:
-    """The training config stored in a checkpoint."""
-    return validate(load_config(Train3DConfig, [state["config"]]))
+    """The training config stored in a checkpoint (an older ``precision`` read as the ``amp`` it means)."""
+    config = dict(state["config"])
+    if "precision" in config:
+        config["amp"] = PRECISION_AMP[config.pop("precision")]
+    return validate(load_config(Train3DConfig, [config]))
 
 
 def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> tuple[MinkUNet, dict[str, Any]]:

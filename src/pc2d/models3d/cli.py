@@ -42,7 +42,7 @@ def train_3d_cmd(
 ) -> None:
     """Train a MinkUNet: source pre-training on labelled scans, or fine-tuning of --init on pseudo-labels.
 
-    Multi-process: torchrun --nproc_per_node N -m pc2d.models3d.train <preset> key=value ... (DDP).
+    Multi-process: torchrun --nproc_per_node N -m pc2d.cli train-3d ... (DDP, pc2d.runtime).
     """
     from pc2d.config import load_config
     from pc2d.models3d.config import Train3DConfig

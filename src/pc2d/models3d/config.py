@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from pc2d.errors import ConfigError
+from pc2d.runtime import AMP
 
 # name -> (stem width, channels of the 4 encoder + 4 decoder stages, residual blocks per stage)
 ARCHS: dict[str, tuple[int, tuple[int, ...], tuple[int, ...]]] = {
@@ -91,7 +92,8 @@ class Train3DConfig:
     adam_eps: float = 5e-6  # mmdet3d's value; a larger eps also avoids fp16 NaNs (spconv#513)
     warmup_iterations: int = 125
     min_lr: float = 1e-5  # end of the cosine schedule
-    precision: str = "fp32"  # fp32 | bf16 | fp16 (autocast, CUDA only; spconv fp16 has known issues)
+    # mixed precision (pc2d.runtime), CUDA only: spconv's CPU kernels are fp32; spconv fp16 has known issues
+    amp: str = "none"
     device: str = "auto"  # auto | cpu | cuda | cuda:N
     num_workers: int = 0  # DataLoader worker processes
     threads: int = 0  # torch CPU threads (0 = torch's setting); 1 is far faster when other jobs share the cores
@@ -111,7 +113,7 @@ def validate(cfg: Train3DConfig) -> Train3DConfig:
         (cfg.data.voxel_size > 0, f"data.voxel_size must be > 0, got {cfg.data.voxel_size}"),
         (0.0 <= cfg.data.pseudo_top_p <= 1.0, f"data.pseudo_top_p must be in [0, 1], got {cfg.data.pseudo_top_p}"),
         (cfg.optimizer in ("adamw", "sgd"), f"optimizer {cfg.optimizer!r}; known: adamw, sgd"),
-        (cfg.precision in ("fp32", "bf16", "fp16"), f"precision {cfg.precision!r}; known: fp32, bf16, fp16"),
+        (cfg.amp in AMP, f"amp {cfg.amp!r}; known: {', '.join(AMP)}"),
         (cfg.batch_size > 0, f"batch_size must be > 0, got {cfg.batch_size}"),
         (cfg.self_train.mode in ("threshold", "top_p"), f"self_train.mode {cfg.self_train.mode!r}"),
         (len(cfg.augment.scale) == 2, "augment.scale must be [min, max]"),

@@ -72,8 +72,8 @@ def predict_dataset(checkpoint: str | Path, data: DataConfig, out: str | Path, d
     Returns the number of scans predicted now.
     """
     from pc2d.models3d.checkpoint import load_checkpoint
-    from pc2d.models3d.train import torch_threads
     from pc2d.rerun import output_lock
+    from pc2d.runtime import torch_threads
 
     model, meta = load_checkpoint(checkpoint, "cpu")
     with torch_threads(meta["cfg"].threads if threads is None else threads), output_lock(out):
@@ -83,7 +83,7 @@ def predict_dataset(checkpoint: str | Path, data: DataConfig, out: str | Path, d
 def _predict_dataset(checkpoint: str | Path, model: torch.nn.Module, meta: dict[str, Any], data: DataConfig,
                      out: str | Path, device: str, overwrite: bool, progress: bool, force: bool) -> int:
     from pc2d.models3d.data import ScanSource
-    from pc2d.models3d.train import resolve_device
+    from pc2d.runtime import resolve_device
 
     dev = resolve_device(device)
     model.bk.prepare(dev)

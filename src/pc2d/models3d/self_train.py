@@ -27,7 +27,8 @@ from pc2d.models3d.config import Train3DConfig, validate
 from pc2d.models3d.data import ScanSource
 from pc2d.models3d.predict import scan_confidence
 from pc2d.models3d.selection import class_thresholds, select
-from pc2d.models3d.train import resolve_device, torch_threads, train_3d
+from pc2d.models3d.train import train_3d
+from pc2d.runtime import resolve_device, torch_threads
 
 
 def _score_scans(cfg: Train3DConfig, source: ScanSource, folder: Path) -> list[Path]:

@@ -10,11 +10,8 @@ weights), ``train_log.jsonl`` (one line per log step), ``tb/`` (TensorBoard).
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
-import os
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -26,25 +23,13 @@ from torch import nn
 from pc2d.config import to_dict
 from pc2d.errors import ConfigError, DataError
 from pc2d.io import write_json
-from pc2d.models3d.checkpoint import read_checkpoint, save_checkpoint
+from pc2d.models3d.checkpoint import checkpoint_config, read_checkpoint, save_checkpoint
 from pc2d.models3d.config import Train3DConfig, validate
 from pc2d.models3d.data import ScanSource, TrainBatches
 from pc2d.models3d.minkunet import MinkUNet, build_model
 from pc2d.models3d.predict import batch_tensors
-
-
-def dist_env() -> tuple[int, int, int]:
-    """(rank, world size, local rank) from the torchrun environment (0, 1, 0 without it)."""
-    return int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1)), int(os.environ.get("LOCAL_RANK", 0))
-
-
-def resolve_device(name: str, local_rank: int = 0) -> torch.device:
-    """``auto`` -> this rank's GPU if there is one, else the CPU."""
-    if name == "auto":
-        return torch.device(f"cuda:{local_rank}" if torch.cuda.is_available() else "cpu")
-    if name.startswith("cuda") and not torch.cuda.is_available():
-        raise ConfigError(f"device={name} but CUDA is not available")
-    return torch.device(name)
+from pc2d.runtime import (autocast, autocast_dtype, grad_scaler, process_group, resolve_device, sync_buffers,
+                          torch_threads, wrap_ddp)
 
 
 def total_iterations(cfg: Train3DConfig, num_scans: int, world: int) -> int:
@@ -92,18 +77,6 @@ def loss_fn(logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
     return F.cross_entropy(logits.float(), labels, ignore_index=0)
 
 
-class _Autocast:
-    """fp32 by default; bf16/fp16 autocast on CUDA only (spconv's CPU kernels are fp32)."""
-
-    def __init__(self, precision: str, device: torch.device):
-        self.enabled = precision != "fp32" and device.type == "cuda"
-        self.dtype = torch.bfloat16 if precision == "bf16" else torch.float16
-        self.scaler = torch.amp.GradScaler("cuda", enabled=self.enabled and precision == "fp16")
-
-    def __call__(self) -> Any:
-        return torch.autocast("cuda", dtype=self.dtype, enabled=self.enabled)
-
-
 def _identity(x: Any) -> Any:
     return x
 
@@ -134,25 +107,6 @@ class Run:
             self.tb.close()
 
 
-def _sync_buffers(model: nn.Module, world: int) -> None:
-    """BatchNorm statistics drift per rank between DDP's broadcasts: take rank 0's before saving/ending."""
-    if world > 1:
-        for b in model.buffers():
-            torch.distributed.broadcast(b, 0)
-
-
-@contextlib.contextmanager
-def torch_threads(n: int) -> Iterator[None]:
-    """Run with ``n`` torch CPU threads (0: unchanged), restoring the caller's setting afterwards."""
-    before = torch.get_num_threads()
-    if n > 0:
-        torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
-
-
 def train_3d(cfg: Train3DConfig, resume: bool = False, progress: bool = True) -> Path:
     """Train (or fine-tune) a MinkUNet; returns the checkpoint written last (``model.pt`` when finished)."""
     with torch_threads(cfg.threads):
@@ -160,21 +114,23 @@ def train_3d(cfg: Train3DConfig, resume: bool = False, progress: bool = True) ->
 
 
 def _train(cfg: Train3DConfig, resume: bool, progress: bool) -> Path:
-    from tqdm import tqdm
-
     validate(cfg)
     if not cfg.out:
         raise ConfigError("train-3d needs an output folder (out=...)")
-    rank, world, local_rank = dist_env()
-    device = resolve_device(cfg.device, local_rank)
-    if world > 1 and not torch.distributed.is_initialized():
-        torch.distributed.init_process_group("nccl" if device.type == "cuda" else "gloo")
+    device = resolve_device(cfg.device)
+    with process_group(device) as info:
+        return _train_on(cfg, resume, progress, device, info.rank, info.world)
+
+
+def _train_on(cfg: Train3DConfig, resume: bool, progress: bool, device: torch.device, rank: int, world: int
+              ) -> Path:
+    from tqdm import tqdm
+
     source = ScanSource(cfg.data, require_labels=True)  # first: a refused dataset leaves no run folder behind
     run = Run(Path(cfg.out), rank)
     total = total_iterations(cfg, len(source), world)
     if run.final.exists() and not resume:
-        done = read_checkpoint(run.final)
-        if done["config"] == to_dict(cfg):
+        if to_dict(checkpoint_config(read_checkpoint(run.final))) == to_dict(cfg):
             run.close()
             return run.final  # finished with the same config: nothing to do
     if run.last.exists() and not resume and rank == 0:
@@ -195,10 +151,9 @@ def _train(cfg: Train3DConfig, resume: bool, progress: bool) -> Path:
         start = int(state["iteration"])
     if rank == 0:
         write_json(run.out / "config.json", to_dict(cfg))
-    net: nn.Module = model
-    if world > 1:
-        net = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
-    amp = _Autocast(cfg.precision, device)
+    net = wrap_ddp(model, device)
+    dtype = autocast_dtype(cfg.amp, device, cpu=False)  # spconv's CPU kernels are fp32
+    scaler = grad_scaler(dtype, device)
     end = min(total, cfg.stop_at) if cfg.stop_at > 0 else total
     loader = torch.utils.data.DataLoader(TrainBatches(source, cfg, rank, world), batch_size=None,
                                          sampler=range(start, end), num_workers=cfg.num_workers,
@@ -215,13 +170,13 @@ def _train(cfg: Train3DConfig, resume: bool, progress: bool) -> Path:
     for it, batch in zip(range(start, end), loader):
         feats, coords = batch_tensors(batch, device)
         labels = torch.from_numpy(batch["labels"]).to(device)
-        with amp():
+        with autocast(dtype, device):
             logits = net(feats, coords, batch["batch_size"])
         loss = loss_fn(logits, labels)
         opt.zero_grad(set_to_none=True)
-        amp.scaler.scale(loss).backward()
-        amp.scaler.step(opt)
-        amp.scaler.update()
+        scaler.scale(loss).backward()
+        scaler.step(opt)
+        scaler.update()
         sched.step()
         valid = labels > 0
         acc = float((logits.argmax(1)[valid] == labels[valid]).float().mean()) if bool(valid.any()) else float("nan")
@@ -234,33 +189,13 @@ def _train(cfg: Train3DConfig, resume: bool, progress: bool) -> Path:
                                 "lr": opt.param_groups[0]["lr"], "voxels": float(len(coords))})
             window.clear()
         if (it + 1) % cfg.checkpoint_every == 0 or it + 1 == end:
-            _sync_buffers(model, world)
+            sync_buffers(model)
             if rank == 0:
                 save_checkpoint(run.last, state(it + 1, final=False))
     bar.close()
     done = max(it + 1, start) if end > start else start
-    _sync_buffers(model, world)
+    sync_buffers(model)
     if rank == 0 and done >= total:
         save_checkpoint(run.final, state(total, final=True))
     run.close()
-    if world > 1:
-        torch.distributed.barrier()
     return run.final if done >= total else run.last
-
-
-def main() -> None:
-    """``torchrun --nproc_per_node N -m pc2d.models3d.train <preset-or-yaml> [k=v ...]`` (DDP entry point)."""
-    import sys
-
-    from pc2d.config import load_config
-
-    args = sys.argv[1:]
-    resume = "--resume" in args
-    args = [a for a in args if a != "--resume"]
-    presets = [a for a in args if "=" not in a]
-    overrides = [a for a in args if "=" in a]
-    train_3d(load_config(Train3DConfig, presets, overrides, group="models3d"), resume=resume)
-
-
-if __name__ == "__main__":
-    main()
