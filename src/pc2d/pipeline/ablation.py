@@ -24,7 +24,8 @@ from rich.table import Table
 from pc2d.config import load_config, to_dict
 from pc2d.io import write_json
 from pc2d.pipeline.config import ExperimentConfig
-from pc2d.pipeline.experiment import STAGES, data_root, fusion_config, scenes_dir, train2d_config, units
+from pc2d.pipeline.experiment import STAGES
+from pc2d.pipeline.layout import data_root, fusion_config, scenes_dir, train2d_config, units
 from pc2d.pipeline.runner import Context, Stage, run_stages
 
 TITLES = {"a": "(a) base: camera-image model, car views", "b": "(b) + PC2D", "c": "(c) + OCL",

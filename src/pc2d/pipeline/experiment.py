@@ -13,18 +13,8 @@ from typing import Any
 
 from pc2d.config import load_config
 from pc2d.pipeline.config import DataSpec, ExperimentConfig
+from pc2d.pipeline.layout import data_root, fusion_config, scenes_dir, train2d_config, train3d_config, units
 from pc2d.pipeline.runner import Context, Stage, run_stages
-
-
-def data_root(ctx: Context, role: str) -> Path:
-    """The dataset root of ``role`` (source/target): the configured one, or the simulated one."""
-    spec: DataSpec = getattr(ctx.cfg, role)
-    return Path(spec.root) if spec.root else ctx.out / "simulate" / role
-
-
-def units(spec: DataSpec, which: str) -> tuple[list[str], str]:
-    """(explicit sequences/scenes, split name) of the train, val or test part of a dataset."""
-    return list(getattr(spec, which)), getattr(spec, f"{which}_split")
 
 
 # ---------------------------------------------------------------------------------------------- data stages
@@ -61,20 +51,7 @@ def prepare_stage(ctx: Context) -> dict[str, Any]:
     return result
 
 
-def scenes_dir(ctx: Context, role: str) -> Path:
-    return ctx.out / "prepare" / role
-
-
 # ------------------------------------------------------------------------------------------- method stages
-def train2d_config(ctx: Context) -> Any:
-    """The experiment's 2D training config (its presets and overrides, its taxonomy, seed and device)."""
-    from pc2d.models2d.config import Train2DConfig
-
-    spec = ctx.cfg.models2d
-    own = {"taxonomy": ctx.cfg.taxonomy, "seed": ctx.cfg.seed, "device": ctx.device}
-    return load_config(Train2DConfig, [*spec.presets, own], spec.overrides, group="models2d")
-
-
 def train_2d_stage(ctx: Context) -> dict[str, Any]:
     """One 2D model per modality on PC2D views of the source scenes; writes the ensemble file."""
     from pc2d.models2d.checkpoint import read_checkpoint
@@ -91,13 +68,6 @@ def train_2d_stage(ctx: Context) -> dict[str, Any]:
     return {"ensemble": str(path), "source_val_miou": {m: v and v["miou"] for m, v in vals.items()}}
 
 
-def fusion_config(ctx: Context, extra: list[str] = ()) -> Any:
-    from pc2d.fusion.config import FusionConfig
-
-    return load_config(FusionConfig, [*ctx.cfg.fusion.presets, {"seed": ctx.cfg.seed}],
-                       [*ctx.cfg.fusion.overrides, *extra], group="fusion")
-
-
 def pseudo_label_stage(ctx: Context) -> dict[str, Any]:
     """Render the target scenes, run the ensemble, back-project and vote; native pseudo-labels per scan."""
     from pc2d.fusion.run import find_scenes, pseudo_label_scenes
@@ -108,18 +78,6 @@ def pseudo_label_stage(ctx: Context) -> dict[str, Any]:
     done = pseudo_label_scenes(find_scenes(scenes_dir(ctx, "target")), ensemble, fusion_config(ctx), out,
                                device=ctx.device, force=ctx.forced("pseudo_label"))
     return {"root": str(out), "scenes": done}
-
-
-def train3d_config(ctx: Context, role: str, out: Path, labels: str = "gt", init: str = "") -> Any:
-    from pc2d.models3d.config import Train3DConfig
-
-    spec: DataSpec = getattr(ctx.cfg, role)
-    seqs, split = units(spec, "train")
-    data = {"dataset": spec.dataset, "root": str(data_root(ctx, role)), "labels": labels,
-            "taxonomy": ctx.cfg.taxonomy, "split": split, "sequences": seqs}
-    return load_config(Train3DConfig, [*ctx.cfg.models3d.presets, {
-        "data": data, "out": str(out), "init": init, "seed": ctx.cfg.seed, "device": ctx.device}],
-        ctx.cfg.models3d.overrides, group="models3d")
 
 
 def source_only_stage(ctx: Context) -> dict[str, Any]:

@@ -105,7 +105,7 @@ def scene_figure(ctx: Any, path: Path) -> Path | None:
     from pc2d.scenes.scene import Scene
     from pc2d.taxonomy import get_mapping, get_system
 
-    from pc2d.pipeline.experiment import scenes_dir
+    from pc2d.pipeline.layout import scenes_dir
 
     dirs = sorted(p for p in scenes_dir(ctx, "target").iterdir() if (p / "meta.json").exists())
     if not dirs or "pseudo_label" not in ctx.results:
@@ -131,7 +131,7 @@ def _scene_prediction(ctx: Any, scene: Any, keep: np.ndarray) -> np.ndarray | No
     from pc2d.models3d.checkpoint import load_checkpoint
     from pc2d.models3d.predict import predict_scan
 
-    from pc2d.pipeline.experiment import data_root
+    from pc2d.pipeline.layout import data_root
 
     model, meta = load_checkpoint(ctx.results["finetuned"]["checkpoint"], ctx.device)
     reader = (synlidar if scene.dataset == "synlidar" else semantickitti).Sequence(
@@ -174,7 +174,7 @@ def views_figure(ctx: Any, path: Path) -> Path | None:
     from pc2d.pc2d_datasets.config import PC2DConfig
     from pc2d.pc2d_datasets.preview import preview_mosaic, write_preview
 
-    from pc2d.pipeline.experiment import scenes_dir, train2d_config
+    from pc2d.pipeline.layout import scenes_dir, train2d_config
 
     dirs = sorted(p for p in scenes_dir(ctx, "source").iterdir() if (p / "meta.json").exists())
     if not dirs:
