@@ -21,11 +21,11 @@ def cases_for(width: int, height: int, batch: int, repeat: int, device: str) -> 
 
     from pc2d.models2d.config import Model2DConfig
     from pc2d.runtime import autocast, autocast_dtype
-    from pc2d.models2d.zoo import build_model, predict_probs
+    from pc2d.models2d.zoo import build_segmenter, predict_probs
 
     torch.manual_seed(0)
     dev = torch.device(device)
-    model = build_model(Model2DConfig("segformer-b0"), NUM_CLASSES).to(device)
+    model = build_segmenter(Model2DConfig("segformer-b0"), NUM_CLASSES).to(device)
     optimizer = torch.optim.AdamW(model.parameters(), lr=1e-4)
     images = torch.rand(batch, 3, height, width, device=device)
     labels = torch.randint(0, NUM_CLASSES, (batch, height, width), device=device)

@@ -25,10 +25,10 @@ def cases_for(name: str, width: int, height: int, batch: int, repeat: int, devic
     import torch
 
     from pc2d.models2d.config import Model2DConfig
-    from pc2d.models2d.zoo import build_model, predict_probs
+    from pc2d.models2d.zoo import build_segmenter, predict_probs
 
     torch.manual_seed(0)
-    model = build_model(Model2DConfig(name), NUM_CLASSES).to(device)
+    model = build_segmenter(Model2DConfig(name), NUM_CLASSES).to(device)
     optimizer = torch.optim.AdamW(model.parameters(), lr=1e-4)
     images = torch.rand(batch, 3, height, width, device=device)
     labels = torch.randint(0, NUM_CLASSES, (batch, height, width), device=device)

@@ -44,14 +44,14 @@ def bench_preset(name: str, scans: list[np.ndarray], device: str, repeat: int) -
     from pc2d.config import load_config
     from pc2d.models3d.augment import augment
     from pc2d.models3d.config import Train3DConfig
-    from pc2d.models3d.minkunet import build_model
+    from pc2d.models3d.minkunet import build_minkunet
     from pc2d.models3d.predict import batch_tensors, predict_scan
     from pc2d.models3d.train import loss_fn, make_optimizer
     from pc2d.models3d.voxelize import collate, make_sample, normalise_intensity
 
     cfg = load_config(Train3DConfig, [name], group="models3d")
     dev = torch.device(device)
-    model = build_model(cfg.model, cfg.data.features, 11)
+    model = build_minkunet(cfg.model, cfg.data.features, 11)
     model.bk.prepare(dev)
     model.to(dev).train()
     opt = make_optimizer(model, cfg)

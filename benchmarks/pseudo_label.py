@@ -80,9 +80,9 @@ def write_canyon(root: Path, n: int) -> "object":
 def segformer_ensemble(device: str) -> SimpleNamespace:
     """One SegFormer-b0 member (random weights) on the intensity modality, common10."""
     from pc2d.models2d.config import Model2DConfig
-    from pc2d.models2d.zoo import build_model
+    from pc2d.models2d.zoo import build_segmenter
 
-    model = build_model(Model2DConfig(name="segformer-b0"), 11).to(device).eval()
+    model = build_segmenter(Model2DConfig(name="segformer-b0"), 11).to(device).eval()
     return SimpleNamespace(taxonomy="common10", members=[SimpleNamespace(modality="intensity", model=model,
                                                                          weight=1.0)])
 

@@ -2,7 +2,7 @@
 
 Worst case for the renderer: every point lies inside the view frustum (a wedge 2-60 m in front of the camera),
 so culling removes nothing and every point reaches the scatter. A second, realistic scenario renders the toy
-street (``pc2d.render.toy_scene``, 2M points at 3 cm spacing) from one camera of each pose family. Goal on the 2-core CPU: <= 60 ms per view for
+street (``tests/toy_scene.py``, 2M points at 3 cm spacing) from one camera of each pose family. Goal on the 2-core CPU: <= 60 ms per view for
 2M points at 1024x512, point size 2. ``--quick`` runs only that size at point sizes 1 and 2.
 Run: ``python benchmarks/render.py [--quick] [--device cuda]``.
 
@@ -33,9 +33,13 @@ def frustum_points(n: int, seed: int = 0) -> np.ndarray:
 
 def street_cases(device: str, repeat: int) -> list[dict]:
     """2M-point toy street at 1024x512, point size 2, one view per pose family."""
+    import sys
+    from pathlib import Path
+
     import torch
 
-    from pc2d.render.toy_scene import toy_arrays
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the toy street is a test fixture
+    from toy_scene import toy_arrays
     from pc2d.render.zbuffer import render
     from pc2d.views.placement import FAMILIES, PlacementConfig, sample_cameras
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from pc2d.fusion.backproject import fill_depth_holes, in_view, occlusion_test, visible_points
+from pc2d.fusion.backproject import fill_depth_holes, in_view, occlusion_test
 from pc2d.fusion.mesh import MeshDepth, surfel_mesh, voxel_means
 from pc2d.fusion.voting import Accumulator, finalize, normalised, smooth_scores
 
@@ -12,6 +12,12 @@ from pc2d.fusion.voting import Accumulator, finalize, normalised, smooth_scores
 K = torch.tensor([[10.0, 0.0, 4.0], [0.0, 10.0, 2.0], [0.0, 0.0, 1.0]])
 W2C = torch.eye(4)
 P = K @ W2C[:3]
+
+
+def visible_points(points, projection, width, height, depth_map, near, far, delta, ranges=None):
+    """in_view, then the occlusion test against ``depth_map`` when one is given (as the fusion runs them)."""
+    idx, pix, z = in_view(points, projection, width, height, near, far, ranges)
+    return (idx, pix) if depth_map is None else occlusion_test(idx, pix, z, depth_map, delta)
 
 
 def test_points_land_on_their_pixel_and_the_depth_range_crops() -> None:

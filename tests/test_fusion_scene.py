@@ -123,7 +123,7 @@ def test_culling_by_cells_changes_nothing(scene, occlusion: str, tmp_path) -> No
 def test_frustum_cells_keep_every_visible_point(scene) -> None:
     import torch
 
-    from pc2d.fusion.backproject import visible_points
+    from pc2d.fusion.backproject import in_view
     from pc2d.render.cull import CellIndex
     from pc2d.fusion.pseudo_label import inference_views
 
@@ -133,9 +133,9 @@ def test_frustum_cells_keep_every_visible_point(scene) -> None:
     assert torch.equal(cells.points, pts[cells.order])
     for _, cam in inference_views(sc, cfg()):
         P = torch.as_tensor(cam.projection_matrix(), dtype=torch.float32)
-        full, full_pix = visible_points(pts, P, cam.width, cam.height, None, 1.0, 30.0, 0.5)
+        full, full_pix, _ = in_view(pts, P, cam.width, cam.height, 1.0, 30.0)
         ranges = cells.ranges(cam, 1.0, 30.0, gap=0)
-        part, part_pix = visible_points(cells.points, P, cam.width, cam.height, None, 1.0, 30.0, 0.5, ranges)
+        part, part_pix, _ = in_view(cells.points, P, cam.width, cam.height, 1.0, 30.0, ranges)
         scene_index, by_scene = torch.sort(cells.order[part])
         assert torch.equal(scene_index, full) and torch.equal(part_pix[by_scene], full_pix)
         assert int((ranges[:, 1] - ranges[:, 0]).sum()) < len(pts)

@@ -68,13 +68,13 @@ def two_member_ensemble(folder: Path) -> Path:
     from pc2d.models2d.checkpoint import save_checkpoint
     from pc2d.models2d.config import Model2DConfig
     from pc2d.models2d.ensemble import MemberSpec, write_ensemble_file
-    from pc2d.models2d.zoo import build_model
+    from pc2d.models2d.zoo import build_segmenter
 
     mcfg = Model2DConfig(arch={"hidden_sizes": [8, 16, 32, 64], "depths": [1, 1, 1, 1],
                                "num_attention_heads": [1, 1, 2, 2], "decoder_hidden_size": 32})
     specs = []
     for modality in ("intensity", "depth"):
-        save_checkpoint(folder / f"{modality}.pt", build_model(mcfg, 11), {"modality": modality})
+        save_checkpoint(folder / f"{modality}.pt", build_segmenter(mcfg, 11), {"modality": modality})
         specs.append(MemberSpec(modality, checkpoint=str(folder / f"{modality}.pt"), weight=0.5))
     write_ensemble_file(folder / "ensemble.yaml", "common10", specs)
     return folder / "ensemble.yaml"

@@ -11,7 +11,7 @@ import torch
 import yaml
 
 from pc2d.errors import DataError
-from pc2d.models2d.checkpoint import load_checkpoint, save_checkpoint
+from pc2d.models2d.checkpoint import load_segmenter, save_checkpoint
 from pc2d.models2d.ensemble import (MemberSpec, class_weights_from_val, load_ensemble, read_ensemble_file,
                                      write_ensemble_file)
 from pc2d.models2d.zoo import predict_probs
@@ -24,7 +24,7 @@ def test_checkpoint_reloads_with_weights_only_and_identical_outputs(tmp_path, ma
     images = torch.rand(2, 3, 32, 64)
     save_checkpoint(tmp_path / "m.pt", model, {"taxonomy": "common10", "modality": "depth", "iteration": 7})
     torch.load(tmp_path / "m.pt", weights_only=True)  # plain tensors and primitives only
-    loaded, meta = load_checkpoint(tmp_path / "m.pt")
+    loaded, meta = load_segmenter(tmp_path / "m.pt")
     assert meta == {"taxonomy": "common10", "modality": "depth", "iteration": 7}
     assert not loaded.training and loaded.kind == model.kind and loaded.num_classes == 11
     assert torch.equal(predict_probs(loaded, images), predict_probs(model, images))
@@ -35,15 +35,15 @@ def test_truncated_and_foreign_checkpoints_are_data_errors(tmp_path) -> None:
     data = (tmp_path / "m.pt").read_bytes()
     (tmp_path / "cut.pt").write_bytes(data[: len(data) // 2])
     with pytest.raises(DataError, match=r"cut\.pt: not a readable 2D checkpoint"):
-        load_checkpoint(tmp_path / "cut.pt")
+        load_segmenter(tmp_path / "cut.pt")
     (tmp_path / "junk.pt").write_bytes(b"\x00not a checkpoint" * 10)
     with pytest.raises(DataError, match="not a readable 2D checkpoint"):
-        load_checkpoint(tmp_path / "junk.pt")
+        load_segmenter(tmp_path / "junk.pt")
     torch.save({"weights": torch.zeros(2)}, tmp_path / "other.pt")
     with pytest.raises(DataError, match="not a pc2d 2D checkpoint"):
-        load_checkpoint(tmp_path / "other.pt")
+        load_segmenter(tmp_path / "other.pt")
     with pytest.raises(DataError, match="2D checkpoint not found"):
-        load_checkpoint(tmp_path / "missing.pt")
+        load_segmenter(tmp_path / "missing.pt")
 
 
 def test_ensemble_file_round_trip_and_load(tmp_path) -> None:

@@ -26,7 +26,7 @@ from pc2d.models2d.data import build_datasets
 from pc2d.models2d.ensemble import class_weights_from_val, load_ensemble
 from pc2d.runtime import autocast_dtype
 from pc2d.models2d.train import batch_indices, param_groups, train_model
-from pc2d.models2d.zoo import build_model, predict_probs
+from pc2d.models2d.zoo import build_segmenter, predict_probs
 
 
 class Boxes(Dataset):
@@ -58,7 +58,7 @@ def tiny_cfg(*overrides: str) -> Train2DConfig:
 @pytest.fixture(scope="module")
 def toy_scenes(tmp_path_factory) -> Path:
     """Two prepared toy street scenes (road, sidewalk, terrain, a car) for the on-the-fly PC2D dataset."""
-    from pc2d.render.toy_scene import write_toy_scene
+    from toy_scene import write_toy_scene
 
     root = tmp_path_factory.mktemp("scenes")
     for seed in range(2):
@@ -98,7 +98,7 @@ def test_batch_indices_are_epochs_of_permutations_split_over_ranks() -> None:
 
 def test_param_groups_backbone_lr_and_no_decay() -> None:
     cfg = tiny_cfg("optim.lr=1e-3", "optim.backbone_lr_mult=0.1")
-    model = build_model(cfg.model, 11)
+    model = build_segmenter(cfg.model, 11)
     groups = param_groups(model, cfg)
     assert sorted((g["lr"], g["weight_decay"]) for g in groups) == [(1e-4, 0.0), (1e-4, 0.05), (1e-3, 0.0), (1e-3, 0.05)]
     backbone = {id(p) for p in model.backbone().parameters()}
@@ -204,7 +204,7 @@ def test_ddp_two_cpu_processes_end_with_identical_weights(tmp_path) -> None:
     assert all(torch.equal(w0[k], w1[k]) for k in w0)
     meta = read_checkpoint(tmp_path / "run" / "checkpoint.pt")["meta"]
     assert (meta["iteration"], meta["world_size"]) == (12, 2)
-    start = build_model(tiny_cfg().model, 5).state_dict()  # and training moved them
+    start = build_segmenter(tiny_cfg().model, 5).state_dict()  # and training moved them
     assert not all(torch.equal(start[k], w0[k]) for k in w0)
 
 

@@ -11,7 +11,7 @@ import torch
 
 from pc2d.errors import ConfigError
 from pc2d.models2d.config import Model2DConfig
-from pc2d.models2d.zoo import (SEGFORMER, SWIN, ZOO, balanced_weights, build_model, hf_config, mask_targets,
+from pc2d.models2d.zoo import (SEGFORMER, SWIN, ZOO, balanced_weights, build_segmenter, hf_config, mask_targets,
                                predict_probs)
 
 TINY_SEGFORMER = {"hidden_sizes": [8, 16, 32, 64], "depths": [1, 1, 1, 1], "num_attention_heads": [1, 1, 2, 2],
@@ -24,17 +24,17 @@ TINY_SWIN = {"embed_dim": 8, "depths": [1, 1, 1, 1], "num_heads": [1, 1, 2, 2], 
 
 def tiny_segformer(num_classes: int = 11) -> torch.nn.Module:
     torch.manual_seed(0)
-    return build_model(Model2DConfig("segformer-b0", arch=TINY_SEGFORMER), num_classes)
+    return build_segmenter(Model2DConfig("segformer-b0", arch=TINY_SEGFORMER), num_classes)
 
 
 def tiny_mask2former(num_classes: int = 11) -> torch.nn.Module:
     torch.manual_seed(0)
-    return build_model(Model2DConfig("mask2former-swin-tiny", arch=TINY_M2F, backbone_arch=TINY_SWIN), num_classes)
+    return build_segmenter(Model2DConfig("mask2former-swin-tiny", arch=TINY_M2F, backbone_arch=TINY_SWIN), num_classes)
 
 
 def lite(num_classes: int = 11, pretrained: str | None = None) -> torch.nn.Module:
     torch.manual_seed(0)
-    return build_model(Model2DConfig("efficientnet-lite0", arch={"decoder_width": 16}, pretrained=pretrained),
+    return build_segmenter(Model2DConfig("efficientnet-lite0", arch={"decoder_width": 16}, pretrained=pretrained),
                        num_classes)
 
 
@@ -63,7 +63,7 @@ def test_mask2former_config_is_the_papers() -> None:
 
 def test_unknown_model_is_a_config_error() -> None:
     with pytest.raises(ConfigError, match="unknown 2D model 'segformer-b9'"):
-        build_model(Model2DConfig("segformer-b9"), 11)
+        build_segmenter(Model2DConfig("segformer-b9"), 11)
 
 
 def test_segformer_probabilities_at_input_resolution() -> None:
@@ -138,18 +138,18 @@ def test_pretrained_weights_load_with_a_new_head(tmp_path) -> None:
     source = tiny_segformer(num_classes=5)
     source.net.save_pretrained(tmp_path / "hf")
     cfg = Model2DConfig("segformer-b0", pretrained=str(tmp_path / "hf"), arch=TINY_SEGFORMER)
-    model = build_model(cfg, 11)
+    model = build_segmenter(cfg, 11)
     encoder = {k: v for k, v in source.net.state_dict().items() if k.startswith("segformer.")}
     loaded = model.net.state_dict()
     assert all(torch.equal(loaded[k], v) for k, v in encoder.items())
     assert model.net.decode_head.classifier.weight.shape[0] == 11  # new head for the taxonomy
-    same = build_model(Model2DConfig("segformer-b0", pretrained=str(tmp_path / "hf"), arch=TINY_SEGFORMER), 5)
+    same = build_segmenter(Model2DConfig("segformer-b0", pretrained=str(tmp_path / "hf"), arch=TINY_SEGFORMER), 5)
     assert all(torch.equal(same.net.state_dict()[k], v) for k, v in source.net.state_dict().items())
 
 
 def test_missing_pretrained_weights_are_a_config_error(tmp_path) -> None:
     with pytest.raises(ConfigError, match="cannot load pretrained 2D weights"):
-        build_model(Model2DConfig("segformer-b0", pretrained=str(tmp_path / "nothing")), 11)
+        build_segmenter(Model2DConfig("segformer-b0", pretrained=str(tmp_path / "nothing")), 11)
 
 
 def test_lite_encoder_is_efficientnet_lite0_and_loads_a_weight_file(tmp_path) -> None:

@@ -15,7 +15,7 @@ from pc2d.config import load_config
 from pc2d.datasets import semantickitti as sk
 from pc2d.errors import ConfigError, DataError
 from pc2d.metrics import ConfusionMatrix
-from pc2d.models3d.checkpoint import load_checkpoint, read_checkpoint
+from pc2d.models3d.checkpoint import load_minkunet, read_checkpoint
 from pc2d.models3d.config import Train3DConfig
 from pc2d.models3d.data import ScanSource
 from pc2d.models3d.predict import predict_dataset, predict_scan
@@ -83,7 +83,7 @@ def source_run(toy, tmp_path_factory) -> tuple[Train3DConfig, Path]:
 
 def test_small_model_learns_the_training_scans(source_run) -> None:
     cfg, ckpt = source_run
-    model, meta = load_checkpoint(ckpt)
+    model, meta = load_minkunet(ckpt)
     assert meta["iteration"] == meta["total_iterations"] == 50
     source = ScanSource(cfg.data, require_labels=True)
     cm = ConfusionMatrix(source.num_classes)
@@ -101,7 +101,7 @@ def test_small_model_learns_the_training_scans(source_run) -> None:
 
 def test_predictions_follow_the_original_point_order(source_run) -> None:
     cfg, ckpt = source_run
-    model, _ = load_checkpoint(ckpt)
+    model, _ = load_minkunet(ckpt)
     pts = ScanSource(cfg.data, require_labels=True).points(0)
     perm = np.random.default_rng(0).permutation(len(pts))
     base = predict_scan(model, pts, cfg)
@@ -116,7 +116,7 @@ def test_predict_writes_native_raw_ids_one_per_point(source_run, toy, tmp_path) 
     cfg, ckpt = source_run
     n = predict_dataset(ckpt, replace(cfg.data, split="all"), tmp_path / "pred", progress=False)
     assert n == 3
-    model, _ = load_checkpoint(ckpt)
+    model, _ = load_minkunet(ckpt)
     for i in range(3):
         pts = sk.read_points(toy / "sequences/00/velodyne" / f"{i:06d}.bin")
         raw = sk.read_labels(tmp_path / "pred/sequences/00/predictions" / f"{i:06d}.label", len(pts))
@@ -166,9 +166,9 @@ def test_truncated_checkpoint_is_a_clear_error(source_run, tmp_path) -> None:
     broken = tmp_path / "broken.pt"
     broken.write_bytes(ckpt.read_bytes()[:5000])
     with pytest.raises(DataError, match="truncated or corrupt"):
-        load_checkpoint(broken)
+        load_minkunet(broken)
     with pytest.raises(DataError, match="not found"):
-        load_checkpoint(tmp_path / "missing.pt")
+        load_minkunet(tmp_path / "missing.pt")
 
 
 def _free_port() -> int:

@@ -10,8 +10,8 @@ from typer.testing import CliRunner
 from pc2d.cli import app
 from pc2d.config import load_config
 from pc2d.pc2d_datasets import ExportedPC2D, PC2DConfig, PC2DDataset, generate, preview_mosaic
-from pc2d.render.toy_scene import write_toy_scene
 from pc2d.views.placement import FAMILIES
+from toy_scene import write_toy_scene
 
 
 @pytest.fixture(scope="module")

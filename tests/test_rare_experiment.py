@@ -5,7 +5,7 @@ import json
 import numpy as np
 import torch
 
-from pc2d.models2d.checkpoint import load_checkpoint
+from pc2d.models2d.checkpoint import load_segmenter
 from pc2d.rare.camera_data import camera_dataset
 from pc2d.rare.config import CameraDataConfig
 from pc2d.rare.experiment import check_no_rare, run_rare
@@ -43,8 +43,8 @@ def test_tiny_run_prints_both_arms_and_resumes(tmp_path, sk_tiny, ns_tiny) -> No
     assert clean
     check_no_rare(clean, "common10", "traffic_sign")
 
-    pre, pre_meta = load_checkpoint(out / "method" / "pretrain" / "checkpoint.pt")
-    tuned, tuned_meta = load_checkpoint(out / "method" / "finetune" / "checkpoint.pt")
+    pre, pre_meta = load_segmenter(out / "method" / "pretrain" / "checkpoint.pt")
+    tuned, tuned_meta = load_segmenter(out / "method" / "finetune" / "checkpoint.pt")
     assert (pre.num_classes, tuned.num_classes) == (11, 3)
     assert pre_meta["taxonomy"] == "common10" and tuned_meta["taxonomy"] == "rare"
     frozen = set(freeze_first_stage(tuned))

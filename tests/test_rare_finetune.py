@@ -4,11 +4,11 @@ import pytest
 import torch
 from torch.utils.data import Dataset
 
-from pc2d.models2d.checkpoint import load_checkpoint, save_checkpoint
+from pc2d.models2d.checkpoint import load_segmenter, save_checkpoint
 from pc2d.models2d.config import Model2DConfig
-from pc2d.models2d.zoo import build_model
+from pc2d.models2d.zoo import build_segmenter
 from pc2d.rare.config import FinetuneConfig
-from pc2d.rare.finetune import finetune, first_stage, freeze_first_stage, train_model, with_num_classes
+from pc2d.rare.finetune import finetune, first_stage, fit, freeze_first_stage, with_num_classes
 
 TINY_SEGFORMER = {"name": "segformer-b0", "arch": {"hidden_sizes": [8, 16, 16, 16], "decoder_hidden_size": 16,
                                                    "num_attention_heads": [1, 1, 1, 1], "depths": [1, 1, 1, 1]}}
@@ -36,7 +36,7 @@ class Stripes(Dataset):
 
 
 def _model(spec: dict, num_classes: int):
-    return build_model(Model2DConfig(**spec), num_classes)
+    return build_segmenter(Model2DConfig(**spec), num_classes)
 
 
 @pytest.mark.parametrize("spec", [TINY_SEGFORMER, TINY_M2F], ids=["segformer", "mask2former-swin"])
@@ -47,7 +47,7 @@ def test_frozen_first_stage_unchanged_rest_moved(spec: dict) -> None:
     frozen = {n for m in first_stage(model) for n, _ in m.named_parameters()}
     assert frozen
     cfg = FinetuneConfig(iterations=3, batch_size=2, lr=1e-3, backbone_lr_mult=1.0, freeze_first_stage=True)
-    train_model(model, Stripes(), cfg)
+    fit(model, Stripes(), cfg)
     names = set(freeze_first_stage(model))
     assert len(names) == len(frozen)
     params = dict(model.named_parameters())
@@ -68,7 +68,7 @@ def test_new_head_keeps_backbone(tmp_path) -> None:
     torch.manual_seed(0)
     pre = _model(TINY_SEGFORMER, 11)
     save_checkpoint(tmp_path / "pre.pt", pre, {"taxonomy": "common10", "modality": "rgb", "model": "segformer-b0"})
-    model = with_num_classes(load_checkpoint(tmp_path / "pre.pt")[0], 3)
+    model = with_num_classes(load_segmenter(tmp_path / "pre.pt")[0], 3)
     assert model.num_classes == 3 and model.net.decode_head.classifier.out_channels == 3
     old, new = pre.state_dict(), model.state_dict()
     assert all(torch.equal(old[k], new[k]) for k in new if not k.startswith("net.decode_head.classifier"))
@@ -76,7 +76,7 @@ def test_new_head_keeps_backbone(tmp_path) -> None:
     cfg = FinetuneConfig(iterations=20, batch_size=4, lr=3e-3, backbone_lr_mult=1.0)
     out = finetune(Stripes(), cfg, 3, tmp_path / "ft" / "checkpoint.pt", checkpoint=tmp_path / "pre.pt",
                    meta={"taxonomy": "rare"})
-    tuned, meta = load_checkpoint(out)
+    tuned, meta = load_segmenter(out)
     assert meta["taxonomy"] == "rare" and meta["modality"] == "rgb" and meta["iteration"] == 20
     assert meta["init"] == str(tmp_path / "pre.pt")
     batch = torch.stack([Stripes()[i]["image"] for i in range(4)])
@@ -91,5 +91,5 @@ def test_new_head_keeps_backbone(tmp_path) -> None:
 def test_class_balance_reaches_the_loss(balance: bool) -> None:
     model = _model(TINY_SEGFORMER, 3)
     model.class_balance = not balance
-    train_model(model, Stripes(), FinetuneConfig(iterations=1, batch_size=2, class_balance=balance))
+    fit(model, Stripes(), FinetuneConfig(iterations=1, batch_size=2, class_balance=balance))
     assert model.class_balance is balance

@@ -8,8 +8,8 @@ from pc2d.errors import DataError
 from pc2d.pc2d_datasets.config import PC2DConfig
 from pc2d.pc2d_datasets.dataset import PC2DDataset, load_scene_tensors
 from pc2d.rare.experiment import check_no_rare, rare_raw_ids, remove_rare
-from pc2d.render.toy_scene import toy_arrays
 from pc2d.scenes.scene import Scene, write_scene
+from toy_scene import toy_arrays
 
 
 def test_rare_raw_ids_per_dataset() -> None:

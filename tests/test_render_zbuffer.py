@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from pc2d.render import zbuffer
-from pc2d.render.zbuffer import chunk_bounds, fill_holes, project, render
+from pc2d.render.zbuffer import chunk_bounds, project, render
 from pc2d.views.camera import Camera, look_at, pinhole
 
 W, H = 16, 8
@@ -141,16 +141,6 @@ def test_reordered_render_with_ids_equals_the_original_even_on_depth_ties(k: int
     for ranges in (None, torch.tensor([[0, n]])):
         r = render(p[perm], camera(), point_size=k, ranges=ranges, ids=perm)
         assert torch.equal(r.index, ref.index) and torch.equal(r.depth, ref.depth)
-
-
-def test_fill_holes_takes_the_nearest_neighbour_depth() -> None:
-    d = torch.full((3, 3), float("inf"))
-    d[0, 0], d[2, 2] = 4.0, 2.0
-    f = fill_holes(d, kernel=3)
-    assert f[1, 1].item() == 2.0 and f[0, 1].item() == 4.0 and f[0, 0].item() == 4.0
-    assert torch.isinf(f[0, 2]).item()  # no point within its 3x3 window
-    assert fill_holes(d, kernel=3, iterations=2)[0, 2].item() == 2.0
-    assert fill_holes(d, kernel=3, only_empty=False)[1, 2].item() == 2.0
 
 
 def test_bad_arguments() -> None:

@@ -7,7 +7,7 @@ import numpy as np
 from pc2d.sim.classes import ID
 from pc2d.sim.config import StyleConfig, load_sim_config
 from pc2d.sim.meshes import blob, box, concat, cylinder, pose
-from pc2d.sim.world import build_world, make_path
+from pc2d.sim.world import build_world, make_centre_line
 
 
 def test_primitives_are_closed_and_sized() -> None:
@@ -31,7 +31,7 @@ def test_primitives_are_closed_and_sized() -> None:
 
 def test_centre_line_is_continuous_with_curves_and_hills() -> None:
     style = StyleConfig(curve_prob=0.5, hill_amplitude=1.0)
-    path = make_path(400.0, style, np.random.default_rng(1))
+    path = make_centre_line(400.0, style, np.random.default_rng(1))
     step = np.linalg.norm(np.diff(path.xy, axis=0), axis=1)
     np.testing.assert_allclose(step, 1.0, atol=1e-9)
     assert (~path.straight).any() and path.straight.any()

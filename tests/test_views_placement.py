@@ -5,9 +5,9 @@ import pytest
 
 from pc2d.config import load_config
 from pc2d.errors import ConfigError
-from pc2d.render.toy_scene import SENSOR_HEIGHT, toy_arrays
 from pc2d.views.camera import Camera, look_at, pinhole
 from pc2d.views.placement import FAMILIES, PlacementConfig, heading_vectors, sample_cameras, sample_views
+from toy_scene import SENSOR_HEIGHT, toy_arrays
 
 
 def test_pinhole_and_look_at() -> None:

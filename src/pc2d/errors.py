@@ -23,7 +23,7 @@ class ConfigError(Pc2dError, ValueError):
 
 
 class MissingDependencyError(Pc2dError, ImportError):
-    """An optional heavy backend (CUDA, MinkowskiEngine, ...) is needed for a feature but is not installed."""
+    """An optional heavy backend (CUDA, spconv, ...) is needed for a feature but is not installed."""
 
 
 def warn(path: str | Path | None, problem: str) -> None:

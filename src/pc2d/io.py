@@ -6,7 +6,6 @@ import contextlib
 import json
 import os
 import shutil
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -72,11 +71,6 @@ def _json_default(o: Any) -> Any:
     if isinstance(o, Path):
         return str(o)
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def temp_dir(prefix: str = "pc2d-") -> Path:
-    """A fresh temporary directory (caller removes it)."""
-    return Path(tempfile.mkdtemp(prefix=prefix))
 
 
 def save_torch(path: str | Path, record: dict[str, Any]) -> None:

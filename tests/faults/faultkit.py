@@ -70,13 +70,13 @@ def tiny_checkpoint(path: Path, seed: int) -> Path:
     from pc2d.config import load_config, to_dict
     from pc2d.models3d.checkpoint import save_checkpoint
     from pc2d.models3d.config import Train3DConfig
-    from pc2d.models3d.minkunet import build_model
+    from pc2d.models3d.minkunet import build_minkunet
     from pc2d.taxonomy import get_system
 
     cfg = load_config(Train3DConfig, ["tiny"], [f"seed={seed}"], group="models3d")
     num_classes = get_system(cfg.data.taxonomy).num_classes
     torch.manual_seed(seed)
-    model = build_model(cfg.model, cfg.data.features, num_classes)
+    model = build_minkunet(cfg.model, cfg.data.features, num_classes)
     return save_checkpoint(path, {"model": model.state_dict(), "config": to_dict(cfg), "num_classes": num_classes,
                                   "taxonomy": cfg.data.taxonomy, "iteration": 0, "total_iterations": 0})
 

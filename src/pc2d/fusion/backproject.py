@@ -27,18 +27,6 @@ def pixel_centres(K: Tensor, width: int, height: int) -> Tensor:
     return uv1 @ torch.linalg.inv(K).T
 
 
-def visible_points(points: Tensor, projection: Tensor, width: int, height: int, depth_map: Tensor | None,
-                   near: float, far: float, delta: float, ranges: Tensor | None = None) -> tuple[Tensor, Tensor]:
-    """Indices of the points a view sees and of the pixel each falls in.
-
-    Keeps the points of ``in_view`` and, when a ``depth_map`` (H, W) is given, those of them that pass the
-    occlusion test ``depth <= depth_map[pixel] + delta``. Returns ``(point_index, pixel_index)``, both (P,)
-    int64, ascending in the point index; pixel index = row * width + col.
-    """
-    idx, pix, z = in_view(points, projection, width, height, near, far, ranges)
-    return (idx, pix) if depth_map is None else occlusion_test(idx, pix, z, depth_map, delta)
-
-
 def in_view(points: Tensor, projection: Tensor, width: int, height: int, near: float, far: float,
             ranges: Tensor | None = None) -> tuple[Tensor, Tensor, Tensor]:
     """The points whose camera depth lies in ``[near, far]`` and that fall inside the image.

@@ -53,7 +53,7 @@ def model_from_record(record: dict[str, Any], path: str | Path | None = None) ->
     return model
 
 
-def load_checkpoint(path: str | Path) -> tuple[Segmenter2D, dict[str, Any]]:
+def load_segmenter(path: str | Path) -> tuple[Segmenter2D, dict[str, Any]]:
     """``(model, meta)`` from a checkpoint; the model is on the CPU in eval mode."""
     record = read_checkpoint(path)
     model = model_from_record(record, path)

@@ -23,7 +23,7 @@ import yaml
 
 from pc2d.errors import DataError
 from pc2d.io import write_text
-from pc2d.models2d.checkpoint import load_checkpoint
+from pc2d.models2d.checkpoint import load_segmenter
 from pc2d.models2d.zoo import Segmenter2D
 
 MODALITIES = ("intensity", "depth", "normals", "rgb")
@@ -119,7 +119,7 @@ def load_ensemble(path: str | Path, device: str | torch.device = "cpu") -> Ensem
         if spec.checkpoint is None:
             raise DataError(path, f"member {spec.modality!r} has no checkpoint (train it with `pc2d train-2d`)")
         ckpt = path.parent / spec.checkpoint
-        model, meta = load_checkpoint(ckpt)
+        model, meta = load_segmenter(ckpt)
         if model.num_classes != num_classes:
             raise DataError(ckpt, f"model predicts {model.num_classes} classes, taxonomy {taxonomy!r} has {num_classes}")
         if meta.get("modality") not in (None, spec.modality):

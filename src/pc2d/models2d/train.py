@@ -30,7 +30,7 @@ from pc2d.models2d.config import Train2DConfig
 from pc2d.models2d.data import build_datasets
 from pc2d.errors import ConfigError, DataError
 from pc2d.models2d.ensemble import MemberSpec, class_weights_from_val, write_ensemble_file
-from pc2d.models2d.zoo import Segmenter2D, build_model, predict_probs
+from pc2d.models2d.zoo import Segmenter2D, build_segmenter, predict_probs
 from pc2d.runtime import (DistInfo, autocast, autocast_dtype, dist_env, epoch_order, grad_scaler, process_group,
                           resolve_device, sync_buffers, wrap_ddp)
 
@@ -156,7 +156,7 @@ def _run(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset
          num_classes: int, record: dict[str, Any] | None, class_names: list[str] | None, device: torch.device,
          dinfo: DistInfo) -> TrainResult:
     torch.manual_seed(cfg.seed)
-    model = build_model(cfg.model, num_classes).to(device)
+    model = build_segmenter(cfg.model, num_classes).to(device)
     model.class_balance = cfg.class_balance
     if dinfo.world > 1 and device.type == "cuda":  # BatchNorm statistics over the global batch (mmseg: SyncBN)
         model = nn.SyncBatchNorm.convert_sync_batchnorm(model)
@@ -196,7 +196,7 @@ def _run(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset
             writer.add_scalar("train/loss", loss, done)
             writer.add_scalar("train/lr", optimizer.param_groups[-1]["lr"], done)
         if val_set is not None and dinfo.main and (done == cfg.iterations or (cfg.val_every and done % cfg.val_every == 0)):
-            meta["val"] = validate(model, val_set, num_classes, cfg.batch_size, device, class_names)
+            meta["val"] = score_views(model, val_set, num_classes, cfg.batch_size, device, class_names)
             model.train()
             if writer is not None:
                 writer.add_scalar("val/miou", meta["val"]["miou"], done)
@@ -239,7 +239,7 @@ def _step(net: nn.Module, model: Segmenter2D, optimizer: torch.optim.Optimizer, 
     return value
 
 
-def validate(model: Segmenter2D, dataset: Dataset, num_classes: int, batch_size: int, device: torch.device,
+def score_views(model: Segmenter2D, dataset: Dataset, num_classes: int, batch_size: int, device: torch.device,
              class_names: list[str] | None = None) -> dict[str, Any]:
     """mIoU of the argmax prediction over every labelled pixel of ``dataset`` (class 0 never reported)."""
     from pc2d.metrics import ConfusionMatrix

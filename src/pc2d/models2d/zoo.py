@@ -90,7 +90,7 @@ def network_class(model_type: str) -> type:
     return classes[model_type]
 
 
-def build_model(cfg: Model2DConfig, num_classes: int) -> "Segmenter2D":
+def build_segmenter(cfg: Model2DConfig, num_classes: int) -> "Segmenter2D":
     """Build a zoo model from its config; with ``cfg.pretrained`` set, load those weights (new head if needed)."""
     config = hf_config(cfg, num_classes)
     cls = network_class(config.model_type)

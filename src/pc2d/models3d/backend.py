@@ -1,10 +1,10 @@
-"""The sparse-convolution backend behind one interface: spconv 2.x (default), MinkowskiEngine guarded optional.
+"""The sparse-convolution backend behind one interface: spconv 2.x, the only one wired (``model.backend``).
 
 The network (``minkunet.py``) only calls the functions of a ``Backend``: build a sparse tensor, read/replace its
-features, and make the three convolution kinds (submanifold, strided down, inverse up). Swapping the library
-is then one config key (``model.backend``), like mmdet3d's ``sparseconv_backend``.
+features, and make the three convolution kinds (submanifold, strided down, inverse up). Another library would
+be one more ``Backend`` and one config value (``model.backend``), like mmdet3d's ``sparseconv_backend``.
 
-spconv's CPU wheel has two defects (``shared/reference/dependencies.md``), fixed here by ``apply_cpu_fixes``:
+spconv's CPU wheel has two defects, fixed here by ``apply_cpu_fixes``:
 
 1. backward calls ``torch.cuda.current_stream()`` unconditionally (``cppcore.get_current_stream``), which
    raises "Torch not compiled with CUDA enabled" on a CPU-only torch -> return stream 0 when CUDA is absent;
@@ -36,7 +36,7 @@ from torch import nn
 from pc2d.errors import ConfigError, MissingDependencyError
 from pc2d.runtime import torch_threads
 
-BACKENDS = ("spconv", "minkowski")
+BACKENDS = ("spconv",)
 
 
 def _tv_as_torch(t: Any) -> torch.Tensor:
@@ -111,7 +111,7 @@ class Backend:
     """What the network needs from a sparse-conv library."""
 
     name: str
-    module: Any  # the library's torch namespace (spconv.pytorch, MinkowskiEngine)
+    module: Any  # the library's torch namespace (spconv.pytorch)
 
     def sparse_tensor(self, feats: torch.Tensor, coords: torch.Tensor, batch_size: int) -> Any:
         """Sparse tensor from features (M, C) and int coords (M, 4) = [batch, x, y, z] (all >= 0)."""
@@ -156,12 +156,4 @@ def get_backend(name: str = "spconv") -> Backend:
         except ImportError as e:  # pragma: no cover - spconv is a hard dependency
             raise MissingDependencyError("spconv is not installed: pip install spconv (CPU) or spconv-cu12x") from e
         return Backend("spconv", sp)
-    if name == "minkowski":
-        try:
-            import MinkowskiEngine  # noqa: F401
-        except ImportError as e:
-            raise MissingDependencyError(
-                "model.backend=minkowski needs MinkowskiEngine (not installed; see shared/reference/dependencies.md)"
-            ) from e
-        raise ConfigError("model.backend=minkowski: MinkowskiEngine is installed but this backend is not wired yet")
     raise ConfigError(f"unknown model.backend {name!r}; known: {', '.join(BACKENDS)}")

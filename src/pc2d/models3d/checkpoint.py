@@ -17,7 +17,7 @@ from pc2d.config import load_config
 from pc2d.errors import DataError
 from pc2d.io import load_torch, save_torch
 from pc2d.models3d.config import Train3DConfig, validate
-from pc2d.models3d.minkunet import MinkUNet, build_model
+from pc2d.models3d.minkunet import MinkUNet, build_minkunet
 
 FORMAT = "pc2d-models3d-v1"
 
@@ -77,11 +77,11 @@ def checkpoint_config(state: dict[str, Any]) -> Train3DConfig:
     return validate(load_config(Train3DConfig, [config]))
 
 
-def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> tuple[MinkUNet, dict[str, Any]]:
+def load_minkunet(path: str | Path, device: str | torch.device = "cpu") -> tuple[MinkUNet, dict[str, Any]]:
     """(model in eval mode on ``device``, meta = the checkpoint without its tensors, plus ``cfg``)."""
     state = read_checkpoint(path)
     cfg = checkpoint_config(state)
-    model = build_model(cfg.model, cfg.data.features, int(state["num_classes"]))
+    model = build_minkunet(cfg.model, cfg.data.features, int(state["num_classes"]))
     try:
         model.load_state_dict(state["model"])
     except RuntimeError as e:

@@ -13,7 +13,7 @@ from pc2d.runtime import AMP
 
 # name -> (stem width, channels of the 4 encoder + 4 decoder stages, residual blocks per stage)
 ARCHS: dict[str, tuple[int, tuple[int, ...], tuple[int, ...]]] = {
-    # mmdetection3d minkunet34_w32 / Pointcept SpUNet-v1m1 (anchors.md §A1)
+    # mmdetection3d minkunet34_w32 / Pointcept SpUNet-v1m1
     "minkunet34-w32": (32, (32, 64, 128, 256, 256, 128, 96, 96), (2, 3, 4, 6, 2, 2, 2, 2)),
     "minkunet18-w16": (16, (16, 32, 64, 128, 128, 64, 48, 48), (2, 2, 2, 2, 2, 2, 2, 2)),
     # CPU variants: the same layout, narrower and one block per stage
@@ -27,7 +27,7 @@ DATASETS = ("semantickitti", "synlidar", "nuscenes", "folder")
 @dataclass
 class ModelConfig:
     arch: str = "minkunet34-w32"  # a key of ARCHS
-    backend: str = "spconv"  # spconv | minkowski (guarded optional)
+    backend: str = "spconv"  # pc2d.models3d.backend.BACKENDS (spconv)
     stem_kernel: int = 5  # Pointcept SpUNet stem; 3 for the small CPU variants
     bn_momentum: float = 0.01  # anchors' value; short CPU runs need more (0.1) for usable eval-mode statistics
 
@@ -48,7 +48,7 @@ class DataConfig:
     voxel_size: float = 0.05  # metres
     features: str = "intensity"  # intensity ([i, 1]) | intensity_xyz ([i, 1, x, y, z]/10 m) | constant ([1])
     # Per-scan intensity normalisation, the same for every dataset (SK remission 0..1, nuScenes 0..255):
-    # "equalise" = the authors' per-scan histogram equalisation to [0, 245]/255 (official-facts §2.2), which
+    # "equalise" = the authors' per-scan histogram equalisation to [0, 245]/255 (scenes/intensity.py), which
     # removes the sensor's intensity scale and most of its distribution shape; "max" = divide by the scan max.
     intensity: str = "equalise"
     max_points: int = 0  # random subsample of larger scans during training (0 = keep all)

@@ -81,7 +81,7 @@ class MinkUNet(nn.Module):
         return bk.features(self.head(x))
 
 
-def build_model(cfg: ModelConfig, features: str, num_classes: int) -> MinkUNet:
+def build_minkunet(cfg: ModelConfig, features: str, num_classes: int) -> MinkUNet:
     """The network of a config: ``cfg.arch`` from ``ARCHS``, input width from the feature set."""
     width, channels, layers = ARCHS[cfg.arch]
     return MinkUNet(FEATURES[features], num_classes, width, channels, layers, cfg.stem_kernel, cfg.backend,

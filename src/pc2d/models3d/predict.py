@@ -71,11 +71,11 @@ def predict_dataset(checkpoint: str | Path, data: DataConfig, out: str | Path, d
     A folder of predictions of another checkpoint or dataset is refused (``force``: they are removed first).
     Returns the number of scans predicted now.
     """
-    from pc2d.models3d.checkpoint import load_checkpoint
+    from pc2d.models3d.checkpoint import load_minkunet
     from pc2d.rerun import output_lock
     from pc2d.runtime import torch_threads
 
-    model, meta = load_checkpoint(checkpoint, "cpu")
+    model, meta = load_minkunet(checkpoint, "cpu")
     with torch_threads(meta["cfg"].threads if threads is None else threads), output_lock(out):
         return _predict_dataset(checkpoint, model, meta, data, out, device, overwrite, progress, force)
 

@@ -22,7 +22,7 @@ from tqdm import tqdm
 
 from pc2d.errors import ConfigError
 from pc2d.io import atomic_path, write_json
-from pc2d.models3d.checkpoint import load_checkpoint
+from pc2d.models3d.checkpoint import load_minkunet
 from pc2d.models3d.config import Train3DConfig, validate
 from pc2d.models3d.data import ScanSource
 from pc2d.models3d.predict import scan_confidence
@@ -32,7 +32,7 @@ from pc2d.runtime import resolve_device, torch_threads
 
 
 def _score_scans(cfg: Train3DConfig, source: ScanSource, folder: Path) -> list[Path]:
-    model, _ = load_checkpoint(cfg.init, resolve_device(cfg.device))
+    model, _ = load_minkunet(cfg.init, resolve_device(cfg.device))
     paths = [folder / f"{i:07d}.npz" for i in range(len(source))]
     for i in tqdm([i for i, p in enumerate(paths) if not p.exists()], desc="self-train: label", unit="scan"):
         conf, ids = scan_confidence(model, source.points(i), cfg)

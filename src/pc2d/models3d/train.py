@@ -26,7 +26,7 @@ from pc2d.io import write_json
 from pc2d.models3d.checkpoint import checkpoint_config, read_checkpoint, save_checkpoint
 from pc2d.models3d.config import Train3DConfig, validate
 from pc2d.models3d.data import ScanSource, TrainBatches
-from pc2d.models3d.minkunet import MinkUNet, build_model
+from pc2d.models3d.minkunet import MinkUNet, build_minkunet
 from pc2d.models3d.predict import batch_tensors
 from pc2d.runtime import (autocast, autocast_dtype, grad_scaler, process_group, resolve_device, sync_buffers,
                           torch_threads, wrap_ddp)
@@ -57,7 +57,7 @@ def make_optimizer(model: nn.Module, cfg: Train3DConfig) -> torch.optim.Optimize
 
 def init_model(cfg: Train3DConfig, num_classes: int) -> MinkUNet:
     """A fresh network, or the pre-trained one of ``cfg.init`` (fine-tuning) with a compatibility check."""
-    model = build_model(cfg.model, cfg.data.features, num_classes)
+    model = build_minkunet(cfg.model, cfg.data.features, num_classes)
     if cfg.init:
         state = read_checkpoint(cfg.init)
         src = state["config"]

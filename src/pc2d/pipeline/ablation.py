@@ -84,7 +84,7 @@ def ablation_stage(ctx: Context) -> dict[str, Any]:
     """Pseudo-label the target training scenes once per ablation stage and score each."""
     from pc2d.datasets.evaluate import evaluate
     from pc2d.fusion.run import find_scenes, pseudo_label_scenes
-    from pc2d.models2d.checkpoint import load_checkpoint
+    from pc2d.models2d.checkpoint import load_segmenter
     from pc2d.models2d.ensemble import Ensemble, Member, load_ensemble
 
     full = load_ensemble(ctx.results["train_2d"]["ensemble"], ctx.device)
@@ -95,7 +95,7 @@ def ablation_stage(ctx: Context) -> dict[str, Any]:
     for stage in ctx.cfg.ablation.stages:
         scenes = scenes_dir(ctx, "target")
         if stage == "a":
-            model, _ = load_checkpoint(camera_model(ctx))
+            model, _ = load_segmenter(camera_model(ctx))
             ensemble = Ensemble(full.taxonomy, [Member("rgb", model.to(ctx.device), 1.0)])
             scenes = rgb_target_scenes(ctx)
         else:

@@ -190,10 +190,10 @@ def pseudo_label_arm(cfg: RareConfig, arm: ArmConfig, checkpoint: Path, target_s
     """Pseudo-label the target scenes with one RGB model and score them in ``cfg.taxonomy`` (IoU in %)."""
     from pc2d.fusion.config import FusionConfig
     from pc2d.fusion.run import pseudo_label_scenes
-    from pc2d.models2d.checkpoint import load_checkpoint
+    from pc2d.models2d.checkpoint import load_segmenter
     from pc2d.models2d.ensemble import Ensemble, Member
 
-    model, _ = load_checkpoint(checkpoint)
+    model, _ = load_segmenter(checkpoint)
     ensemble = Ensemble(cfg.taxonomy, [Member("rgb", model.to(cfg.device), 1.0)])
     fixed = {"placement": size, "taxonomy": cfg.taxonomy}
     fcfg = load_config(FusionConfig, [*_preset(cfg.fusion_preset), fixed, arm.fusion], group="fusion")

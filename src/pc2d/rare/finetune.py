@@ -69,7 +69,7 @@ def with_num_classes(model: Segmenter2D, num_classes: int) -> Segmenter2D:
     return new
 
 
-def train_model(model: Segmenter2D, dataset: Dataset, cfg: FinetuneConfig, device: str = "cpu",
+def fit(model: Segmenter2D, dataset: Dataset, cfg: FinetuneConfig, device: str = "cpu",
                 desc: str = "train 2D") -> list[float]:
     """Train ``model`` in place for ``cfg.iterations`` batches drawn with replacement; returns the loss per step.
 
@@ -117,15 +117,15 @@ def start_model(num_classes: int, checkpoint: str | Path | None = None,
                 model_cfg: dict[str, Any] | None = None) -> tuple[Segmenter2D, dict[str, Any]]:
     """The model a run starts from: a 2D checkpoint (head resized to ``num_classes``) or a fresh zoo model."""
     from pc2d.config import load_config
-    from pc2d.models2d.checkpoint import load_checkpoint
+    from pc2d.models2d.checkpoint import load_segmenter
     from pc2d.models2d.config import Model2DConfig
-    from pc2d.models2d.zoo import build_model
+    from pc2d.models2d.zoo import build_segmenter
 
     if checkpoint is not None:
-        model, meta = load_checkpoint(checkpoint)
+        model, meta = load_segmenter(checkpoint)
         return with_num_classes(model, num_classes), {**meta, "init": str(checkpoint)}
     mcfg = load_config(Model2DConfig, [model_cfg or {}])
-    return build_model(mcfg, num_classes), {"model": mcfg.name, "init": "scratch"}
+    return build_segmenter(mcfg, num_classes), {"model": mcfg.name, "init": "scratch"}
 
 
 def finetune(dataset: Dataset, cfg: FinetuneConfig, num_classes: int, out: str | Path,
@@ -142,7 +142,7 @@ def finetune(dataset: Dataset, cfg: FinetuneConfig, num_classes: int, out: str |
     if out.exists():
         return out
     model, start_meta = start_model(num_classes, checkpoint, model_cfg)
-    losses = train_model(model, dataset, cfg, device, desc=f"train {out.parent.name}")
+    losses = fit(model, dataset, cfg, device, desc=f"train {out.parent.name}")
     record = {**start_meta, **(meta or {}), "iteration": cfg.iterations, "finetune": to_dict(cfg),
               "final_loss": sum(losses[-10:]) / len(losses[-10:])}
     save_checkpoint(out, model.cpu(), record)

@@ -193,22 +193,6 @@ def _decode(keys: torch.Tensor, bits: int) -> Render:
     return Render(index=index.contiguous(), depth=depth.contiguous())
 
 
-def fill_holes(depth: torch.Tensor, kernel: int = 3, iterations: int = 1, only_empty: bool = True) -> torch.Tensor:
-    """Densify a point depth map by a min-pool (the nearest depth in a ``kernel`` window), ``iterations`` times.
-
-    Sparse point renders leave holes through which occluded points look visible; filling empty pixels
-    (``only_empty``) with the nearest neighbouring depth closes them for the fusion's occlusion test. With
-    ``only_empty=False`` every pixel takes the window minimum (occluders grow by kernel // 2 pixels).
-    """
-    if kernel % 2 != 1:
-        raise ValueError(f"kernel must be odd, got {kernel}")
-    d = depth
-    for _ in range(iterations):
-        pooled = -torch.nn.functional.max_pool2d(-d[None, None], kernel, stride=1, padding=kernel // 2)[0, 0]
-        d = torch.where(torch.isinf(d), pooled, d) if only_empty else pooled
-    return d
-
-
 def to_tensor(array: np.ndarray, device: torch.device | str = "cpu") -> torch.Tensor:
     """A float32 (N, 3) tensor of points on ``device`` (one copy from a memory map)."""
     return torch.as_tensor(np.ascontiguousarray(array, dtype=np.float32), device=device)

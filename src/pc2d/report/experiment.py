@@ -128,12 +128,12 @@ def _scene_prediction(ctx: Any, scene: Any, keep: np.ndarray) -> np.ndarray | No
     if "finetuned" not in ctx.results or scene.dataset == "nuscenes":
         return None
     from pc2d.datasets import semantickitti, synlidar
-    from pc2d.models3d.checkpoint import load_checkpoint
+    from pc2d.models3d.checkpoint import load_minkunet
     from pc2d.models3d.predict import predict_scan
 
     from pc2d.pipeline.layout import data_root
 
-    model, meta = load_checkpoint(ctx.results["finetuned"]["checkpoint"], ctx.device)
+    model, meta = load_minkunet(ctx.results["finetuned"]["checkpoint"], ctx.device)
     reader = (synlidar if scene.dataset == "synlidar" else semantickitti).Sequence(
         data_root(ctx, "target"), scene.meta["sequence"])
     frames = {f: i for i, f in enumerate(reader.frames)}

@@ -1,4 +1,4 @@
-"""Intensity equalisation exactly as the authors' release (official-facts §2.2)."""
+"""Intensity equalisation exactly as the authors' release."""
 
 from __future__ import annotations
 

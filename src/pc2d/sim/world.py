@@ -2,7 +2,7 @@
 lots), cross streets, buildings, boundaries, vegetation, street furniture, parked and moving road users.
 
 Everything is laid out in street coordinates (``s`` along the centre line, ``d`` to its left) and turned into
-world triangles through ``Path``. Moving road users stay separate (``Mover``): they are posed per scan.
+world triangles through ``CentreLine``. Moving road users stay separate (``Mover``): they are posed per scan.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ DS = 1.0  # station spacing of the centre line (m)
 
 
 @dataclass
-class Path:
+class CentreLine:
     """A centre line sampled every ``DS`` metres: stations, positions, headings, elevation, straightness."""
 
     s: np.ndarray  # (M,)
@@ -56,7 +56,7 @@ class Path:
         return street @ pose(0.0, 0.0, yaw=yaw)
 
 
-def make_path(length: float, style: StyleConfig, rng: np.random.Generator) -> Path:
+def make_centre_line(length: float, style: StyleConfig, rng: np.random.Generator) -> CentreLine:
     """A centre line of straight pieces and arcs (radius 60-200 m) covering ``length`` metres, over gentle hills."""
     curvature: list[np.ndarray] = []
     total = 0
@@ -75,7 +75,7 @@ def make_path(length: float, style: StyleConfig, rng: np.random.Generator) -> Pa
     s = np.arange(n_target) * DS
     wavelength, phase = rng.uniform(150, 400, 2), rng.uniform(0, 2 * np.pi, 2)
     z = style.hill_amplitude * (np.sin(2 * np.pi * s[:, None] / wavelength + phase) - np.sin(phase)).sum(1) / 2
-    return Path(s, xy, heading, z, k == 0)
+    return CentreLine(s, xy, heading, z, k == 0)
 
 
 @dataclass
@@ -87,7 +87,7 @@ class Mover:
     d: float
     speed: float  # m/s along +s (negative: against the street direction)
 
-    def pose(self, path: Path, t: float) -> np.ndarray:
+    def pose(self, path: CentreLine, t: float) -> np.ndarray:
         s = float(np.clip(self.s0 + self.speed * t, 0, path.length))
         return path.place(s, self.d, yaw=0.0 if self.speed >= 0 else np.pi)
 
@@ -120,7 +120,7 @@ class Street:
 class World:
     """A sequence's world: the static mesh, the movers, the street and the ego trajectory parameters."""
 
-    path: Path
+    path: CentreLine
     street: Street
     static: Mesh
     movers: list[Mover]
@@ -162,7 +162,7 @@ def _stations(s0: float, s1: float) -> np.ndarray:
     return np.unique(np.concatenate([np.arange(s0, s1, DS), [s1]]))
 
 
-def strip(path: Path, s0: float, s1: float, d0: float, d1: float, z0: float, z1: float, cls: int, **kw) -> Mesh:
+def strip(path: CentreLine, s0: float, s1: float, d0: float, d1: float, z0: float, z1: float, cls: int, **kw) -> Mesh:
     """A ribbon along the street from (d0, z0) to (d1, z1) above the street, over stations s0..s1."""
     s = _stations(s0, s1)
     a = np.column_stack([path.point(s, np.full(len(s), d0)), path.elevation(s) + z0])
@@ -173,7 +173,7 @@ def strip(path: Path, s0: float, s1: float, d0: float, d1: float, z0: float, z1:
 _LAND_BANDS = np.array([0.0, 1.0, 3.0, 6.0, 10.0, 15.0, 22.0, 30.0, 40.0, 55.0, 80.0])
 
 
-def land(path: Path, s0: float, s1: float, d0: float, side: int, z: float, roughness: float, phases: np.ndarray,
+def land(path: CentreLine, s0: float, s1: float, d0: float, side: int, z: float, roughness: float, phases: np.ndarray,
          cls: int, **kw) -> Mesh:
     """Verge and yards from ``d0`` outward on one side: bands of ground, bumpy away from the sidewalk edge."""
     s = _stations(s0, s1)
@@ -199,7 +199,7 @@ def _weighted(rng: np.random.Generator, mix: dict[str, float]) -> str:
 class _Builder:
     """Accumulates the meshes of one world; keeps the instance counter and the random generator."""
 
-    def __init__(self, path: Path, street: Street, style: StyleConfig, rng: np.random.Generator):
+    def __init__(self, path: CentreLine, street: Street, style: StyleConfig, rng: np.random.Generator):
         self.path, self.street, self.style, self.rng = path, street, style, rng
         self.parts: list[Mesh] = []
         self.movers: list[Mover] = []
@@ -450,7 +450,7 @@ def build_world(style: StyleConfig, rng: np.random.Generator, duration: float, m
     """A street long enough for the ego to drive ``duration`` seconds with ``margin`` metres of view each end."""
     ego_speed = _u(rng, style.ego_speed)
     length = ego_speed * duration + 2 * margin
-    path = make_path(length, style, rng)
+    path = make_centre_line(length, style, rng)
     lanes = int(rng.integers(style.lanes[0], style.lanes[1] + 1))
     parking = tuple(style.parking_width if rng.random() < style.parking_lane_prob else 0.0 for _ in range(2))
     if not any(parking) and set(style.floor_parked) & set(SLOT_LENGTH):
@@ -474,7 +474,7 @@ def build_world(style: StyleConfig, rng: np.random.Generator, duration: float, m
     return World(path, street, concat(b.parts), b.movers, margin, ego_speed, ego_lane, cross, sun)
 
 
-def _intersections(path: Path, style: StyleConfig, rng: np.random.Generator, margin: float) -> list[float]:
+def _intersections(path: CentreLine, style: StyleConfig, rng: np.random.Generator, margin: float) -> list[float]:
     """Stations of cross streets: on straight pieces, about ``intersection_spacing`` apart."""
     if style.intersection_spacing <= 0:
         return []

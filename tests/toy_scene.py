@@ -1,4 +1,4 @@
-"""A small hand-made street scene (ground, a car-sized box, a pole) for tests, benchmarks and examples.
+"""A small hand-made street scene (ground, a car-sized box, a pole) for the tests and ``benchmarks/render.py``.
 
 Scene frame as ``pc2d prepare`` writes it: the first sensor pose is the origin, z up, the sensor 1.73 m above
 a flat ground, the trajectory along +x (SemanticKITTI-like heading) or +y (``heading="y"``, nuScenes-like).
