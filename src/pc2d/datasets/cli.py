@@ -89,60 +89,66 @@ def _poses(dataset: str, root: Path, max_range: float, voxel_size: Optional[floa
     typer.echo(f"wrote {path} ({seq.num_scans} LiDAR poses, KITTI 3x4 rows, scan 0 = identity)")
 
 
+def show(
+    source: str = typer.Argument(..., help="raw system: semantickitti, nuscenes or synlidar"),
+    target: str = typer.Argument(..., help="target system: common10 (alias dglss), uda, sk19, ns16, rare"),
+    as_json: bool = typer.Option(False, "--json",
+                                 help='print {"source", "target", "classes", "map": {"<raw id>": id}}'),
+) -> None:
+    _show(source, target, as_json)
+
+
+def list_systems() -> None:
+    _list()
+
+
+def evaluate_cmd(
+    dataset: str = typer.Option(..., help="semantickitti, nuscenes or synlidar"),
+    root: Path = typer.Option(..., help="dataset root (holds sequences/ or the nuScenes tables)"),
+    pred: Path = typer.Option(..., help="prediction tree, parallel to the dataset"),
+    taxonomy: str = typer.Option("common10", help="target class system the scores are computed in"),
+    sequences: Optional[list[str]] = typer.Option(
+        None, help="sequences to score (repeat or comma-separate; default: those in the prediction tree)"),
+    scenes: Optional[list[str]] = typer.Option(
+        None, help="nuScenes scenes to score (default: those with predictions)"),
+    split: Optional[str] = typer.Option(None, help="a named split preset instead (train, val, test, ...)"),
+    rule: str = typer.Option("semantickitti", help=(
+        "ignore rule: semantickitti (an ignore prediction on a labelled point is a miss; the paper's) or "
+        "nuscenes (not counted, as the devkit does)")),
+    version: Optional[str] = typer.Option(None, help="nuScenes table version (default: the one v1.0-* folder)"),
+    unknown: str = typer.Option("error", "--unknown-ids", help=(
+        "raw ids the dataset's table does not know: error (list them) or ignore (map them to class 0)")),
+    json_out: Optional[Path] = typer.Option(None, "--json", help="write the scores and confusion matrix here"),
+) -> None:
+    _evaluate(dataset, root, pred, taxonomy, sequences, scenes, split, rule, version, unknown, json_out)
+
+
+def poses_cmd(
+    dataset: str = typer.Option("folder", help="folder (a folder of .bin/.pcd/.ply/.las/.laz scans)"),
+    root: Path = typer.Option(..., help="the scan folder"),
+    max_range: float = typer.Option(100.0, help="KISS-ICP: points farther than this (m) are not used"),
+    voxel_size: Optional[float] = typer.Option(None, help="KISS-ICP map voxel (m); default max_range / 100"),
+    ground: str = typer.Option("drop", help=(
+        "drop: register the points above each scan's ground plane (the default; the synthetic world's flat "
+        "ground pins ICP to zero motion); keep: every point, as KISS-ICP's own pipeline")),
+    force: bool = typer.Option(False, help="estimate again even if poses.txt exists"),
+) -> None:
+    _poses(dataset, root, max_range, voxel_size, ground, force)
+
+
 def register(app: typer.Typer) -> None:
     """Add this stage's commands to the main app."""
     taxonomy = typer.Typer(help="Class systems and the mapping tables between them.", no_args_is_help=True)
     app.add_typer(taxonomy, name="taxonomy")
 
-    @taxonomy.command("show", help="Print the mapping of a raw dataset system onto a target system.")
-    def show(
-        source: str = typer.Argument(..., help="raw system: semantickitti, nuscenes or synlidar"),
-        target: str = typer.Argument(..., help="target system: common10 (alias dglss), uda, sk19, ns16, rare"),
-        as_json: bool = typer.Option(False, "--json",
-                                     help='print {"source", "target", "classes", "map": {"<raw id>": id}}'),
-    ) -> None:
-        _show(source, target, as_json)
-
-    @taxonomy.command("list", help="List the target and raw class systems.")
-    def list_systems() -> None:
-        _list()
-
-    @app.command("evaluate", help=(
+    taxonomy.command("show", help="Print the mapping of a raw dataset system onto a target system.")(show)
+    taxonomy.command("list", help="List the target and raw class systems.")(list_systems)
+    app.command("evaluate", help=(
         "Score native predictions against native ground truth: one confusion matrix over the whole split, "
         "per-class IoU, mIoU and accuracy. SemanticKITTI/SynLiDAR predictions: "
         "<pred>/sequences/XX/predictions/NNNNNN.label (uint32 raw ids); nuScenes: "
-        "<pred>/lidarseg/<split>/<sample_data_token>_lidarseg.bin (uint8 raw ids, key frames)."))
-    def evaluate_cmd(
-        dataset: str = typer.Option(..., help="semantickitti, nuscenes or synlidar"),
-        root: Path = typer.Option(..., help="dataset root (holds sequences/ or the nuScenes tables)"),
-        pred: Path = typer.Option(..., help="prediction tree, parallel to the dataset"),
-        taxonomy: str = typer.Option("common10", help="target class system the scores are computed in"),
-        sequences: Optional[list[str]] = typer.Option(
-            None, help="sequences to score (repeat or comma-separate; default: those in the prediction tree)"),
-        scenes: Optional[list[str]] = typer.Option(
-            None, help="nuScenes scenes to score (default: those with predictions)"),
-        split: Optional[str] = typer.Option(None, help="a named split preset instead (train, val, test, ...)"),
-        rule: str = typer.Option("semantickitti", help=(
-            "ignore rule: semantickitti (an ignore prediction on a labelled point is a miss; the paper's) or "
-            "nuscenes (not counted, as the devkit does)")),
-        version: Optional[str] = typer.Option(None, help="nuScenes table version (default: the one v1.0-* folder)"),
-        unknown: str = typer.Option("error", "--unknown-ids", help=(
-            "raw ids the dataset's table does not know: error (list them) or ignore (map them to class 0)")),
-        json_out: Optional[Path] = typer.Option(None, "--json", help="write the scores and confusion matrix here"),
-    ) -> None:
-        _evaluate(dataset, root, pred, taxonomy, sequences, scenes, split, rule, version, unknown, json_out)
-
-    @app.command("poses", help=(
+        "<pred>/lidarseg/<split>/<sample_data_token>_lidarseg.bin (uint8 raw ids, key frames)."))(evaluate_cmd)
+    app.command("poses", help=(
         "Estimate the LiDAR poses of a scan folder with KISS-ICP and write them beside the scans as poses.txt "
-        "(KITTI 3x4 rows, scan -> frame of the first scan). `pc2d prepare` runs this when poses.txt is missing."))
-    def poses_cmd(
-        dataset: str = typer.Option("folder", help="folder (a folder of .bin/.pcd/.ply/.las/.laz scans)"),
-        root: Path = typer.Option(..., help="the scan folder"),
-        max_range: float = typer.Option(100.0, help="KISS-ICP: points farther than this (m) are not used"),
-        voxel_size: Optional[float] = typer.Option(None, help="KISS-ICP map voxel (m); default max_range / 100"),
-        ground: str = typer.Option("drop", help=(
-            "drop: register the points above each scan's ground plane (the default; the synthetic world's flat "
-            "ground pins ICP to zero motion); keep: every point, as KISS-ICP's own pipeline")),
-        force: bool = typer.Option(False, help="estimate again even if poses.txt exists"),
-    ) -> None:
-        _poses(dataset, root, max_range, voxel_size, ground, force)
+        "(KITTI 3x4 rows, scan -> frame of the first scan). `pc2d prepare` runs this when poses.txt is missing.")
+    )(poses_cmd)
