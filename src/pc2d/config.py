@@ -1,4 +1,4 @@
-"""Typed configs: dataclasses as schemas, YAML presets under ``configs/``, ``key=value`` overrides.
+"""Typed configs: dataclasses as schemas, YAML presets under ``src/pc2d/configs/``, ``key=value`` overrides.
 
 Every stage owns one dataclass (e.g. ``pc2d.sim.config.SimConfig``). ``load_config`` merges, in order, the
 dataclass defaults, any YAML presets (a path or a preset name such as ``demo``) and command-line overrides
@@ -19,7 +19,7 @@ from pc2d.errors import ConfigError
 
 T = TypeVar("T")
 
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
+CONFIG_DIR = Path(__file__).resolve().parent / "configs"  # the presets ship inside the package
 
 
 def preset_path(name_or_path: str | Path, group: str | None = None) -> Path:

@@ -81,7 +81,7 @@ def view(
 
 
 def rare(
-    config: str = typer.Argument("rare_demo", help="Rare-class experiment YAML (configs/rare_demo.yaml, configs/rare_tiny.yaml)."),
+    config: str = typer.Argument("rare_demo", help="Rare-class experiment YAML or preset (rare_demo, rare_tiny, paper)."),
     out: Path = typer.Option(..., help="Output folder; writes rare.json (finished steps are skipped on a re-run)."),
     overrides: Optional[list[str]] = typer.Argument(None, help="key=value overrides of the rare-class config, e.g. finetune.iterations=500."),
 ) -> None:

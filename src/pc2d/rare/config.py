@@ -1,7 +1,7 @@
 """Configs of the rare-class experiment: the camera dataset, the 2D (fine-)tuning runs and the experiment.
 
-Presets: ``configs/rare_tiny.yaml`` (tests), ``configs/rare_demo.yaml`` (the CPU demo, <= 15 min) and
-``configs/rare/paper.yaml`` (the paper's settings for GPU users). Stage sections that belong to other packages
+Presets: ``rare_tiny`` (tests), ``rare_demo`` (the CPU demo, <= 15 min) and
+``paper`` (the paper's settings for GPU users). Stage sections that belong to other packages
 (simulation, scene preparation, PC2D views, fusion) are passed through as plain dicts of overrides on top of the
 named preset of that stage, so this file does not copy their schemas.
 """
