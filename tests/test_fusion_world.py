@@ -30,6 +30,8 @@ def sk_scenes(sk_tiny, tmp_path_factory) -> list[Path]:
 
 
 def fusion_cfg(**kw) -> FusionConfig:
+    """The tiny preset at 128x64 (the oracle records no trained view size)."""
+    kw = {"placement.width": 128, "placement.height": 64, **kw}
     return load_config(FusionConfig, ["tiny"], [f"{k}={v}" for k, v in kw.items()], group="fusion")
 
 
@@ -85,7 +87,8 @@ def test_cli_runs_a_real_two_member_ensemble(sk_scenes, tmp_path) -> None:
 
     ensemble = two_member_ensemble(tmp_path)
     args = ["pseudo-label", "--scenes", str(sk_scenes[0]), "--ensemble", str(ensemble),
-            "--out", str(tmp_path / "out"), "--preset", "tiny", "--quiet", "counts.car=2", "counts.conic=0"]
+            "--out", str(tmp_path / "out"), "--preset", "tiny", "--quiet", "counts.car=2", "counts.conic=0",
+            "placement.width=128", "placement.height=64"]  # checkpoints written by hand: no trained view size
     r = CliRunner().invoke(app, args)
     assert r.exit_code == 0, r.output
     assert "labelled 1 scene(s)" in r.output
@@ -110,3 +113,36 @@ def test_bf16_inference_on_the_cpu_keeps_the_fp32_scores_within_bf16_rounding(sk
     np.testing.assert_array_equal(res["bf16"].seen, res["none"].seen)  # precision changes scores, not geometry
     assert np.abs(bf16 - fp32).max() > 0  # autocast did run in bf16 ...
     np.testing.assert_allclose(bf16, fp32, atol=0.02 * max(1, int(res["none"].seen.max())))  # ... within rounding
+
+
+def test_the_fusion_shows_the_ensemble_the_views_it_was_trained_on(tmp_path) -> None:
+    from pc2d.config import to_dict
+    from pc2d.errors import ConfigError
+    from pc2d.fusion.pseudo_label import with_trained_views
+    from pc2d.models2d.checkpoint import read_checkpoint, save_checkpoint
+    from pc2d.models2d.ensemble import load_ensemble
+    from pc2d.pc2d_datasets.config import PC2DConfig, view_settings
+
+    trained = view_settings(to_dict(load_config(PC2DConfig, ["tiny"], group="pc2d")))
+    assert trained["placement"] == {"width": 64, "height": 32, "hfov_deg": 90.0}
+    path = two_member_ensemble(tmp_path)
+    for modality in ("intensity", "depth"):  # as `pc2d train-2d` records them
+        record = read_checkpoint(tmp_path / f"{modality}.pt")
+        save_checkpoint(tmp_path / f"{modality}.pt", model_of(record), {**record["meta"], "views": trained})
+    ensemble = load_ensemble(path, "cpu")
+    assert all(m.views == trained for m in ensemble.members)
+    cfg = with_trained_views(load_config(FusionConfig, ["tiny"], group="fusion"), ensemble)
+    assert cfg.placement == trained["placement"] and cfg.render["image_point_size"] == 2
+    with pytest.raises(ConfigError, match="fusion.placement.width=128, but the 2D ensemble was trained on views "
+                                          "with width=64"):
+        with_trained_views(fusion_cfg(), ensemble)
+    ensemble.members[1].views = {**trained, "placement": {**trained["placement"], "width": 96}}
+    with pytest.raises(ConfigError, match="members were trained on different views"):
+        with_trained_views(load_config(FusionConfig), ensemble)
+    assert with_trained_views(fusion_cfg(), oracle()) == fusion_cfg()  # an oracle records none
+
+
+def model_of(record: dict):  # type: ignore[no-untyped-def]
+    from pc2d.models2d.checkpoint import model_from_record
+
+    return model_from_record(record, "checkpoint")

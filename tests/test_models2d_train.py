@@ -243,3 +243,17 @@ def test_trains_on_an_exported_pc2d_dataset(tmp_path, toy_scenes) -> None:
     assert len(result.losses) == 4 and 0.0 <= result.val["miou"] <= 1.0
     with pytest.raises(DataError, match="exported PC2D dataset has {'modality': 'depth'}"):
         build_datasets(cfg, "intensity", None)
+
+
+def test_a_checkpoint_records_the_views_it_was_trained_on(tmp_path, toy_scenes) -> None:
+    from pc2d.config import to_dict
+    from pc2d.pc2d_datasets.config import PC2DConfig, view_settings
+
+    cfg = tiny_cfg("iterations=1", "data.pc2d_overrides=[views.width=96,views.height=48]")
+    train_set, _ = build_datasets(cfg, "intensity", toy_scenes)
+    train_model(cfg, "intensity", train_set, None, tmp_path / "views", 11)
+    views = read_checkpoint(tmp_path / "views" / "checkpoint.pt")["meta"]["views"]
+    pc2d_cfg = load_config(PC2DConfig, ["tiny"], ["views.width=96", "views.height=48"], group="pc2d")
+    assert views == view_settings(to_dict(pc2d_cfg)) and views["placement"]["width"] == 96
+    train_model(tiny_cfg("iterations=1"), "intensity", Boxes(4, 0), None, tmp_path / "boxes", 5)
+    assert read_checkpoint(tmp_path / "boxes" / "checkpoint.pt")["meta"]["views"] is None  # not PC2D views

@@ -183,7 +183,9 @@ def test_oracle_labels_through_the_pipeline_are_exact_and_teach_more_than_random
     scenes = find_scenes(tiny_run / "prepare" / "target")
     ensemble = SimpleNamespace(taxonomy="common10", members=[OracleMember("common10")])
     oracle = tmp_path / "oracle_tree"
-    pseudo_label_scenes(scenes, ensemble, fusion_config(ctx, ["confidence=share"]), oracle, progress=False)
+    at_128x64 = ["placement.width=128", "placement.height=64"]  # the oracle records no trained view size
+    pseudo_label_scenes(scenes, ensemble, fusion_config(ctx, ["confidence=share", *at_128x64]), oracle,
+                        progress=False)
     cm = ConfusionMatrix(11)
     for path in scenes:
         scene, result = Scene.load(path), load_result(oracle, Path(path).name)

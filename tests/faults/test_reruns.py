@@ -247,7 +247,7 @@ def oracle_ensemble(monkeypatch: pytest.MonkeyPatch):
 
 def pseudo_args(scenes: Path, out: Path, noise: str, *extra: object) -> list[object]:
     return ["pseudo-label", "--scenes", scenes, "--ensemble", f"{noise}.yaml", "--out", out, "--preset", "tiny",
-            "--quiet", *extra]
+            "--quiet", "placement.width=128", "placement.height=64", *extra]  # the oracle records no view size
 
 
 @pytest.fixture

@@ -20,9 +20,11 @@ class FusionConfig:
     # Inference views per pose family (paper §4.2: 250 each; the authors' config: car 400, top 100,
     # bottom 100, conic 400). Views are drawn by pc2d.views.placement.sample_views, seeded per scene.
     counts: dict[str, int] = field(default_factory=lambda: {"car": 250, "conic": 250, "top": 250, "bottom": 250})
-    # Overrides of pc2d.views.placement.PlacementConfig (image size, FOV, ranges; top/bottom altitude 15 m
-    # at inference unless set here) and of pc2d.render.config.RenderConfig (point size, encodings): keep them
-    # equal to the settings the 2D models were trained with.
+    # Overrides of pc2d.views.placement.PlacementConfig (FOV, ranges; top/bottom altitude 15 m at inference
+    # unless set here) and of pc2d.render.config.RenderConfig (point size, encodings). The image size, field of
+    # view and point drawing (pc2d_datasets.config.VIEW_KEYS) come from the 2D ensemble's checkpoints: setting
+    # one to another value is refused (pseudo_label.with_trained_views); an ensemble that records none (an
+    # oracle) takes them from here.
     placement: dict[str, Any] = field(default_factory=dict)
     render: dict[str, Any] = field(default_factory=dict)
     seed: int = 0  # views of a scene are seeded by (seed, scene name): same views on any rank

@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -18,13 +19,14 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from pc2d.errors import ConfigError
 from pc2d.fusion.backproject import fill_depth_holes, in_view, occlusion_test
 from pc2d.fusion.config import FusionConfig
 from pc2d.fusion.predictors import member_predictor
 from pc2d.fusion.voting import Accumulator, FusionResult, finalize
-from pc2d.runtime import autocast, autocast_dtype
 from pc2d.render.cull import CellIndex, render_culled, view_ranges
 from pc2d.render.zbuffer import to_tensor
+from pc2d.runtime import autocast, autocast_dtype
 
 DepthSource = Callable[[Any, Any, Tensor], "Tensor | None"]
 
@@ -64,6 +66,29 @@ def inference_views(scene: Any, cfg: FusionConfig) -> list:
     placement = PlacementConfig(**{**INFERENCE_PLACEMENT, **measured_placement(scene), **cfg.placement})
     counts = {k: int(v) for k, v in cfg.counts.items()}
     return sample_views(np.asarray(scene.poses), counts, placement, seed=cfg.seed, scene=scene.name)
+
+
+def with_trained_views(cfg: FusionConfig, ensemble: Any) -> FusionConfig:
+    """``cfg`` with the view size and point drawing its 2D members were trained on (``Member.views``, from their
+    checkpoints), so that the fusion shows each model the views it learnt from; ``cfg`` itself for members that
+    record none (an oracle, a camera-image model). Members trained on different views, or a ``placement`` /
+    ``render`` setting of ``cfg`` that asks for other values, are a ConfigError."""
+    trained = [m.views for m in ensemble.members if getattr(m, "views", None)]
+    if not trained:
+        return cfg
+    if any(t != trained[0] for t in trained):
+        raise ConfigError(f"the 2D ensemble's members were trained on different views ({trained}); the fusion "
+                          "shows every member the same views: train them on the same PC2D settings")
+    for section, values in trained[0].items():
+        asked = getattr(cfg, section)
+        wrong = {k: asked[k] for k, v in values.items() if k in asked and asked[k] != v}
+        if wrong:
+            key, value = next(iter(wrong.items()))
+            raise ConfigError(f"fusion.{section}.{key}={value!r}, but the 2D ensemble was trained on views with "
+                              f"{key}={values[key]!r}: leave it out (the fusion takes the ensemble's) or train the "
+                              "ensemble on such views")
+    return replace(cfg, placement={**cfg.placement, **trained[0]["placement"]},
+                   render={**cfg.render, **trained[0]["render"]})
 
 
 def measured_placement(scene: Any) -> dict[str, float]:
@@ -114,6 +139,7 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
     from pc2d.render.config import RenderConfig
 
     device = torch.device(device)
+    cfg = with_trained_views(cfg, ensemble)
     rcfg = RenderConfig(**cfg.render)
     views = inference_views(scene, cfg)
     points = to_tensor(np.array(scene.points, dtype=np.float32), device)  # a writable copy of the memory map

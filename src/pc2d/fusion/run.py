@@ -18,7 +18,7 @@ from pc2d.config import to_dict
 from pc2d.errors import DataError
 from pc2d.fusion import outputs
 from pc2d.fusion.config import FusionConfig
-from pc2d.fusion.pseudo_label import pseudo_label_scene
+from pc2d.fusion.pseudo_label import pseudo_label_scene, with_trained_views
 from pc2d.runtime import barrier, dist_env, resolve_device
 from pc2d.scenes.scene import scene_folders
 
@@ -92,6 +92,7 @@ def pseudo_label_scenes(scene_dirs: list[Path], ensemble: Any, cfg: FusionConfig
     """
     from pc2d.rerun import output_lock
 
+    with_trained_views(cfg, ensemble)  # views the ensemble was not trained on: refused before anything is written
     out = Path(out)
     with output_lock(out):
         claim_output(out, fingerprint(scene_dirs, ensemble, cfg), force)

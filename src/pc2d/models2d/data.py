@@ -7,6 +7,7 @@ a fixed subset of ``data.val_views`` of them so that every validation is compara
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from torch.utils.data import Dataset, Subset
 
@@ -33,6 +34,20 @@ def check_export(root: Path, info: dict, modality: str, taxonomy: str) -> None:
     wrong = {k: info[k] for k, v in wanted.items() if k in info and info[k] != v}
     if wrong:
         raise DataError(root / "info.json", f"exported PC2D dataset has {wrong}, training needs {wanted}")
+
+
+def trained_views(dataset: Dataset) -> dict[str, dict[str, Any]] | None:
+    """The view settings (``pc2d_datasets.config.view_settings``) of a PC2D training set, on-the-fly or exported;
+    None for any other dataset."""
+    from pc2d.config import to_dict
+    from pc2d.pc2d_datasets import ExportedPC2D, PC2DDataset
+    from pc2d.pc2d_datasets.config import view_settings
+
+    if isinstance(dataset, PC2DDataset):
+        return view_settings(to_dict(dataset.cfg))
+    if isinstance(dataset, ExportedPC2D) and "config" in dataset.info:
+        return view_settings(dataset.info["config"])
+    return None
 
 
 def build_datasets(cfg: Train2DConfig, modality: str, scenes: str | Path | None) -> tuple[Dataset, Dataset]:

@@ -48,6 +48,7 @@ class Member:
     model: Segmenter2D
     weight: float
     class_weights: list[float] | None = None
+    views: dict[str, dict[str, Any]] | None = None  # the view settings it was trained on (checkpoint meta)
 
 
 def class_weights_from_val(val_ious: list[list[float | None]]) -> list[list[float]]:
@@ -127,5 +128,6 @@ def load_ensemble(path: str | Path, device: str | torch.device = "cpu") -> Ensem
         if spec.class_weights is not None and len(spec.class_weights) != num_classes:
             raise DataError(path, f"member {spec.modality!r} has {len(spec.class_weights)} class_weights, "
                                   f"taxonomy {taxonomy!r} has {num_classes} classes")
-        members.append(Member(spec.modality, model.to(device), float(spec.weight), spec.class_weights))
+        members.append(Member(spec.modality, model.to(device), float(spec.weight), spec.class_weights,
+                              meta.get("views")))
     return Ensemble(taxonomy, members)

@@ -27,7 +27,7 @@ from pc2d.config import to_dict
 from pc2d.models2d.augment import augment_batch
 from pc2d.models2d.checkpoint import model_from_record, read_checkpoint, save_checkpoint
 from pc2d.models2d.config import Train2DConfig
-from pc2d.models2d.data import build_datasets
+from pc2d.models2d.data import build_datasets, trained_views
 from pc2d.errors import ConfigError, DataError
 from pc2d.models2d.ensemble import MemberSpec, class_weights_from_val, write_ensemble_file
 from pc2d.models2d.zoo import Segmenter2D, build_segmenter, predict_probs
@@ -180,7 +180,8 @@ def _run(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset
                         num_workers=cfg.data.num_workers, pin_memory=device.type == "cuda")
     writer = _writer(out_dir, dinfo)
     meta = {"taxonomy": cfg.taxonomy, "modality": modality, "model": cfg.model.name, "iteration": start,
-            "iterations": cfg.iterations, "world_size": dinfo.world, "train_config": to_dict(cfg), "val": None}
+            "iterations": cfg.iterations, "world_size": dinfo.world, "train_config": to_dict(cfg), "val": None,
+            "views": trained_views(train_set)}
     if record is not None:
         meta["val"] = record["meta"].get("val")
     losses: list[float] = []

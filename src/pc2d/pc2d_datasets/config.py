@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from pc2d.errors import ConfigError
 from pc2d.render.config import RenderConfig
@@ -50,6 +51,20 @@ class PC2DConfig:
         """Samples of ``split`` drawn at random (0: enumerate counts x scenes instead)."""
         check_split(split)
         return self.length if split == "train" else self.val_length
+
+
+# What a 2D model trained on PC2D views expects of every view it is shown: the image size and field of view,
+# and how points become image pixels (not the camera poses, not the label images). 2D checkpoints record them
+# (pc2d.models2d.data.trained_views) and the fusion renders its views with them.
+VIEW_KEYS = {"placement": ("width", "height", "hfov_deg"),
+             "render": ("image_point_size", "near", "far", "depth_max", "normals_frame")}
+
+
+def view_settings(config: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The ``VIEW_KEYS`` of a PC2D config as a plain dict (``to_dict(PC2DConfig)``, or an export's info.json
+    ``config``): {"placement": {...}, "render": {...}}."""
+    sections = {"placement": config["views"], "render": config["render"]}
+    return {section: {k: sections[section][k] for k in keys} for section, keys in VIEW_KEYS.items()}
 
 
 SPLITS = ("train", "val")
