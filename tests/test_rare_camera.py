@@ -7,7 +7,8 @@ from PIL import Image
 
 from pc2d.datasets.semantickitti import write_image_labels
 from pc2d.errors import ConfigError, DataError
-from pc2d.rare.camera_data import CameraSegDataset, camera_dataset, semantickitti_samples
+from pc2d.datasets.semantickitti import camera_masks as semantickitti_samples
+from pc2d.rare.camera_data import CameraSegDataset, camera_dataset
 from pc2d.rare.config import CameraDataConfig
 
 

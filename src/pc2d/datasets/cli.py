@@ -52,7 +52,7 @@ def _evaluate(dataset: str, root: Path, pred: Path, taxonomy: str, sequences: Op
         raise ConfigError(f"unknown rule {rule!r}; known: {', '.join(RULES)}")
     if unknown not in ("error", "ignore"):
         raise ConfigError(f"--unknown-ids must be error or ignore, not {unknown!r}")
-    units = _units(sequences if dataset != "nuscenes" else scenes)
+    units = _units([*(sequences or []), *(scenes or [])])  # the groups: sequences or nuScenes scenes
     if split is not None:
         if units is not None:
             raise ConfigError("give --split or --sequences/--scenes, not both")

@@ -436,3 +436,17 @@ class NuScenesReader:
         if labels.size != num_points:
             raise DataError(path, f"has {labels.size} labels but the sweep has {num_points} points")
         return labels
+
+
+def camera_masks(root: str | Path, version: str, channel: str = "CAM_FRONT") -> list[tuple[Path, Path]]:
+    """(camera image, ``pc2d_camera_masks/<token>.png``) pairs of every ``channel`` sample_data that has a mask."""
+    from nuscenes.nuscenes import NuScenes
+
+    root = Path(root)
+    nusc = NuScenes(version=version, dataroot=str(root), verbose=False)
+    pairs = [(root / sd["filename"], root / "pc2d_camera_masks" / f"{sd['token']}.png")
+             for sd in nusc.sample_data if sd.get("channel") == channel]
+    pairs = sorted(p for p in pairs if p[1].exists())
+    if not pairs:
+        raise DataError(root / "pc2d_camera_masks", f"no {channel} images with masks")
+    return pairs

@@ -372,3 +372,18 @@ class Sequence:
     def prediction_path(self, i: int, pred_root: str | Path) -> Path:
         """Where the prediction of scan ``i`` lives in a prediction tree."""
         return prediction_path(pred_root, self.seq, self.frames[i])
+
+
+def camera_masks(root: str | Path, sequences: list[str] | None = None) -> list[tuple[Path, Path]]:
+    """(image_2, image_2_labels) pairs of a SemanticKITTI-format dataset; frames without a mask are skipped."""
+    root = Path(root)
+    pairs = []
+    for seq in sequences or sequence_names(root):
+        d = root / "sequences" / seq
+        for image in sorted((d / "image_2").glob("*.png")):
+            mask = d / "image_2_labels" / image.name
+            if mask.exists():
+                pairs.append((image, mask))
+    if not pairs:
+        raise DataError(root, "no camera images with masks (sequences/XX/image_2 + image_2_labels)")
+    return pairs

@@ -47,15 +47,16 @@ def _nuscenes() -> dict[str, list[str]]:
     }
 
 
+_TABLES = {**{name: (lambda t=table: {k: list(v) for k, v in t.items()}) for name, table in _STATIC.items()},
+           "nuscenes": _nuscenes}
+
+
 def splits(dataset: str) -> dict[str, list[str]]:
     """All named splits of a dataset: split name -> sequence ids (SemanticKITTI, SynLiDAR) or scene names."""
-    if dataset == "nuscenes":
-        return _nuscenes()
-    if dataset == "folder":
-        raise ConfigError("a scan folder has no named splits: use split all (every scan)")
-    if dataset not in _STATIC:
-        raise ConfigError(f"unknown dataset {dataset!r}; known: semantickitti, nuscenes, synlidar")
-    return {k: list(v) for k, v in _STATIC[dataset].items()}
+    if dataset not in _TABLES:
+        raise ConfigError(f"no named splits for {dataset!r} (a scan folder has none: use split all, every scan); "
+                          f"datasets with named splits: {', '.join(_TABLES)}")
+    return _TABLES[dataset]()
 
 
 def get_split(dataset: str, split: str) -> list[str]:

@@ -70,39 +70,28 @@ def write_meta(out: Path, scene_name: str, meta: dict[str, Any]) -> None:
 
 
 def written_scans(scene: Any, cfg: Any) -> list[int]:
-    """Indices of the scene's scans that get native pseudo-label files."""
-    scans = range(len(scene.scans))
-    if scene.dataset == "nuscenes":
-        key = scene.meta.get("key_frame") or [True] * len(scene.scans)
-        return [i for i in scans if cfg.nuscenes_all_sweeps or key[i]]
-    ext = scene.meta.get("extension") or [False] * len(scene.scans)
-    return [i for i in scans if not ext[i]]
+    """Indices of the scene's scans that get native pseudo-label files: not the extension scans of a neighbouring
+    scene, and only key frames (``meta["key_frame"]``, nuScenes) unless ``nuscenes_all_sweeps``."""
+    n = len(scene.scans)
+    ext = scene.meta.get("extension") or [False] * n
+    key = scene.meta.get("key_frame") or [True] * n
+    return [i for i in range(n) if not ext[i] and (cfg.nuscenes_all_sweeps or key[i])]
 
 
 def write_native(out: Path, scene: Any, result: FusionResult, taxonomy: str, cfg: Any) -> list[Path]:
     """Per original scan: raw-id pseudo-labels in the dataset's format plus internal ids and confidences."""
+    from pc2d.formats import Scan, get_format
     from pc2d.taxonomy import get_mapping
 
+    fmt = get_format(scene.dataset)
     inverse = get_mapping(scene.dataset, taxonomy).inverse
     out = Path(out)
     paths = []
     for i in written_scans(scene, cfg):
         internal = scene.scan_values(result.label, i, fill=0)
         confidence = scene.scan_values(result.confidence, i, fill=0.0)
-        raw = inverse[internal]
-        scan = scene.scans[i]
-        if scene.dataset == "nuscenes":
-            from pc2d.datasets.nuscenes import write_lidarseg
-
-            paths.append(write_lidarseg(out, scan, raw, split=cfg.nuscenes_split))
-            base = out
-        else:
-            from pc2d.datasets.semantickitti import write_prediction
-
-            seq = str(scene.meta["sequence"])
-            paths.append(write_prediction(out, seq, scan, raw))
-            base = out / "sequences" / seq
-        write_npy(base / "pseudo_internal" / f"{scan}.npy", internal.astype(np.int16))
-        write_npy(base / "pseudo_confidence" / f"{scan}.npy", confidence.astype(np.float32))
+        scan = Scan(str(scene.meta["sequence"]), scene.scans[i])
+        paths.append(fmt.write_prediction(out, scan, inverse[internal], split=cfg.nuscenes_split))
+        write_npy(fmt.side_array_path(out, scan, "pseudo_internal"), internal.astype(np.int16))
+        write_npy(fmt.side_array_path(out, scan, "pseudo_confidence"), confidence.astype(np.float32))
     return paths
-

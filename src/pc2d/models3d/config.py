@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from pc2d.errors import ConfigError
+from pc2d.formats import FORMATS
 from pc2d.runtime import AMP
 
 # name -> (stem width, channels of the 4 encoder + 4 decoder stages, residual blocks per stage)
@@ -21,7 +22,6 @@ ARCHS: dict[str, tuple[int, tuple[int, ...], tuple[int, ...]]] = {
     "minkunet-w8-tiny": (8, (8, 16, 32, 32, 32, 32, 16, 16), (1, 1, 1, 1, 1, 1, 1, 1)),
 }
 FEATURES = {"intensity": 2, "intensity_xyz": 5, "constant": 1}  # name -> input channels
-DATASETS = ("semantickitti", "synlidar", "nuscenes", "folder")
 
 
 @dataclass
@@ -107,7 +107,7 @@ def validate(cfg: Train3DConfig) -> Train3DConfig:
     """Check the values that a typo would otherwise turn into a late, obscure failure."""
     checks = [
         (cfg.model.arch in ARCHS, f"model.arch {cfg.model.arch!r}; known: {', '.join(ARCHS)}"),
-        (cfg.data.dataset in DATASETS, f"data.dataset {cfg.data.dataset!r}; known: {', '.join(DATASETS)}"),
+        (cfg.data.dataset in FORMATS, f"data.dataset {cfg.data.dataset!r}; known: {', '.join(FORMATS)}"),
         (cfg.data.features in FEATURES, f"data.features {cfg.data.features!r}; known: {', '.join(FEATURES)}"),
         (cfg.data.intensity in ("equalise", "max"), f"data.intensity {cfg.data.intensity!r}; known: equalise, max"),
         (cfg.data.voxel_size > 0, f"data.voxel_size must be > 0, got {cfg.data.voxel_size}"),

@@ -8,13 +8,12 @@ as ``pc2d pseudo-label`` and ``pc2d predict`` write them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from pc2d.errors import DataError, warn
+from pc2d.formats import Scan
 from pc2d.models3d.augment import augment
 from pc2d.models3d.config import DataConfig, SelfTrainConfig, Train3DConfig
 from pc2d.models3d.selection import class_thresholds, select
@@ -22,32 +21,23 @@ from pc2d.models3d.voxelize import collate, make_sample, normalise_intensity
 from pc2d.taxonomy import get_mapping, get_system
 
 
-@dataclass(frozen=True)
-class ScanRef:
-    """One scan: its sequence (or nuScenes scene) and frame id (or sample_data token)."""
-
-    group: str
-    frame: str
-    index: int  # position in the sequence / in the scene's sweep list
-
-
 class ScanSource:
     """The scans a run uses, read on demand: ``points(i)``, ``labels(i)`` (internal ids), ``write_labels``."""
 
     def __init__(self, cfg: DataConfig, require_labels: bool):
+        from pc2d.formats import get_format
+
         self.cfg = cfg
         self.mapping = get_mapping(cfg.dataset, cfg.taxonomy)
         self.num_classes = get_system(cfg.taxonomy).num_classes
         self.pseudo = None if cfg.labels == "gt" else Path(cfg.labels)
         if self.pseudo is not None and not self.pseudo.is_dir():
             raise DataError(self.pseudo, "pseudo-label root not found")
-        self.nusc = None
-        self._sweeps: dict[str, Any] = {}
-        if cfg.dataset == "nuscenes":
-            self._open_nuscenes()
-        else:
-            self._open_kitti()
-        self._pseudo_files = self._index_pseudo()
+        self.format = get_format(cfg.dataset)
+        self.native = self.format.open(cfg.root, cfg.nuscenes_version or None)
+        self.refs = [scan for g in self._groups(self.native.groups())
+                     for scan in self.native.scans(g, cfg.all_sweeps)]
+        self._pseudo_file = None if self.pseudo is None else self.format.find_prediction(self.pseudo)
         if require_labels:
             self.refs = [r for r in self.refs if self.has_labels(r)]
             self._drop_empty()
@@ -76,31 +66,6 @@ class ScanSource:
                                            "--split, --split all or --sequences")
         return chosen
 
-    def _open_kitti(self) -> None:
-        from pc2d.datasets import sequence_module
-
-        reader = sequence_module(self.cfg.dataset)
-        groups = self._groups(reader.sequence_names(self.cfg.root))
-        self.seqs = {g: reader.Sequence(self.cfg.root, g) for g in groups}
-        self.refs = [ScanRef(g, f, i) for g, s in self.seqs.items() for i, f in enumerate(s.frames)]
-
-    def _open_nuscenes(self) -> None:
-        from pc2d.datasets.nuscenes import NuScenesReader
-
-        self.nusc = NuScenesReader(self.cfg.root, self.cfg.nuscenes_version or None)
-        self.refs = []
-        for g in self._groups(self.nusc.scene_names()):
-            for i, sw in enumerate(self.nusc.sweeps(g)):
-                if sw.is_key_frame or self.cfg.all_sweeps:
-                    self._sweeps[sw.token] = sw
-                    self.refs.append(ScanRef(g, sw.token, i))
-
-    def _index_pseudo(self) -> dict[str, Path]:
-        """nuScenes pseudo-labels may sit under any ``lidarseg/<split>/``: index them by token once."""
-        if self.pseudo is None or self.nusc is None:
-            return {}
-        return {p.name[: -len("_lidarseg.bin")]: p for p in (self.pseudo / "lidarseg").glob("*/*_lidarseg.bin")}
-
     def _pseudo_thresholds(self) -> np.ndarray:
         """Per-class confidences that keep each class's ``pseudo_top_p`` most confident pseudo-labels."""
         conf = [self._pseudo_array(ref, "pseudo_confidence") for ref in self.refs]
@@ -108,12 +73,11 @@ class ScanSource:
         rule = SelfTrainConfig(mode="top_p", top_p=self.cfg.pseudo_top_p)
         return class_thresholds(np.concatenate(conf), np.concatenate(ids), self.num_classes, rule)
 
-    def _pseudo_array(self, ref: ScanRef, folder: str) -> np.ndarray:
+    def _pseudo_array(self, ref: Scan, folder: str) -> np.ndarray:
         """A per-point array ``pc2d pseudo-label`` wrote beside a scan's labels (``pseudo_internal`` ids or
         ``pseudo_confidence``)."""
         assert self.pseudo is not None
-        base = self.pseudo if self.nusc is not None else self.pseudo / "sequences" / ref.group
-        path = base / folder / f"{ref.frame}.npy"
+        path = self.format.side_array_path(self.pseudo, ref, folder)
         if not path.exists():
             raise DataError(path, "missing: data.pseudo_top_p needs the confidences of `pc2d pseudo-label`")
         return np.load(path)
@@ -131,49 +95,30 @@ class ScanSource:
     def __len__(self) -> int:
         return len(self.refs)
 
-    def num_points(self, ref: ScanRef) -> int:
+    def num_points(self, ref: Scan) -> int:
         """Points of a scan from its file size (no read)."""
-        if self.nusc is not None:
-            from pc2d.datasets.semantickitti import record_count
+        return self.native.num_points(ref)
 
-            return record_count(self._sweeps[ref.frame].path, 20, "5 float32")
-        return self.seqs[ref.group].num_points(ref.index)
-
-    def label_file(self, ref: ScanRef) -> Path | None:
+    def label_file(self, ref: Scan) -> Path | None:
         """The file holding the labels a run reads for ``ref`` (None: nuScenes GT of a non-key frame)."""
-        if self.nusc is not None:
-            if self.pseudo is not None:
-                return self._pseudo_files.get(ref.frame)
-            return self.nusc.label_path(self._sweeps[ref.frame])
-        if self.pseudo is not None:
-            return self.seqs[ref.group].prediction_path(ref.index, self.pseudo)
-        return self.seqs[ref.group].label_path(ref.index)
+        if self._pseudo_file is not None:
+            return self._pseudo_file(ref)
+        return self.native.label_path(ref)
 
-    def has_labels(self, ref: ScanRef) -> bool:
+    def has_labels(self, ref: Scan) -> bool:
         path = self.label_file(ref)
         return path is not None and path.exists()
 
     def points(self, i: int) -> np.ndarray:
         """(N, 4) float32 x, y, z, raw intensity of scan ``i`` in its sensor frame."""
-        ref = self.refs[i]
-        if self.nusc is not None:
-            return self.nusc.points(self._sweeps[ref.frame])
-        return self.seqs[ref.group].points(ref.index)
+        return self.native.points(self.refs[i])
 
     def labels(self, i: int, num_points: int) -> np.ndarray:
         """(N,) int64 internal ids of scan ``i`` (0 = ignore)."""
-        from pc2d.datasets.semantickitti import read_labels
-
         path = self.label_file(self.refs[i])
         if path is None or not path.exists():
             raise DataError(path or self.cfg.root, "no labels for this scan")
-        if self.nusc is not None:
-            raw = np.fromfile(path, dtype=np.uint8)
-            if raw.size != num_points:
-                raise DataError(path, f"has {raw.size} labels but the sweep has {num_points} points")
-        else:
-            raw = read_labels(path, num_points) & np.uint32(0xFFFF)
-        labels = self.mapping(raw, path=path)
+        labels = self.mapping(self.format.read_label_file(path, num_points), path=path)
         if self.thresholds is None:
             return labels
         confidence = self._pseudo_array(self.refs[i], "pseudo_confidence")
@@ -184,23 +129,11 @@ class ScanSource:
     def write_labels(self, i: int, ids: np.ndarray, root: str | Path, split: str = "test") -> Path:
         """Write internal ids of scan ``i`` as native raw ids under ``root`` (prediction / pseudo-label tree)."""
         raw = self.mapping.inverse[np.asarray(ids, dtype=np.int64)]
-        ref = self.refs[i]
-        if self.nusc is not None:
-            from pc2d.datasets.nuscenes import write_lidarseg
-
-            return write_lidarseg(root, ref.frame, raw, split=split)
-        from pc2d.datasets.semantickitti import write_prediction
-
-        return write_prediction(root, ref.group, ref.frame, raw)
+        return self.format.write_prediction(root, self.refs[i], raw, split)
 
     def output_path(self, i: int, root: str | Path, split: str = "test") -> Path:
         """Where ``write_labels`` puts scan ``i``."""
-        ref = self.refs[i]
-        if self.nusc is not None:
-            from pc2d.datasets.nuscenes import lidarseg_path
-
-            return lidarseg_path(root, ref.frame, split)
-        return self.seqs[ref.group].prediction_path(ref.index, root)
+        return self.format.prediction_path(root, self.refs[i], split)
 
     def intensity(self, points: np.ndarray) -> np.ndarray:
         return normalise_intensity(points[:, 3], self.cfg.intensity)

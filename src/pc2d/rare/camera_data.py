@@ -3,10 +3,8 @@
 Three sources give the same items, ``{"image": (3, H, W) float32 in [0, 1], "label": (H, W) int64}`` with the
 label in a target taxonomy (the same items as the PC2D datasets, so the same training code eats both):
 
-- a SemanticKITTI-format dataset with the pc2d camera masks (``sequences/XX/image_2/NNNNNN.png`` and
-  ``sequences/XX/image_2_labels/NNNNNN.png``, raw SemanticKITTI ids), e.g. the synthetic world;
-- a nuScenes-format dataset: CAM_FRONT sample_data images and ``pc2d_camera_masks/<sample_data_token>.png`` (raw
-  lidarseg ids), read through the official devkit;
+- a SemanticKITTI- or nuScenes-format dataset with the pc2d camera masks, e.g. the synthetic world
+  (``pc2d.formats``: ``NativeFormat.camera_frames``);
 - Mapillary Vistas v1.2 (``pc2d.rare.mapillary``), mapped through the authors' table.
 
 Training items are resized so that the crop fits (times a random scale), randomly cropped to ``height x width``
@@ -113,37 +111,6 @@ class CameraSegDataset(Dataset):
         }
 
 
-def semantickitti_samples(root: str | Path, sequences: list[str] | None = None) -> list[tuple[Path, Path]]:
-    """(image_2, image_2_labels) pairs of a SemanticKITTI-format dataset; frames without a mask are skipped."""
-    from pc2d.datasets.semantickitti import sequence_names
-
-    root = Path(root)
-    pairs = []
-    for seq in sequences or sequence_names(root):
-        d = root / "sequences" / seq
-        for image in sorted((d / "image_2").glob("*.png")):
-            mask = d / "image_2_labels" / image.name
-            if mask.exists():
-                pairs.append((image, mask))
-    if not pairs:
-        raise DataError(root, "no camera images with masks (sequences/XX/image_2 + image_2_labels)")
-    return pairs
-
-
-def nuscenes_samples(root: str | Path, version: str, channel: str = "CAM_FRONT") -> list[tuple[Path, Path]]:
-    """(camera image, ``pc2d_camera_masks/<token>.png``) pairs of every ``channel`` sample_data that has a mask."""
-    from nuscenes.nuscenes import NuScenes
-
-    root = Path(root)
-    nusc = NuScenes(version=version, dataroot=str(root), verbose=False)
-    pairs = [(root / sd["filename"], root / "pc2d_camera_masks" / f"{sd['token']}.png")
-             for sd in nusc.sample_data if sd.get("channel") == channel]
-    pairs = sorted(p for p in pairs if p[1].exists())
-    if not pairs:
-        raise DataError(root / "pc2d_camera_masks", f"no {channel} images with masks")
-    return pairs
-
-
 def camera_dataset(cfg: CameraDataConfig, taxonomy: str, train: bool = True, seed: int = 0) -> CameraSegDataset:
     """The camera dataset that ``cfg`` describes, with masks mapped into ``taxonomy``."""
     from pc2d.datasets.semantickitti import read_image_labels
@@ -158,12 +125,11 @@ def camera_dataset(cfg: CameraDataConfig, taxonomy: str, train: bool = True, see
                                 mapillary.mapping(taxonomy), cfg, train, seed, focus)
     from pc2d.taxonomy import get_mapping, get_system
 
-    if cfg.format == "semantickitti":
-        samples = semantickitti_samples(cfg.root, list(cfg.sequences) or None)
-    elif cfg.format == "nuscenes":
-        samples = nuscenes_samples(cfg.root, cfg.version)
-    else:
-        raise DataError(None, f"unknown camera dataset format {cfg.format!r} (semantickitti, nuscenes, mapillary)")
+    from pc2d.formats import FORMATS
+
+    if cfg.format not in FORMATS:
+        raise DataError(None, f"unknown camera dataset format {cfg.format!r} ({', '.join(FORMATS)}, mapillary)")
+    samples = FORMATS[cfg.format].camera_frames(cfg.root, cfg.version, list(cfg.sequences) or None)
     focus = _class_ids(get_system(taxonomy).classes, cfg.focus_classes, taxonomy)
     return CameraSegDataset(samples, read_image_labels, get_mapping(cfg.format, taxonomy).lut, cfg, train, seed,
                             focus)

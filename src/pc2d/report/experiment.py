@@ -125,23 +125,21 @@ def scene_figure(ctx: Any, path: Path) -> Path | None:
 
 def _scene_prediction(ctx: Any, scene: Any, keep: np.ndarray) -> np.ndarray | None:
     """The fine-tuned model's labels of the kept scene points, predicted scan by scan as it is deployed."""
-    if "finetuned" not in ctx.results or scene.dataset == "nuscenes":
+    if "finetuned" not in ctx.results:
         return None
-    from pc2d.datasets import semantickitti, synlidar
+    from pc2d.formats import get_format
     from pc2d.models3d.checkpoint import load_minkunet
     from pc2d.models3d.predict import predict_scan
-
     from pc2d.pipeline.layout import data_root
 
     model, meta = load_minkunet(ctx.results["finetuned"]["checkpoint"], ctx.device)
-    reader = (synlidar if scene.dataset == "synlidar" else semantickitti).Sequence(
-        data_root(ctx, "target"), scene.meta["sequence"])
-    frames = {f: i for i, f in enumerate(reader.frames)}
+    native = get_format(scene.dataset).open(data_root(ctx, "target"), scene.meta.get("nuscenes_version") or None)
+    scans = {scan.frame: scan for scan in native.scans(str(scene.meta["sequence"]), all_sweeps=True)}
     scan_index, point_index = np.asarray(scene.scan_index), np.asarray(scene.point_index)
     out = np.zeros(len(scan_index), np.int64)
     for s in np.unique(scan_index[keep]):
         sel = scan_index == s
-        labels = predict_scan(model, reader.points(frames[scene.scans[s]]), meta["cfg"].data)
+        labels = predict_scan(model, native.points(scans[scene.scans[s]]), meta["cfg"].data)
         out[sel] = labels[point_index[sel]]
     return out[keep]
 

@@ -8,8 +8,8 @@ from typing import Optional
 import numpy as np
 
 from pc2d.errors import ConfigError
+from pc2d.formats import FORMATS
 
-DATASETS = ("semantickitti", "nuscenes", "synlidar", "folder")
 
 # Per-dataset crop defaults of the authors' release: a near cube of half-size
 # radius_close (0 = none) and a far box [[xmin, xmax], [ymin, ymax], [zmin, zmax]], both in the sensor frame.
@@ -55,7 +55,7 @@ class PrepareConfig:
     def __post_init__(self) -> None:
         """Refuse values that would otherwise crop every point, crash Open3D or loop forever, naming the key."""
         checks = [
-            (self.dataset in DATASETS, "dataset", f"must be one of {', '.join(DATASETS)}"),
+            (self.dataset in FORMATS, "dataset", f"must be one of {', '.join(FORMATS)}"),
             (self.scans_per_scene >= 1, "scans_per_scene", "must be >= 1"),
             (self.extension >= 0, "extension", "must be >= 0"),
             (self.extension_step >= 1, "extension_step", "must be >= 1"),
