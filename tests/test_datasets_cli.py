@@ -9,6 +9,7 @@ from typer.testing import CliRunner
 
 from pc2d.cli import app
 from pc2d.datasets import nuscenes as ns
+from pc2d.sim import nuscenes_writer as nw
 from pc2d.datasets import semantickitti as sk
 from pc2d.errors import DataError
 
@@ -88,10 +89,10 @@ def test_evaluate_missing_prediction(tmp_path: Path) -> None:
 
 def _ns_dataset(root: Path) -> None:
     labels = [np.array([17, 24, 30, 0], dtype=np.uint8), None, np.array([17, 17, 26], dtype=np.uint8)]
-    sweeps = [ns.NuSweep(points=np.zeros((4 if lab is None else len(lab), 5), dtype=np.float32),
+    sweeps = [nw.NuSweep(points=np.zeros((4 if lab is None else len(lab), 5), dtype=np.float32),
                          ego_to_world=np.eye(4), timestamp_us=1_000_000 + 250_000 * i, is_key_frame=lab is not None,
                          labels=lab) for i, lab in enumerate(labels)]
-    ns.write_nuscenes(root, [ns.NuScene("scene-0103", "boston-seaport", np.eye(4), sweeps)])
+    nw.write_nuscenes(root, [nw.NuScene("scene-0103", "boston-seaport", np.eye(4), sweeps)])
 
 
 def test_evaluate_nuscenes_json(tmp_path: Path) -> None:

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from pc2d.datasets import nuscenes as ns
+from pc2d.sim import nuscenes_writer as nw
 from pc2d.errors import DataError
 from pc2d.sim.meshes import pose
 from pc2d.taxonomy import get_raw_system
@@ -20,29 +21,29 @@ def _rz(deg: float, t: tuple[float, float, float]) -> np.ndarray:
 KEYS = (0, 3)  # 5 sweeps at 20 Hz-ish, key frames 0 and 3
 
 
-def make_scene(seed: int = 0) -> ns.NuScene:
+def make_scene(seed: int = 0) -> nw.NuScene:
     rng = np.random.default_rng(seed)
     sweeps = []
     for i in range(5):
         key = i in KEYS
         n = 10 + i
         pts = rng.random((n, 5)).astype(np.float32)
-        sweeps.append(ns.NuSweep(
+        sweeps.append(nw.NuSweep(
             points=pts, ego_to_world=_rz(90 * (i == 1), (10.0 + i, 20.0, 0.0)), timestamp_us=1_000_000 + 50_000 * i,
             is_key_frame=key, labels=rng.integers(0, 32, n).astype(np.uint8) if key else None,
             image=rng.integers(0, 255, (6, 8, 3)).astype(np.uint8) if i % 2 == 0 else None,
             image_mask=np.full((6, 8), i, dtype=np.uint8) if i % 2 == 0 else None))
-    camera = ns.NuCamera(camera_to_ego=_rz(0, (1.5, 0, 1.5)), intrinsic=np.array([[4.0, 0, 4], [0, 4, 3], [0, 0, 1]]),
+    camera = nw.NuCamera(camera_to_ego=_rz(0, (1.5, 0, 1.5)), intrinsic=np.array([[4.0, 0, 4], [0, 4, 3], [0, 0, 1]]),
                          width=8, height=6)
-    return ns.NuScene(name="scene-0001", location="boston-seaport", lidar_to_ego=_rz(90, (1.0, 0.0, 2.0)),
+    return nw.NuScene(name="scene-0001", location="boston-seaport", lidar_to_ego=_rz(90, (1.0, 0.0, 2.0)),
                       sweeps=sweeps, camera=camera)
 
 
 @pytest.fixture(scope="module")
-def dataset(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, ns.NuScene, ns.NuScenesReader]:
+def dataset(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, nw.NuScene, ns.NuScenesReader]:
     root = tmp_path_factory.mktemp("nuscenes")
     scene = make_scene()
-    ns.write_nuscenes(root, [scene])
+    nw.write_nuscenes(root, [scene])
     return root, scene, ns.NuScenesReader(root)
 
 
@@ -114,8 +115,8 @@ def test_camera_frames_and_masks(dataset) -> None:
 
 
 def test_same_input_writes_identical_files(tmp_path: Path) -> None:
-    ns.write_nuscenes(tmp_path / "a", [make_scene()])
-    ns.write_nuscenes(tmp_path / "b", [make_scene()])
+    nw.write_nuscenes(tmp_path / "a", [make_scene()])
+    nw.write_nuscenes(tmp_path / "b", [make_scene()])
     files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*") if p.is_file())
     assert len(files) > 20
     for f in files:
@@ -130,14 +131,14 @@ def test_prediction_writer(tmp_path: Path) -> None:
 
 
 def test_root_without_lidarseg(tmp_path: Path) -> None:
-    ns.write_nuscenes(tmp_path, [make_scene()])
+    nw.write_nuscenes(tmp_path, [make_scene()])
     (tmp_path / "v1.0-mini" / "lidarseg.json").unlink()
     with pytest.raises(DataError, match="no lidarseg tables: download nuScenes-lidarseg and merge it"):
         ns.NuScenesReader(tmp_path)
 
 
 def test_old_category_table(tmp_path: Path) -> None:
-    ns.write_nuscenes(tmp_path, [make_scene()])
+    nw.write_nuscenes(tmp_path, [make_scene()])
     cat = tmp_path / "v1.0-mini" / "category.json"
     cat.write_text(json.dumps([{k: v for k, v in c.items() if k != "index"} for c in json.loads(cat.read_text())]))
     with pytest.raises(DataError, match="category.json: has no lidarseg 'index' fields"):
@@ -147,14 +148,14 @@ def test_old_category_table(tmp_path: Path) -> None:
 def test_missing_tables_and_versions(tmp_path: Path) -> None:
     with pytest.raises(DataError, match="expected one v1.0-\\* table folder, found none"):
         ns.NuScenesReader(tmp_path)
-    ns.write_nuscenes(tmp_path, [make_scene()])
+    nw.write_nuscenes(tmp_path, [make_scene()])
     (tmp_path / "v1.0-mini" / "ego_pose.json").unlink()
     with pytest.raises(DataError, match="missing nuScenes tables: ego_pose"):
         ns.NuScenesReader(tmp_path, "v1.0-mini")
 
 
 def test_bad_sweep_file(tmp_path: Path) -> None:
-    ns.write_nuscenes(tmp_path, [make_scene()])
+    nw.write_nuscenes(tmp_path, [make_scene()])
     reader = ns.NuScenesReader(tmp_path)
     sweep = reader.sweeps("scene-0001")[1]
     sweep.path.write_bytes(b"\0" * 24)
@@ -173,8 +174,8 @@ def test_writer_rejects_bad_scenes(tmp_path: Path) -> None:
     scene = make_scene()
     scene.sweeps = scene.sweeps[1:]
     with pytest.raises(ValueError, match="the first sweep must be a key frame"):
-        ns.write_nuscenes(tmp_path, [scene])
+        nw.write_nuscenes(tmp_path, [scene])
     scene = make_scene()
     scene.sweeps[0].labels = scene.sweeps[0].labels[:3]
     with pytest.raises(ValueError, match="one id per point"):
-        ns.write_nuscenes(tmp_path, [scene])
+        nw.write_nuscenes(tmp_path, [scene])

@@ -256,7 +256,7 @@ def test_cli_prepare_info_and_export_las(sk_root: Path, tmp_path: Path) -> None:
 
 
 def test_nuscenes_end_to_end_through_the_devkit(tmp_path: Path) -> None:
-    from pc2d.datasets.nuscenes import NuCamera, NuScene, NuSweep, write_nuscenes
+    from pc2d.sim.nuscenes_writer import NuCamera, NuScene, NuSweep, write_nuscenes
 
     red = np.zeros((32, 64, 3), np.uint8)
     red[..., 0] = 220

@@ -1,20 +1,8 @@
-"""nuScenes native format: a writer of small datasets the official devkit loads, and a reader through the devkit.
+"""nuScenes native format read through the official devkit (the synthetic world writes it: ``sim.nuscenes_writer``).
 
-The writer produces the layout of the official release with nuScenes-lidarseg merged in::
-
-    <root>/<version>/{attribute,calibrated_sensor,category,ego_pose,instance,log,map,sample,
-                      sample_annotation,sample_data,scene,sensor,visibility,lidarseg}.json
-    <root>/samples/LIDAR_TOP/<log>__LIDAR_TOP__<timestamp_us>.pcd.bin    key frames, float32 x5
-    <root>/sweeps/LIDAR_TOP/<log>__LIDAR_TOP__<timestamp_us>.pcd.bin     other sweeps
-    <root>/samples|sweeps/CAM_FRONT/<log>__CAM_FRONT__<timestamp_us>.jpg camera images (optional)
-    <root>/lidarseg/<version>/<sample_data_token>_lidarseg.bin           uint8 raw lidarseg ids, key frames
-    <root>/maps/<token>.png                                              a blank map mask per location
-    <root>/pc2d_camera_masks/<camera sample_data_token>.png              pc2d extension (not a nuScenes table):
-                                                                         per-pixel raw lidarseg ids, uint8
-
-Tokens are md5 hashes of names, so the same input writes byte-identical files. Non-key sweeps belong to the
-next key frame's sample (the last sweeps after the final key frame to the last sample). Boxes are not written
-(``instance`` and ``sample_annotation`` are empty tables).
+A dataset holds the official release's tables with nuScenes-lidarseg merged in (``<root>/<version>/*.json``,
+``samples|sweeps/LIDAR_TOP/*.pcd.bin``, ``lidarseg/<version>/<sample_data_token>_lidarseg.bin``) and, written by
+the synthetic world, ``pc2d_camera_masks/<camera sample_data token>.png`` (per-pixel raw lidarseg ids).
 
 Predictions and pseudo-labels go in a parallel tree: ``<pred>/lidarseg/<split>/<sample_data_token>_lidarseg.bin``
 (uint8 raw lidarseg ids), the layout of the devkit's lidarseg evaluation.
@@ -22,58 +10,20 @@ Predictions and pseudo-labels go in a parallel tree: ``<pred>/lidarseg/<split>/<
 
 from __future__ import annotations
 
-import hashlib
-import io
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from pc2d.datasets.semantickitti import check_finite, record_count, write_image_labels
+from pc2d.datasets.semantickitti import check_finite, record_count
 from pc2d.errors import DataError
-from pc2d.io import write_bytes, write_text
-from pc2d.taxonomy import get_raw_system
+from pc2d.io import write_bytes
 
 LIDAR = "LIDAR_TOP"
 TABLES = ("attribute", "calibrated_sensor", "category", "ego_pose", "instance", "log", "map", "sample",
           "sample_annotation", "sample_data", "scene", "sensor", "visibility")
 MASK_DIR = "pc2d_camera_masks"
-
-
-@dataclass
-class NuCamera:
-    """A camera rigidly mounted on the ego vehicle (OpenCV convention: x right, y down, z forward)."""
-
-    camera_to_ego: np.ndarray  # (4, 4)
-    intrinsic: np.ndarray  # (3, 3)
-    width: int
-    height: int
-    channel: str = "CAM_FRONT"
-
-
-@dataclass
-class NuSweep:
-    """One LIDAR_TOP sweep, with optional lidarseg labels (key frames) and a camera image taken with it."""
-
-    points: np.ndarray  # (N, 5) float32: x, y, z, intensity 0..255, ring
-    ego_to_world: np.ndarray  # (4, 4)
-    timestamp_us: int
-    is_key_frame: bool
-    labels: np.ndarray | None = None  # (N,) uint8 raw lidarseg ids (key frames)
-    image: np.ndarray | None = None  # (H, W, 3) uint8
-    image_mask: np.ndarray | None = None  # (H, W) uint8 raw lidarseg ids
-
-
-@dataclass
-class NuScene:
-    """One scene: a LiDAR calibration, a list of sweeps in time order (the first a key frame), a camera."""
-
-    name: str
-    location: str
-    lidar_to_ego: np.ndarray  # (4, 4)
-    sweeps: list[NuSweep] = field(default_factory=list)
-    camera: NuCamera | None = None
 
 
 @dataclass(frozen=True)
@@ -102,22 +52,6 @@ class CameraInfo:
     mask_path: Path | None
 
 
-def token(*parts: object) -> str:
-    """A deterministic 32-hex-digit token (the nuScenes token shape) from a name."""
-    return hashlib.md5("/".join(str(p) for p in parts).encode()).hexdigest()
-
-
-def matrix_to_pose(m: np.ndarray) -> tuple[list[float], list[float]]:
-    """(4, 4) rigid transform -> (translation [x,y,z], rotation quaternion [w,x,y,z] with w >= 0)."""
-    from scipy.spatial.transform import Rotation
-
-    m = np.asarray(m, dtype=np.float64)
-    x, y, z, w = Rotation.from_matrix(m[:3, :3]).as_quat()
-    q = np.array([w, x, y, z])
-    q = -q if w < 0 else q
-    return m[:3, 3].tolist(), q.tolist()
-
-
 def pose_to_matrix(translation: list[float], rotation: list[float]) -> np.ndarray:
     """(translation, quaternion [w,x,y,z]) -> (4, 4) float64 (what the devkit's Quaternion does)."""
     from pyquaternion import Quaternion
@@ -126,159 +60,6 @@ def pose_to_matrix(translation: list[float], rotation: list[float]) -> np.ndarra
     m[:3, :3] = Quaternion(rotation).rotation_matrix
     m[:3, 3] = translation
     return m
-
-
-def _category_table() -> list[dict]:
-    names = get_raw_system("nuscenes").names
-    return [{"token": token("category", n), "name": n, "description": f"lidarseg class {i}", "index": i}
-            for i, n in names.items()]
-
-
-def _jpeg(image: np.ndarray) -> bytes:
-    from PIL import Image
-
-    buf = io.BytesIO()
-    Image.fromarray(np.asarray(image, dtype=np.uint8)).save(buf, format="JPEG", quality=92)
-    return buf.getvalue()
-
-
-def _png(mask: np.ndarray) -> bytes:
-    from PIL import Image
-
-    buf = io.BytesIO()
-    Image.fromarray(np.asarray(mask, dtype=np.uint8)).save(buf, format="PNG")
-    return buf.getvalue()
-
-
-def _check_scene(scene: NuScene) -> None:
-    if not scene.sweeps or not scene.sweeps[0].is_key_frame:
-        raise ValueError(f"{scene.name}: the first sweep must be a key frame (the devkit starts there)")
-    times = np.array([s.timestamp_us for s in scene.sweeps])
-    if (np.diff(times) <= 0).any():
-        raise ValueError(f"{scene.name}: sweep timestamps must increase")
-    for i, s in enumerate(scene.sweeps):
-        if s.points.ndim != 2 or s.points.shape[1] != 5:
-            raise ValueError(f"{scene.name} sweep {i}: points must be (N, 5), got {s.points.shape}")
-        if s.labels is not None and (not s.is_key_frame or len(s.labels) != len(s.points)):
-            raise ValueError(f"{scene.name} sweep {i}: labels need a key frame and one id per point")
-        if s.image is not None and scene.camera is None:
-            raise ValueError(f"{scene.name} sweep {i}: an image needs scene.camera")
-
-
-class _Writer:
-    """Accumulates the tables of a dataset while writing its data files."""
-
-    def __init__(self, root: Path, version: str):
-        self.root, self.version = root, version
-        self.t: dict[str, list[dict]] = {name: [] for name in (*TABLES, "lidarseg")}
-        self.t["category"] = _category_table()
-        self.sensors: set[str] = set()
-
-    def sensor(self, channel: str, modality: str) -> str:
-        tok = token("sensor", channel)
-        if channel not in self.sensors:
-            self.sensors.add(channel)
-            self.t["sensor"].append({"token": tok, "channel": channel, "modality": modality})
-        return tok
-
-    def scene(self, scene: NuScene) -> None:
-        _check_scene(scene)
-        log = f"pc2d-{scene.name}"
-        self.t["log"].append({"token": token("log", scene.name), "logfile": log, "vehicle": "pc2d",
-                              "date_captured": "2026-01-01", "location": scene.location})
-        lidar_cs = self._calibrated(scene.name, LIDAR, "lidar", scene.lidar_to_ego, [])
-        cam_cs = None
-        if scene.camera is not None:
-            cam = scene.camera
-            cam_cs = self._calibrated(scene.name, cam.channel, "camera", cam.camera_to_ego,
-                                      np.asarray(cam.intrinsic, dtype=np.float64).tolist())
-        keys = [i for i, s in enumerate(scene.sweeps) if s.is_key_frame]
-        samples = [token("sample", scene.name, i) for i in keys]
-        for j, i in enumerate(keys):
-            self.t["sample"].append({"token": samples[j], "timestamp": int(scene.sweeps[i].timestamp_us),
-                                     "prev": samples[j - 1] if j else "",
-                                     "next": samples[j + 1] if j + 1 < len(keys) else "",
-                                     "scene_token": token("scene", scene.name)})
-        # each sweep belongs to the next key frame's sample (the ones after the last key frame to the last one)
-        owner = np.minimum(np.searchsorted(keys, np.arange(len(scene.sweeps))), len(keys) - 1)
-        lidar_sd, cam_sd = [], []
-        for i, sweep in enumerate(scene.sweeps):
-            ego = token("ego_pose", scene.name, i)
-            translation, rotation = matrix_to_pose(sweep.ego_to_world)
-            self.t["ego_pose"].append({"token": ego, "translation": translation, "rotation": rotation,
-                                       "timestamp": int(sweep.timestamp_us)})
-            lidar_sd.append(self._lidar(scene, log, i, sweep, samples[owner[i]], ego, lidar_cs))
-            if sweep.image is not None:
-                cam_sd.append(self._camera(scene, log, i, sweep, samples[owner[i]], ego, cam_cs))
-        _link(lidar_sd)
-        _link(cam_sd)
-        self.t["sample_data"].extend(lidar_sd + cam_sd)
-        self.t["scene"].append({"token": token("scene", scene.name), "log_token": token("log", scene.name),
-                                "nbr_samples": len(samples), "first_sample_token": samples[0],
-                                "last_sample_token": samples[-1], "name": scene.name,
-                                "description": "pc2d synthetic scene"})
-
-    def _calibrated(self, scene: str, channel: str, modality: str, to_ego: np.ndarray, intrinsic: list) -> str:
-        tok = token("calibrated_sensor", scene, channel)
-        translation, rotation = matrix_to_pose(to_ego)
-        self.t["calibrated_sensor"].append({"token": tok, "sensor_token": self.sensor(channel, modality),
-                                            "translation": translation, "rotation": rotation,
-                                            "camera_intrinsic": intrinsic})
-        return tok
-
-    def _lidar(self, scene: NuScene, log: str, i: int, sweep: NuSweep, sample: str, ego: str, cs: str) -> dict:
-        sd = token("sample_data", scene.name, LIDAR, i)
-        folder = "samples" if sweep.is_key_frame else "sweeps"
-        filename = f"{folder}/{LIDAR}/{log}__{LIDAR}__{int(sweep.timestamp_us)}.pcd.bin"
-        write_bytes(self.root / filename, np.ascontiguousarray(sweep.points, dtype=np.float32).tobytes())
-        if sweep.labels is not None:
-            label_file = f"lidarseg/{self.version}/{sd}_lidarseg.bin"
-            write_bytes(self.root / label_file, np.asarray(sweep.labels, dtype=np.uint8).tobytes())
-            self.t["lidarseg"].append({"token": sd, "sample_data_token": sd,  # the devkit: get("lidarseg", sd)
-                                       "filename": label_file})
-        return {"token": sd, "sample_token": sample, "ego_pose_token": ego, "calibrated_sensor_token": cs,
-                "timestamp": int(sweep.timestamp_us), "fileformat": "pcd", "is_key_frame": bool(sweep.is_key_frame),
-                "height": 0, "width": 0, "filename": filename, "prev": "", "next": ""}
-
-    def _camera(self, scene: NuScene, log: str, i: int, sweep: NuSweep, sample: str, ego: str, cs: str) -> dict:
-        cam = scene.camera
-        sd = token("sample_data", scene.name, cam.channel, i)
-        folder = "samples" if sweep.is_key_frame else "sweeps"
-        filename = f"{folder}/{cam.channel}/{log}__{cam.channel}__{int(sweep.timestamp_us)}.jpg"
-        write_bytes(self.root / filename, _jpeg(sweep.image))
-        if sweep.image_mask is not None:
-            write_image_labels(self.root / MASK_DIR / f"{sd}.png", sweep.image_mask)
-        height, width = sweep.image.shape[:2]
-        return {"token": sd, "sample_token": sample, "ego_pose_token": ego, "calibrated_sensor_token": cs,
-                "timestamp": int(sweep.timestamp_us), "fileformat": "jpg", "is_key_frame": bool(sweep.is_key_frame),
-                "height": int(height), "width": int(width), "filename": filename, "prev": "", "next": ""}
-
-    def finish(self) -> None:
-        by_location: dict[str, list[str]] = {}
-        for log in self.t["log"]:
-            by_location.setdefault(log["location"], []).append(log["token"])
-        for location, logs in sorted(by_location.items()):
-            tok = token("map", location)
-            filename = f"maps/{tok}.png"
-            write_bytes(self.root / filename, _png(np.zeros((8, 8), dtype=np.uint8)))
-            self.t["map"].append({"token": tok, "log_tokens": logs, "category": "semantic_prior",
-                                  "filename": filename})
-        (self.root / "lidarseg" / self.version).mkdir(parents=True, exist_ok=True)
-        for name, rows in self.t.items():
-            write_text(self.root / self.version / f"{name}.json", json.dumps(rows, indent=0) + "\n")
-
-
-def _link(records: list[dict]) -> None:
-    for a, b in zip(records, records[1:]):
-        a["next"], b["prev"] = b["token"], a["token"]
-
-
-def write_nuscenes(root: str | Path, scenes: list[NuScene], version: str = "v1.0-mini") -> None:
-    """Write ``scenes`` as a nuScenes dataset (with lidarseg merged in) that ``NuScenes(version, root)`` loads."""
-    writer = _Writer(Path(root), version)
-    for scene in scenes:
-        writer.scene(scene)
-    writer.finish()
 
 
 def write_lidarseg(pred_root: str | Path, sample_data_token: str, labels: np.ndarray, split: str = "test") -> Path:

@@ -207,7 +207,7 @@ def _write_png(path: Path, rgb: np.ndarray) -> None:
 
 def _write_nuscenes(cfg: SimConfig, out: Path, progress: bool) -> None:
     """All scenes as one nuScenes v1.0-mini table set; scenes are generated one at a time while writing."""
-    from pc2d.datasets.nuscenes import write_nuscenes
+    from pc2d.sim.nuscenes_writer import write_nuscenes
 
     if (out / "v1.0-mini" / "lidarseg.json").exists():
         return
@@ -215,7 +215,7 @@ def _write_nuscenes(cfg: SimConfig, out: Path, progress: bool) -> None:
 
 
 def _nuscenes_scenes(cfg: SimConfig, out: Path, progress: bool):
-    from pc2d.datasets.nuscenes import NuCamera, NuScene, NuSweep
+    from pc2d.sim.nuscenes_writer import NuCamera, NuScene, NuSweep
 
     K, w, h = intrinsics(cfg)
     camera = NuCamera(camera_to_ego=camera_mount(cfg), intrinsic=K, width=w, height=h) if cfg.camera.enabled else None
