@@ -6,7 +6,7 @@
 - ``folder``: a user's own recording, a folder of ``.bin``/``.pcd``/``.ply``/``.las``/``.laz`` scans, optional
   poses (KITTI or TUM rows; ``poses`` estimates them with KISS-ICP), no labels; predictions written back in
   the same file type.
-- ``nuscenes``: ``write_nuscenes`` (a devkit-loadable dataset with lidarseg) and ``NuScenesReader``;
+- ``nuscenes``: ``NuScenesReader`` (the devkit; the synthetic world writes the format: ``sim.nuscenes_writer``);
   prediction trees ``<pred>/lidarseg/<split>/<token>_lidarseg.bin``.
 - ``splits``: the paper's and the official splits as named presets.
 - ``evaluate``: per-split confusion matrices from native ground truth and predictions.
