@@ -245,18 +245,14 @@ class NuScenesFormat(NativeFormat):
         return write_lidarseg(root, scan.frame, raw, split=split)
 
     def read_label_file(self, path: Path, num_points: int, what: str = "labels") -> np.ndarray:
-        raw = np.fromfile(path, dtype=np.uint8)
-        if raw.size != num_points:
-            raise DataError(path, f"has {raw.size} {what} but the sweep has {num_points} points")
-        return raw
+        from pc2d.datasets.nuscenes import read_lidarseg
+
+        return read_lidarseg(path, num_points, what)
 
     def tree_groups(self, native: Native, root: str | Path, groups: list[str] | None) -> list[str]:
-        found: dict[str, Path] = {}
-        for p in sorted((Path(root) / "lidarseg").glob("*/*_lidarseg.bin")):
-            tok = p.name[: -len("_lidarseg.bin")]
-            if tok in found:
-                raise DataError(p, f"a second prediction for {tok} (also in {found[tok].parent.name}/)")
-            found[tok] = p
+        from pc2d.datasets.nuscenes import lidarseg_files
+
+        found = lidarseg_files(root)
         reader = native.reader  # type: ignore[attr-defined]
         known = {sd["token"] for sd in reader.nusc.sample_data}
         stray = sorted(p for tok, p in found.items() if tok not in known)
@@ -272,7 +268,9 @@ class NuScenesFormat(NativeFormat):
 
     def find_prediction(self, root: str | Path) -> Callable[[Scan], Path | None]:
         """A tree's lidarseg files may sit under any ``lidarseg/<split>/``: indexed by token once."""
-        files = {p.name[: -len("_lidarseg.bin")]: p for p in (Path(root) / "lidarseg").glob("*/*_lidarseg.bin")}
+        from pc2d.datasets.nuscenes import lidarseg_files
+
+        files = lidarseg_files(root)
         return lambda scan: files.get(scan.frame)
 
     def side_array_path(self, root: str | Path, scan: Scan, name: str) -> Path:

@@ -72,6 +72,26 @@ def write_lidarseg(pred_root: str | Path, sample_data_token: str, labels: np.nda
     return path
 
 
+def read_lidarseg(path: str | Path, num_points: int, what: str = "labels") -> np.ndarray:
+    """(N,) uint8 raw lidarseg ids of a label or prediction file (``what``, for the error) of an N-point sweep."""
+    raw = np.fromfile(path, dtype=np.uint8)
+    if raw.size != num_points:
+        raise DataError(path, f"has {raw.size} {what} but the sweep has {num_points} points")
+    return raw
+
+
+def lidarseg_files(pred_root: str | Path) -> dict[str, Path]:
+    """sample_data token -> file of a tree's ``lidarseg/<split>/<token>_lidarseg.bin`` (any split); a token in two
+    splits is refused."""
+    found: dict[str, Path] = {}
+    for p in sorted((Path(pred_root) / "lidarseg").glob("*/*_lidarseg.bin")):
+        tok = p.name[: -len("_lidarseg.bin")]
+        if tok in found:
+            raise DataError(p, f"a second prediction for {tok} (also in {found[tok].parent.name}/)")
+        found[tok] = p
+    return found
+
+
 def lidarseg_path(pred_root: str | Path, sample_data_token: str, split: str = "test") -> Path:
     """``<pred>/lidarseg/<split>/<sample_data_token>_lidarseg.bin`` (the devkit's results layout)."""
     return Path(pred_root) / "lidarseg" / split / f"{sample_data_token}_lidarseg.bin"
@@ -212,11 +232,7 @@ class NuScenesReader:
             return None
         if not path.exists():
             raise DataError(path, "lidarseg label file not found")
-        labels = np.fromfile(path, dtype=np.uint8)
-        num_points = record_count(sweep.path, 20, "5 float32")
-        if labels.size != num_points:
-            raise DataError(path, f"has {labels.size} labels but the sweep has {num_points} points")
-        return labels
+        return read_lidarseg(path, record_count(sweep.path, 20, "5 float32"))
 
 
 def camera_masks(root: str | Path, version: str, channel: str = "CAM_FRONT") -> list[tuple[Path, Path]]:
