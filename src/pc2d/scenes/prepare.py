@@ -342,13 +342,9 @@ def nuscenes_jobs(cfg: PrepareConfig) -> list[Job]:
 
 def kitti_sequences(cfg: PrepareConfig) -> list[str]:
     """The sequences of a SemanticKITTI/SynLiDAR root, or the one sequence of a scan folder."""
-    if cfg.dataset == "folder":
-        from pc2d.datasets.folder import sequence_names
+    from pc2d.formats import get_format
 
-        return sequence_names(cfg.root)
-    from pc2d.datasets.semantickitti import sequence_names
-
-    return sequence_names(cfg.root)
+    return get_format(cfg.dataset).open(cfg.root).groups()
 
 
 def select_sequences(cfg: PrepareConfig, available: list[str] | None = None) -> list[str]:
