@@ -58,3 +58,12 @@ def test_cli_rejects_an_unknown_format_and_bad_override(tmp_path) -> None:
     assert isinstance(result.exception, ConfigError) and "sequences" in str(result.exception)
     result = CliRunner().invoke(app, ["simulate", "--out", str(tmp_path), "lidar.min_range=200"])
     assert isinstance(result.exception, ConfigError) and "min_range" in str(result.exception)
+
+
+def test_size_presets_compose_in_order() -> None:
+    from pc2d.sim.config import load_sim_config
+
+    demo, tiny = load_sim_config("semantickitti", "demo"), load_sim_config("semantickitti", "tiny")
+    assert demo.num_scans != tiny.num_scans
+    assert load_sim_config("semantickitti", ["demo", "tiny"]).num_scans == tiny.num_scans  # the last one wins
+    assert load_sim_config("semantickitti", ["tiny", "demo"]).num_scans == demo.num_scans

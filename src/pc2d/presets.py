@@ -42,18 +42,18 @@ def groups() -> list[str]:
 def load_preset(group: str, name: str) -> list[Any]:
     """The configs that preset ``name`` of ``group`` gives: one for a stage group, one per format it holds for
     the synthetic world (a size preset's sections, a format's own file, a LiDAR model under each format)."""
-    from pc2d.sim.config import FORMATS, load_sim_config
+    from pc2d.sim.config import SIM_FORMATS, load_sim_config
 
     if group in SCHEMAS:
         module, schema = SCHEMAS[group]
         return [load_config(getattr(importlib.import_module(module), schema), [name], group=group)]
     if group == "sim/lidar":
-        return [load_sim_config(fmt, None, lidar=name) for fmt in FORMATS]
-    if name in FORMATS:
+        return [load_sim_config(fmt, None, lidar=name) for fmt in SIM_FORMATS]
+    if name in SIM_FORMATS:
         return [load_sim_config(name, None)]
     from pc2d.config import load_yaml, preset_path
 
-    return [load_sim_config(fmt, name) for fmt in load_yaml(preset_path(name, "sim")) if fmt in FORMATS]
+    return [load_sim_config(fmt, name) for fmt in load_yaml(preset_path(name, "sim")) if fmt in SIM_FORMATS]
 
 
 def every_preset() -> Iterator[tuple[str, str]]:

@@ -28,9 +28,8 @@ def simulate_stage(ctx: Context) -> dict[str, Any]:
         spec: DataSpec = getattr(ctx.cfg, role)
         if spec.root:
             continue
-        presets = spec.simulate.presets or ["demo"]
-        cfg = load_sim_config(spec.dataset, presets[0], [f"seed={ctx.cfg.seed + (role == 'target')}",
-                                                         *spec.simulate.overrides])
+        cfg = load_sim_config(spec.dataset, spec.simulate.presets or ["demo"],
+                              [f"seed={ctx.cfg.seed + (role == 'target')}", *spec.simulate.overrides])
         written[role] = str(simulate(cfg, data_root(ctx, role), force=ctx.forced("simulate")))
     return written
 

@@ -47,7 +47,6 @@ WORLD_CLASSES: tuple[str, ...] = tuple(row[0] for row in _TABLE)
 ID = {name: i for i, name in enumerate(WORLD_CLASSES)}
 REFLECTIVITY = np.array([row[5] for row in _TABLE], dtype=np.float32)
 COLOURS = np.array([row[6] for row in _TABLE], dtype=np.uint8)
-FORMATS = ("semantickitti", "nuscenes", "synlidar")
 
 # (2, K) per format: row 0 static objects, row 1 moving objects (only SemanticKITTI distinguishes them)
 _RAW = {

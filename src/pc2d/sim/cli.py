@@ -6,12 +6,12 @@ from pathlib import Path
 
 import typer
 
-from pc2d.sim.config import FORMATS
+from pc2d.sim.config import SIM_FORMATS
 
 
 def simulate(
     fmt: str = typer.Option("semantickitti", "--format", "-f",
-                            help=f"Dataset format to write: {', '.join(FORMATS)}."),
+                            help=f"Dataset format to write: {', '.join(SIM_FORMATS)}."),
     out: Path = typer.Option(..., "--out", "-o", help="Dataset root to write (created if missing)."),
     preset: str = typer.Option("demo", help="Size preset in configs/sim/: tiny (tests, seconds) or demo (CPU "
                                "demo, < 60 s), or a YAML path with one section per format."),

@@ -15,7 +15,7 @@ from typing import Any
 from pc2d.config import load_config, load_yaml, preset_path
 from pc2d.errors import ConfigError
 
-FORMATS = ("semantickitti", "nuscenes", "synlidar")
+SIM_FORMATS = ("semantickitti", "nuscenes", "synlidar")  # the native formats the synthetic world writes
 _VEHICLES = ("car", "truck", "bus", "other_vehicle", "motorcycle")
 FLOOR_KINDS = {"floor_parked": (*_VEHICLES, "bicycle", "pedestrian", "barrier", "traffic_cone"),
                "floor_passing": ("car", "truck", "bus", "other_vehicle", "bicyclist", "motorcyclist", "pedestrian")}
@@ -130,15 +130,15 @@ class SimConfig:
     style: StyleConfig = field(default_factory=StyleConfig)
 
 
-def load_sim_config(fmt: str, preset: str | None = "tiny", overrides: Iterable[str] = (),
+def load_sim_config(fmt: str, preset: str | list[str] | None = "tiny", overrides: Iterable[str] = (),
                     lidar: str | None = None) -> SimConfig:
-    """The config of format ``fmt``: format defaults, the size preset's section for it, then overrides."""
-    if fmt not in FORMATS:
-        raise ConfigError(f"unknown format {fmt!r}; choose one of {', '.join(FORMATS)}")
+    """The config of format ``fmt``: format defaults, each size preset's section for it in order, then
+    overrides."""
+    if fmt not in SIM_FORMATS:
+        raise ConfigError(f"unknown format {fmt!r}; choose one of {', '.join(SIM_FORMATS)}")
     layers: list[dict[str, Any]] = [load_yaml(preset_path(fmt, "sim"))]
-    if preset is not None:
-        size = load_yaml(preset_path(preset, "sim"))
-        layers.append(size.get(fmt, {}) or {})
+    for name in [preset] if isinstance(preset, str) else preset or []:
+        layers.append(load_yaml(preset_path(name, "sim")).get(fmt, {}) or {})
     overrides = list(overrides)
     base = load_config(SimConfig, layers, overrides)
     model = lidar or base.lidar_model
