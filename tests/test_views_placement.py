@@ -63,7 +63,7 @@ def test_families_geometry() -> None:
 
 def test_same_seed_same_cameras_and_counts() -> None:
     poses = toy_arrays(spacing=2.0)["poses"]
-    cfg = load_config(PlacementConfig, ["tiny"], group="views")
+    cfg = load_config(PlacementConfig, [{"width": 64, "height": 32}])
     a = sample_views(poses, {"car": 3, "conic": 2, "top": 1, "bottom": 4}, cfg, seed=5, scene="s")
     b = sample_views(poses, {"car": 3, "conic": 2, "top": 1, "bottom": 4}, cfg, seed=5, scene="s")
     c = sample_views(poses, {"car": 3, "conic": 2, "top": 1, "bottom": 4}, cfg, seed=6, scene="s")
@@ -74,9 +74,14 @@ def test_same_seed_same_cameras_and_counts() -> None:
 
 
 def test_presets_and_bad_config() -> None:
-    inf = load_config(PlacementConfig, ["inference"], group="views")
-    assert inf.counts == {"car": 400, "conic": 400, "top": 100, "bottom": 100} and inf.top_altitude == 15.0
-    assert load_config(PlacementConfig, ["paper_inference"], group="views").counts["top"] == 250
+    from pc2d.fusion.config import FusionConfig
+    from pc2d.fusion.pseudo_label import INFERENCE_PLACEMENT
+
+    # the inference views are the fusion's: its presets count them, the fusion raises top/bottom to 15 m
+    authors = load_config(FusionConfig, ["authors"], group="fusion")
+    assert authors.counts == {"car": 400, "conic": 400, "top": 100, "bottom": 100}
+    assert INFERENCE_PLACEMENT == {"top_altitude": 15.0, "bottom_altitude": 15.0}
+    assert load_config(FusionConfig, ["paper"], group="fusion").counts["top"] == 250
     with pytest.raises(ConfigError, match="unknown camera families"):
         load_config(PlacementConfig, [{"counts": {"drone": 3}}])
     with pytest.raises(ConfigError, match="heading_axis"):

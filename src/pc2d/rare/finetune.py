@@ -70,7 +70,7 @@ def with_num_classes(model: Segmenter2D, num_classes: int) -> Segmenter2D:
 
 
 def fit(model: Segmenter2D, dataset: Dataset, cfg: FinetuneConfig, device: str = "cpu",
-                desc: str = "train 2D") -> list[float]:
+        desc: str = "train 2D") -> list[float]:
     """Train ``model`` in place for ``cfg.iterations`` batches drawn with replacement; returns the loss per step.
 
     With ``cfg.freeze_first_stage`` the first backbone stage gets no gradient and stays in eval mode (no
@@ -78,8 +78,11 @@ def fit(model: Segmenter2D, dataset: Dataset, cfg: FinetuneConfig, device: str =
     """
     from tqdm import tqdm
 
+    from pc2d.runtime import resolve_device
+
     if cfg.iterations <= 0 or cfg.batch_size <= 0:
         raise ConfigError(f"iterations and batch_size must be positive, got {cfg.iterations}, {cfg.batch_size}")
+    device = resolve_device(device)  # the device rule of every stage (pc2d.runtime)
     torch.manual_seed(cfg.seed)
     frozen = freeze_first_stage(model) if cfg.freeze_first_stage else []
     model.class_balance = cfg.class_balance
