@@ -63,7 +63,7 @@ def test_families_geometry() -> None:
 
 def test_same_seed_same_cameras_and_counts() -> None:
     poses = toy_arrays(spacing=2.0)["poses"]
-    cfg = load_config(PlacementConfig, [{"width": 64, "height": 32}])
+    cfg = load_config(PlacementConfig, [{"width": 64, "height": 32, "counts": {f: 1 for f in FAMILIES}}])
     a = sample_views(poses, {"car": 3, "conic": 2, "top": 1, "bottom": 4}, cfg, seed=5, scene="s")
     b = sample_views(poses, {"car": 3, "conic": 2, "top": 1, "bottom": 4}, cfg, seed=5, scene="s")
     c = sample_views(poses, {"car": 3, "conic": 2, "top": 1, "bottom": 4}, cfg, seed=6, scene="s")
