@@ -146,3 +146,20 @@ def model_of(record: dict):  # type: ignore[no-untyped-def]
     from pc2d.models2d.checkpoint import model_from_record
 
     return model_from_record(record, "checkpoint")
+
+
+def test_a_checkpoint_without_recorded_views_gives_those_its_config_names(tmp_path) -> None:
+    from pc2d.config import to_dict
+    from pc2d.models2d.checkpoint import read_checkpoint, save_checkpoint
+    from pc2d.models2d.config import Train2DConfig
+    from pc2d.models2d.ensemble import load_ensemble
+    from pc2d.pc2d_datasets.config import PC2DConfig, view_settings
+
+    path = two_member_ensemble(tmp_path)
+    run = to_dict(load_config(Train2DConfig, ["demo"], group="models2d"))  # written before views were recorded
+    for modality in ("intensity", "depth"):
+        record = read_checkpoint(tmp_path / f"{modality}.pt")
+        save_checkpoint(tmp_path / f"{modality}.pt", model_of(record), {**record["meta"], "train_config": run})
+    views = view_settings(to_dict(load_config(PC2DConfig, ["demo"], group="pc2d")))
+    assert views["placement"]["width"] == 512
+    assert all(m.views == views for m in load_ensemble(path, "cpu").members)

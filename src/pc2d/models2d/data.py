@@ -50,6 +50,20 @@ def trained_views(dataset: Dataset) -> dict[str, dict[str, Any]] | None:
     return None
 
 
+def configured_views(train_config: dict[str, Any]) -> dict[str, dict[str, Any]] | None:
+    """The view settings a run's config names (its PC2D preset and overrides), for checkpoints written before
+    they recorded ``trained_views``; None for a run on an exported dataset or without a config."""
+    from pc2d.config import load_config, to_dict
+    from pc2d.pc2d_datasets import PC2DConfig
+    from pc2d.pc2d_datasets.config import view_settings
+
+    data = (train_config or {}).get("data")
+    if not data or data.get("exported"):
+        return None
+    return view_settings(to_dict(load_config(PC2DConfig, [data["pc2d_preset"]], data["pc2d_overrides"],
+                                             group="pc2d")))
+
+
 def build_datasets(cfg: Train2DConfig, modality: str, scenes: str | Path | None) -> tuple[Dataset, Dataset]:
     """(train, val) views of ``modality``; ``cfg.data.exported`` wins over ``scenes`` when set."""
     if cfg.data.exported:

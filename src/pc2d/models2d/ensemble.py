@@ -24,6 +24,7 @@ import yaml
 from pc2d.errors import DataError
 from pc2d.io import write_text
 from pc2d.models2d.checkpoint import load_segmenter
+from pc2d.models2d.data import configured_views
 from pc2d.models2d.zoo import Segmenter2D
 
 MODALITIES = ("intensity", "depth", "normals", "rgb")
@@ -128,6 +129,6 @@ def load_ensemble(path: str | Path, device: str | torch.device = "cpu") -> Ensem
         if spec.class_weights is not None and len(spec.class_weights) != num_classes:
             raise DataError(path, f"member {spec.modality!r} has {len(spec.class_weights)} class_weights, "
                                   f"taxonomy {taxonomy!r} has {num_classes} classes")
-        members.append(Member(spec.modality, model.to(device), float(spec.weight), spec.class_weights,
-                              meta.get("views")))
+        views = meta["views"] if "views" in meta else configured_views(meta.get("train_config", {}))
+        members.append(Member(spec.modality, model.to(device), float(spec.weight), spec.class_weights, views))
     return Ensemble(taxonomy, members)
