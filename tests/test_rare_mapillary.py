@@ -7,7 +7,7 @@ import pytest
 from PIL import Image
 
 from pc2d.errors import DataError
-from pc2d.rare import mapillary
+from pc2d.datasets import mapillary
 from pc2d.rare.camera_data import camera_dataset
 from pc2d.rare.config import CameraDataConfig
 

@@ -8,6 +8,7 @@
   the same file type.
 - ``nuscenes``: ``NuScenesReader`` (the devkit; the synthetic world writes the format: ``sim.nuscenes_writer``);
   prediction trees ``<pred>/lidarseg/<split>/<token>_lidarseg.bin``.
+- ``mapillary``: Mapillary Vistas v1.2 camera images and masks (the rare-class experiment's camera data).
 - ``splits``: the paper's and the official splits as named presets.
 - ``evaluate``: per-split confusion matrices from native ground truth and predictions.
 """

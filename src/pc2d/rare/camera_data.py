@@ -5,7 +5,7 @@ label in a target taxonomy (the same items as the PC2D datasets, so the same tra
 
 - a SemanticKITTI- or nuScenes-format dataset with the pc2d camera masks, e.g. the synthetic world
   (``pc2d.formats``: ``NativeFormat.camera_frames``);
-- Mapillary Vistas v1.2 (``pc2d.rare.mapillary``), mapped through the authors' table.
+- Mapillary Vistas v1.2 (``pc2d.datasets.mapillary``), mapped through the authors' table.
 
 Training items are resized so that the crop fits (times a random scale), randomly cropped to ``height x width``
 and randomly flipped; evaluation items are resized to cover the crop and centre-cropped. The randomness of item
@@ -116,7 +116,7 @@ def camera_dataset(cfg: CameraDataConfig, taxonomy: str, train: bool = True, see
     from pc2d.datasets.semantickitti import read_image_labels
 
     if cfg.format == "mapillary":
-        from pc2d.rare import mapillary
+        from pc2d.datasets import mapillary
 
         colours = mapillary.colour_lut(mapillary.read_config(cfg.root))
         focus = _class_ids(mapillary.TARGET_CLASSES[taxonomy] if taxonomy in mapillary.TARGET_CLASSES else (),
