@@ -9,7 +9,8 @@ take these from here, so that a setting means the same in every stage:
   One entry per stage: ``torchrun --nproc_per_node N -m pc2d.cli train-2d|train-3d|pseudo-label ...``.
 - **device**: ``resolve_device``: ``auto`` is this rank's GPU when CUDA is there, else the CPU; ``cuda`` is this
   rank's GPU; asking for CUDA where there is none is a ConfigError.
-- **threads**: ``torch_threads(n)`` runs a block on ``n`` torch CPU threads and restores the caller's setting.
+- **threads**: ``torch_threads(n)`` runs a block on ``n`` torch CPU threads and restores the caller's setting
+  (the OpenMP wait policy is set when pc2d is imported, ``pc2d/__init__.py``: it must precede torch).
 - **mixed precision**: one option, ``amp`` (``auto``, ``bf16``, ``fp16``, ``none``), in the 2D training, the
   pseudo-labelling and the 3D training configs; ``autocast_dtype`` says what it means on a device.
 - **seeded shuffling**: ``epoch_order``: position k of a run's stream of samples is item
