@@ -7,6 +7,7 @@ a fixed subset of ``data.val_views`` of them so that every validation is compara
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from torch.utils.data import Dataset, Subset
 
@@ -33,6 +34,34 @@ def check_export(root: Path, info: dict, modality: str, taxonomy: str) -> None:
     wrong = {k: info[k] for k, v in wanted.items() if k in info and info[k] != v}
     if wrong:
         raise DataError(root / "info.json", f"exported PC2D dataset has {wrong}, training needs {wanted}")
+
+
+def trained_views(dataset: Dataset) -> dict[str, dict[str, Any]] | None:
+    """The view settings (``pc2d_datasets.config.view_settings``) of a PC2D training set, on-the-fly or exported;
+    None for any other dataset."""
+    from pc2d.config import to_dict
+    from pc2d.pc2d_datasets import ExportedPC2D, PC2DDataset
+    from pc2d.pc2d_datasets.config import view_settings
+
+    if isinstance(dataset, PC2DDataset):
+        return view_settings(to_dict(dataset.cfg))
+    if isinstance(dataset, ExportedPC2D) and "config" in dataset.info:
+        return view_settings(dataset.info["config"])
+    return None
+
+
+def configured_views(train_config: dict[str, Any]) -> dict[str, dict[str, Any]] | None:
+    """The view settings a run's config names (its PC2D preset and overrides), for checkpoints written before
+    they recorded ``trained_views``; None for a run on an exported dataset or without a config."""
+    from pc2d.config import load_config, to_dict
+    from pc2d.pc2d_datasets import PC2DConfig
+    from pc2d.pc2d_datasets.config import view_settings
+
+    data = (train_config or {}).get("data")
+    if not data or data.get("exported"):
+        return None
+    return view_settings(to_dict(load_config(PC2DConfig, [data["pc2d_preset"]], data["pc2d_overrides"],
+                                             group="pc2d")))
 
 
 def build_datasets(cfg: Train2DConfig, modality: str, scenes: str | Path | None) -> tuple[Dataset, Dataset]:

@@ -23,7 +23,8 @@ import yaml
 
 from pc2d.errors import DataError
 from pc2d.io import write_text
-from pc2d.models2d.checkpoint import load_checkpoint
+from pc2d.models2d.checkpoint import load_segmenter
+from pc2d.models2d.data import configured_views
 from pc2d.models2d.zoo import Segmenter2D
 
 MODALITIES = ("intensity", "depth", "normals", "rgb")
@@ -48,6 +49,7 @@ class Member:
     model: Segmenter2D
     weight: float
     class_weights: list[float] | None = None
+    views: dict[str, dict[str, Any]] | None = None  # the view settings it was trained on (checkpoint meta)
 
 
 def class_weights_from_val(val_ious: list[list[float | None]]) -> list[list[float]]:
@@ -119,7 +121,7 @@ def load_ensemble(path: str | Path, device: str | torch.device = "cpu") -> Ensem
         if spec.checkpoint is None:
             raise DataError(path, f"member {spec.modality!r} has no checkpoint (train it with `pc2d train-2d`)")
         ckpt = path.parent / spec.checkpoint
-        model, meta = load_checkpoint(ckpt)
+        model, meta = load_segmenter(ckpt)
         if model.num_classes != num_classes:
             raise DataError(ckpt, f"model predicts {model.num_classes} classes, taxonomy {taxonomy!r} has {num_classes}")
         if meta.get("modality") not in (None, spec.modality):
@@ -127,5 +129,6 @@ def load_ensemble(path: str | Path, device: str | torch.device = "cpu") -> Ensem
         if spec.class_weights is not None and len(spec.class_weights) != num_classes:
             raise DataError(path, f"member {spec.modality!r} has {len(spec.class_weights)} class_weights, "
                                   f"taxonomy {taxonomy!r} has {num_classes} classes")
-        members.append(Member(spec.modality, model.to(device), float(spec.weight), spec.class_weights))
+        views = meta["views"] if "views" in meta else configured_views(meta.get("train_config", {}))
+        members.append(Member(spec.modality, model.to(device), float(spec.weight), spec.class_weights, views))
     return Ensemble(taxonomy, members)

@@ -17,7 +17,7 @@ from pc2d.config import load_config
 from pc2d.errors import DataError
 from pc2d.io import load_torch, save_torch
 from pc2d.models3d.config import Train3DConfig, validate
-from pc2d.models3d.minkunet import MinkUNet, build_model
+from pc2d.models3d.minkunet import MinkUNet, build_minkunet
 
 FORMAT = "pc2d-models3d-v1"
 
@@ -65,16 +65,23 @@ def _identity(cfg: Train3DConfig) -> dict[str, Any]:
             "data": {k: d["data"][k] for k in ("dataset", "root", "labels", "taxonomy", "features", "voxel_size")}}
 
 
+# ``precision`` of checkpoints written before the 2D and 3D trainers shared ``amp`` (pc2d.runtime)
+PRECISION_AMP = {"fp32": "none", "bf16": "bf16", "fp16": "fp16"}
+
+
 def checkpoint_config(state: dict[str, Any]) -> Train3DConfig:
-    """The training config stored in a checkpoint."""
-    return validate(load_config(Train3DConfig, [state["config"]]))
+    """The training config stored in a checkpoint (an older ``precision`` read as the ``amp`` it means)."""
+    config = dict(state["config"])
+    if "precision" in config:
+        config["amp"] = PRECISION_AMP[config.pop("precision")]
+    return validate(load_config(Train3DConfig, [config]))
 
 
-def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> tuple[MinkUNet, dict[str, Any]]:
+def load_minkunet(path: str | Path, device: str | torch.device = "cpu") -> tuple[MinkUNet, dict[str, Any]]:
     """(model in eval mode on ``device``, meta = the checkpoint without its tensors, plus ``cfg``)."""
     state = read_checkpoint(path)
     cfg = checkpoint_config(state)
-    model = build_model(cfg.model, cfg.data.features, int(state["num_classes"]))
+    model = build_minkunet(cfg.model, cfg.data.features, int(state["num_classes"]))
     try:
         model.load_state_dict(state["model"])
     except RuntimeError as e:

@@ -9,10 +9,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from pc2d.errors import ConfigError
+from pc2d.formats import FORMATS
+from pc2d.runtime import AMP
 
 # name -> (stem width, channels of the 4 encoder + 4 decoder stages, residual blocks per stage)
 ARCHS: dict[str, tuple[int, tuple[int, ...], tuple[int, ...]]] = {
-    # mmdetection3d minkunet34_w32 / Pointcept SpUNet-v1m1 (anchors.md §A1)
+    # mmdetection3d minkunet34_w32 / Pointcept SpUNet-v1m1
     "minkunet34-w32": (32, (32, 64, 128, 256, 256, 128, 96, 96), (2, 3, 4, 6, 2, 2, 2, 2)),
     "minkunet18-w16": (16, (16, 32, 64, 128, 128, 64, 48, 48), (2, 2, 2, 2, 2, 2, 2, 2)),
     # CPU variants: the same layout, narrower and one block per stage
@@ -20,13 +22,12 @@ ARCHS: dict[str, tuple[int, tuple[int, ...], tuple[int, ...]]] = {
     "minkunet-w8-tiny": (8, (8, 16, 32, 32, 32, 32, 16, 16), (1, 1, 1, 1, 1, 1, 1, 1)),
 }
 FEATURES = {"intensity": 2, "intensity_xyz": 5, "constant": 1}  # name -> input channels
-DATASETS = ("semantickitti", "synlidar", "nuscenes", "folder")
 
 
 @dataclass
 class ModelConfig:
     arch: str = "minkunet34-w32"  # a key of ARCHS
-    backend: str = "spconv"  # spconv | minkowski (guarded optional)
+    backend: str = "spconv"  # pc2d.models3d.backend.BACKENDS (spconv)
     stem_kernel: int = 5  # Pointcept SpUNet stem; 3 for the small CPU variants
     bn_momentum: float = 0.01  # anchors' value; short CPU runs need more (0.1) for usable eval-mode statistics
 
@@ -47,7 +48,7 @@ class DataConfig:
     voxel_size: float = 0.05  # metres
     features: str = "intensity"  # intensity ([i, 1]) | intensity_xyz ([i, 1, x, y, z]/10 m) | constant ([1])
     # Per-scan intensity normalisation, the same for every dataset (SK remission 0..1, nuScenes 0..255):
-    # "equalise" = the authors' per-scan histogram equalisation to [0, 245]/255 (official-facts §2.2), which
+    # "equalise" = the authors' per-scan histogram equalisation to [0, 245]/255 (scenes/intensity.py), which
     # removes the sensor's intensity scale and most of its distribution shape; "max" = divide by the scan max.
     intensity: str = "equalise"
     max_points: int = 0  # random subsample of larger scans during training (0 = keep all)
@@ -114,7 +115,8 @@ class Train3DConfig:
     adam_eps: float = 5e-6  # mmdet3d's value; a larger eps also avoids fp16 NaNs (spconv#513)
     warmup_iterations: int = 125
     min_lr: float = 1e-5  # end of the cosine schedule
-    precision: str = "fp32"  # fp32 | bf16 | fp16 (autocast, CUDA only; spconv fp16 has known issues)
+    # mixed precision (pc2d.runtime), CUDA only: spconv's CPU kernels are fp32; spconv fp16 has known issues
+    amp: str = "none"
     device: str = "auto"  # auto | cpu | cuda | cuda:N
     num_workers: int = 0  # DataLoader worker processes
     threads: int = 0  # torch CPU threads (0 = torch's setting); 1 is far faster when other jobs share the cores
@@ -128,13 +130,13 @@ def validate(cfg: Train3DConfig) -> Train3DConfig:
     """Check the values that a typo would otherwise turn into a late, obscure failure."""
     checks = [
         (cfg.model.arch in ARCHS, f"model.arch {cfg.model.arch!r}; known: {', '.join(ARCHS)}"),
-        (cfg.data.dataset in DATASETS, f"data.dataset {cfg.data.dataset!r}; known: {', '.join(DATASETS)}"),
+        (cfg.data.dataset in FORMATS, f"data.dataset {cfg.data.dataset!r}; known: {', '.join(FORMATS)}"),
         (cfg.data.features in FEATURES, f"data.features {cfg.data.features!r}; known: {', '.join(FEATURES)}"),
         (cfg.data.intensity in ("equalise", "max"), f"data.intensity {cfg.data.intensity!r}; known: equalise, max"),
         (cfg.data.voxel_size > 0, f"data.voxel_size must be > 0, got {cfg.data.voxel_size}"),
         (0.0 <= cfg.data.pseudo_top_p <= 1.0, f"data.pseudo_top_p must be in [0, 1], got {cfg.data.pseudo_top_p}"),
         (cfg.optimizer in ("adamw", "sgd"), f"optimizer {cfg.optimizer!r}; known: adamw, sgd"),
-        (cfg.precision in ("fp32", "bf16", "fp16"), f"precision {cfg.precision!r}; known: fp32, bf16, fp16"),
+        (cfg.amp in AMP, f"amp {cfg.amp!r}; known: {', '.join(AMP)}"),
         (cfg.batch_size > 0, f"batch_size must be > 0, got {cfg.batch_size}"),
         (cfg.self_train.mode in ("threshold", "top_p"), f"self_train.mode {cfg.self_train.mode!r}"),
         (len(cfg.augment.scale) == 2, "augment.scale must be [min, max]"),
