@@ -91,13 +91,6 @@ def test_segformer_loss_ignores_the_ignore_label() -> None:
         assert torch.allclose(model(images, ignored), expected, atol=2e-3)
 
 
-def test_balanced_weights_by_inverse_square_root_of_pixel_counts() -> None:
-    labels = torch.tensor([[0] * 16 + [2] * 4 + [255] * 5])  # 16 px of class 0, 4 px of class 2, 5 ignored
-    w = balanced_weights(labels, num_classes=4, ignore_index=255)
-    # raw weights 1/4 and 1/2, scaled so that 16 w0 + 4 w2 = 20 pixels: w0 = 20/6 * 1/4, w2 = 20/6 * 1/2
-    assert torch.allclose(w, torch.tensor([5 / 6, 0.0, 5 / 3, 0.0]))
-
-
 def test_class_balanced_loss_weights_the_rare_class_up() -> None:
     model = tiny_segformer()
     model.eval()

@@ -1,0 +1,27 @@
+"""Class-balanced loss weights, shared by the 2D and 3D trainers."""
+
+import torch
+import torch.nn.functional as F
+
+from pc2d.losses import balanced_weights
+from pc2d.models3d.train import loss_fn
+
+
+def test_balanced_weights_by_inverse_square_root_of_pixel_counts() -> None:
+    labels = torch.tensor([[0] * 16 + [2] * 4 + [255] * 5])  # 16 px of class 0, 4 px of class 2, 5 ignored
+    w = balanced_weights(labels, num_classes=4, ignore_index=255)
+    # raw weights 1/4 and 1/2, scaled so that 16 w0 + 4 w2 = 20 pixels: w0 = 20/6 * 1/4, w2 = 20/6 * 1/2
+    assert torch.allclose(w, torch.tensor([5 / 6, 0.0, 5 / 3, 0.0]))
+
+
+def test_3d_class_balanced_loss_is_the_weighted_mean_over_labelled_voxels() -> None:
+    """9 voxels of class 1, 1 of class 2, 2 ignored (class 0): weights 1/3 and 1, rescaled to 10 voxels."""
+    torch.manual_seed(0)
+    logits = torch.randn(12, 3)
+    labels = torch.tensor([1] * 9 + [2] + [0, 0])
+    nll = -F.log_softmax(logits, 1)[torch.arange(12), labels]
+    w = torch.tensor([0.0, 1 / 3, 1.0]) * 10 / (9 / 3 + 1)
+    want = (w[labels][:10] * nll[:10]).sum() / w[labels][:10].sum()
+    assert torch.allclose(loss_fn(logits, labels, class_balance=True), want)
+    assert torch.allclose(loss_fn(logits, labels), nll[:10].mean())
+    assert float(loss_fn(logits, torch.zeros(12, dtype=torch.long), class_balance=True)) == 0.0
