@@ -2,8 +2,8 @@
 
 A training iteration is the loss (SegFormer cross-entropy; Mask2Former Hungarian-matched mask/dice/class
 losses), backward and an AdamW step on a batch of random images and labels of the taxonomy's 11 classes;
-inference is ``predict_probs`` (probabilities at input resolution). ``--quick``: segformer-b0 and
-mask2former-swin-tiny at 512x256, batch 2, few repeats. Run: ``python benchmarks/models2d.py [--quick]
+inference is ``predict_probs`` (probabilities at input resolution). ``--quick``: segformer-b0,
+efficientnet-lite0 (the demo's model) and mask2former-swin-tiny at 512x256, batch 2, few repeats. Run: ``python benchmarks/models2d.py [--quick]
 [--device cuda]``.
 
 Besides wall-clock seconds at the harness's thread count, CPU cases record ``cpu_s_1thread``: the process CPU
@@ -64,7 +64,7 @@ def main() -> None:
     from pc2d.models2d.zoo import ZOO
 
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
-    models = ["segformer-b0", "mask2former-swin-tiny"] if args.quick else list(ZOO)
+    models = ["segformer-b0", "efficientnet-lite0", "mask2former-swin-tiny"] if args.quick else list(ZOO)
     resolutions = [(512, 256)] if args.quick else [(512, 256), (1024, 512)]
     batch = 2
     repeat = args.repeat or (3 if args.quick else 2)

@@ -2,7 +2,8 @@
 
 Worst case for the renderer: every point lies inside the view frustum (a wedge 2-60 m in front of the camera),
 so culling removes nothing and every point reaches the scatter. A second, realistic scenario renders the toy
-street (``tests/toy_scene.py``, 2M points at 3 cm spacing) from one camera of each pose family. Goal on the 2-core CPU: <= 60 ms per view for
+street (``tests/toy_scene.py``, 2M points at 3 cm spacing) from one camera of each pose family, whole and culled by
+2 m cells (``pc2d.render.cull``, bit-identical renders; ``speedup_vs_whole``). Goal on the 2-core CPU: <= 60 ms per view for
 2M points at 1024x512, point size 2. ``--quick`` runs only that size at point sizes 1 and 2.
 Run: ``python benchmarks/render.py [--quick] [--device cuda]``.
 
@@ -40,21 +41,29 @@ def street_cases(device: str, repeat: int) -> list[dict]:
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the toy street is a test fixture
     from toy_scene import toy_arrays
+    from pc2d.render.cull import CellIndex, render_culled
     from pc2d.render.zbuffer import render
     from pc2d.views.placement import FAMILIES, PlacementConfig, sample_cameras
 
     arrays = toy_arrays(spacing=0.03)
     points = torch.from_numpy(arrays["points"]).to(device)
+    cells = CellIndex(points, 2.0)  # what the PC2D datasets and the fusion render from (pc2d.render.cull)
     cases = []
     for family in FAMILIES:
         cam = sample_cameras(arrays["poses"], family, 1, PlacementConfig(), seed=0, scene="bench")[0]
-        t = time_case(lambda: render(points, cam, 2), repeat, device=device)
-        cpu1 = 1000 * cpu_seconds_one_thread(lambda: render(points, cam, 2), repeat) if device == "cpu" else None
-        cases.append({"points": len(points), "width": cam.width, "height": cam.height, "point_size": 2,
-                      "device": device, "scenario": f"street/{family}", "ms_per_view": 1000 * t["median_s"],
-                      "min_ms": 1000 * t["min_s"], "max_ms": 1000 * t["max_s"], "cpu_ms_1thread": cpu1,
-                      "coverage": render(points, cam, 2).coverage(),
-                      **{k: v for k, v in t.items() if k.startswith("peak")}})
+        whole = None
+        for name, fn in (("", lambda: render(points, cam, 2)),
+                         ("/culled", lambda: render_culled(points, cells, cam, 2, 0.1, 100.0))):
+            t = time_case(fn, repeat, device=device)
+            cpu1 = 1000 * cpu_seconds_one_thread(fn, repeat) if device == "cpu" else None
+            case = {"points": len(points), "width": cam.width, "height": cam.height, "point_size": 2,
+                    "device": device, "scenario": f"street/{family}{name}", "ms_per_view": 1000 * t["median_s"],
+                    "min_ms": 1000 * t["min_s"], "max_ms": 1000 * t["max_s"], "cpu_ms_1thread": cpu1,
+                    "coverage": fn().coverage(), **{k: v for k, v in t.items() if k.startswith("peak")}}
+            whole = whole or case
+            if name:
+                case["speedup_vs_whole"] = whole["ms_per_view"] / case["ms_per_view"]
+            cases.append(case)
     return cases
 
 
