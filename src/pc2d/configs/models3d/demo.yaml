@@ -18,6 +18,12 @@ model:
   arch: minkunet-w16-small
   stem_kernel: 3
   bn_momentum: 0.1
+# Beyond the paper, both chosen on the validation sequence 10 (world seed 0, the demo world before its source was
+# rebalanced: fine-tuned 24.0 mIoU without either): class-balanced cross-entropy in every 3D training (26.6 with it
+# in the fine-tuning alone), and half of every fine-tuning batch from the labelled source scans, for the method and
+# the self-training baseline alike (26.9): classes the pseudo-labels miss keep what the source model knew of them.
+class_balance: true
+mix: {share: 0.5}
 iterations: 200  # pre-training (source-only, oracle)
 finetune_iterations: 100  # fine-tuning (the method, self-training, the oracle)
 batch_size: 2
