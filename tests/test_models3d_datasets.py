@@ -70,6 +70,10 @@ def test_train_predict_evaluate_on_simulated_semantickitti(sk_tiny, tmp_path) ->
 def test_fine_tuning_batches_mix_in_labelled_source_scans(sk_tiny, ns_tiny, tmp_path) -> None:
     """With mix.share 0.5 every fine-tuning batch of 2 holds one target scan and one labelled source scan (its
     own taxonomy mapping); with share 0 the batches are exactly those of a run without the option."""
+    import pytest
+
+    from pc2d.errors import ConfigError
+    from pc2d.models3d.config import validate
     from pc2d.models3d.data import TrainBatches, mix_source
 
     base = tiny_cfg(sk_tiny, tmp_path / "run", "batch_size=2", "init=some.pt")
@@ -79,6 +83,9 @@ def test_fine_tuning_batches_mix_in_labelled_source_scans(sk_tiny, ns_tiny, tmp_
     mixed = mix_source(mixed_cfg)
     assert mixed is not None and mixed.cfg.dataset == "nuscenes" and mixed.cfg.voxel_size == base.data.voxel_size
     assert mix_source(replace(mixed_cfg, init="")) is None  # pre-training never mixes
+    assert validate(mixed_cfg) is mixed_cfg
+    with pytest.raises(ConfigError, match="mix.root"):
+        validate(replace(mixed_cfg, mix=replace(mixed_cfg.mix, root="")))
     plain, both = TrainBatches(target, base), TrainBatches(target, mixed_cfg, mix=mixed)
     n = len(target)
     for it in range(6):  # without mixing: the permutation stream of a run without the option

@@ -141,7 +141,7 @@ def validate(cfg: Train3DConfig) -> Train3DConfig:
         (cfg.self_train.mode in ("threshold", "top_p"), f"self_train.mode {cfg.self_train.mode!r}"),
         (len(cfg.augment.scale) == 2, "augment.scale must be [min, max]"),
         (0.0 <= cfg.mix.share < 1.0, f"mix.share must be in [0, 1), got {cfg.mix.share}"),
-        (cfg.mix.share == 0 or not cfg.init or (cfg.mix.dataset in DATASETS and cfg.mix.root),
+        (cfg.mix.share == 0 or not cfg.init or (cfg.mix.dataset in FORMATS and cfg.mix.root),
          "fine-tuning with mix.share > 0 needs mix.dataset (a known format) and mix.root (or mix.share=0)"),
         (cfg.log_every >= 1 and cfg.checkpoint_every >= 1, "log_every and checkpoint_every must be >= 1"),
         (min(cfg.num_workers, cfg.threads, cfg.data.max_points, cfg.stop_at) >= 0,
