@@ -4,6 +4,7 @@ what the stages wrote."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -50,7 +51,7 @@ def train3d_config(ctx: Context, role: str, out: Path, labels: str = "gt", init:
     """The 3D training config of a run on ``role``'s training part into ``out`` (``labels``: gt or a tree of
     pseudo-labels; ``init``: the checkpoint to fine-tune; ``mix_source``: the preset's ``mix.share`` of every
     fine-tuning batch comes from the labelled source scans, else mixing is off)."""
-    from pc2d.models3d.config import Train3DConfig
+    from pc2d.models3d.config import MixConfig, Train3DConfig
 
     spec: DataSpec = getattr(ctx.cfg, role)
     seqs, split = units(spec, "train")
@@ -58,7 +59,8 @@ def train3d_config(ctx: Context, role: str, out: Path, labels: str = "gt", init:
             "taxonomy": ctx.cfg.taxonomy, "split": split, "sequences": seqs}
     src_seqs, src_split = units(ctx.cfg.source, "train")
     mix = {"dataset": ctx.cfg.source.dataset, "root": str(data_root(ctx, "source")), "split": src_split,
-           "sequences": src_seqs} if mix_source else {"share": 0.0}
-    return load_config(Train3DConfig, [*ctx.cfg.models3d.presets, {
+           "sequences": src_seqs}
+    cfg = load_config(Train3DConfig, [*ctx.cfg.models3d.presets, {
         "data": data, "out": str(out), "init": init, "seed": ctx.cfg.seed, "device": ctx.device, "mix": mix}],
         ctx.cfg.models3d.overrides, group="models3d")
+    return cfg if mix_source else replace(cfg, mix=MixConfig())
