@@ -189,3 +189,55 @@ def test_lite_refuses_a_foreign_weight_file(tmp_path) -> None:
         lite(pretrained=str(tmp_path / "other.pth"))
     with pytest.raises(ConfigError, match="cannot load"):
         lite(pretrained=str(tmp_path / "missing.pth"))
+
+
+def tiny_swin_checkpoint(path, seed: int = 1, embed_dim: int = 8) -> dict[str, torch.Tensor]:
+    """An "ImageNet" Swin classifier of the tiny backbone's shape, saved with save_pretrained; its weights."""
+    from transformers import SwinConfig, SwinForImageClassification
+
+    torch.manual_seed(seed)
+    net = SwinForImageClassification(SwinConfig(**{**TINY_SWIN, "embed_dim": embed_dim}, num_labels=7))
+    net.save_pretrained(path)
+    return {k: v for k, v in net.state_dict().items() if k.startswith("swin.")}
+
+
+def test_swin_backbone_loads_alone_with_decoders_from_scratch(tmp_path) -> None:
+    """The authors' initialisation: ImageNet Swin weights in the encoder, pixel and transformer decoders as a
+    model from scratch builds them (same seed, same values), the stage output norms new."""
+    saved = tiny_swin_checkpoint(tmp_path / "swin")
+    torch.manual_seed(0)
+    cfg = Model2DConfig("mask2former-swin-tiny", arch=TINY_M2F, backbone_arch=TINY_SWIN,
+                        backbone_pretrained=str(tmp_path / "swin"))
+    model = build_model(cfg, 11)
+    scratch = tiny_mask2former()
+    encoder = model.net.model.pixel_level_module.encoder.state_dict()
+    loaded = [k for k in encoder if k in saved]
+    assert len(loaded) > 20 and all(torch.equal(encoder[k], saved[k]) for k in loaded)
+    assert not torch.equal(encoder["swin.embeddings.patch_embeddings.projection.weight"],
+                           scratch.net.model.pixel_level_module.encoder.state_dict()[
+                               "swin.embeddings.patch_embeddings.projection.weight"])
+    rest = {k: v for k, v in model.net.state_dict().items() if not k.startswith("model.pixel_level_module.encoder")}
+    ref = scratch.net.state_dict()
+    assert rest and all(torch.equal(v, ref[k]) for k, v in rest.items())
+
+
+def test_swin_backbone_loads_from_a_state_dict_file(tmp_path) -> None:
+    saved = tiny_swin_checkpoint(tmp_path / "swin")
+    torch.save({"state_dict": saved}, tmp_path / "swin.pth")
+    model = build_model(Model2DConfig("mask2former-swin-tiny", arch=TINY_M2F, backbone_arch=TINY_SWIN,
+                                      backbone_pretrained=str(tmp_path / "swin.pth")), 11)
+    encoder = model.net.model.pixel_level_module.encoder.state_dict()
+    assert all(torch.equal(encoder[k], v) for k, v in saved.items() if k in encoder)
+
+
+def test_a_backbone_of_another_size_or_nowhere_is_a_config_error(tmp_path) -> None:
+    tiny_swin_checkpoint(tmp_path / "wide", embed_dim=16)
+    cfg = Model2DConfig("mask2former-swin-tiny", arch=TINY_M2F, backbone_arch=TINY_SWIN,
+                        backbone_pretrained=str(tmp_path / "wide"))
+    with pytest.raises(ConfigError, match="does not fit the 8-wide Swin"):
+        build_model(cfg, 11)
+    with pytest.raises(ConfigError, match="cannot load the Swin backbone"):
+        build_model(Model2DConfig("mask2former-swin-tiny", arch=TINY_M2F, backbone_arch=TINY_SWIN,
+                                  backbone_pretrained=str(tmp_path / "nothing")), 11)
+    with pytest.raises(ConfigError, match="needs a mask2former-swin"):
+        build_model(Model2DConfig("segformer-b0", arch=TINY_SEGFORMER, backbone_pretrained=str(tmp_path / "wide")), 11)

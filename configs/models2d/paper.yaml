@@ -3,12 +3,15 @@
 # their configs (the paper says 70k: iterations=70000). GPU work: run it under torchrun, e.g.
 #   torchrun --nproc-per-node 2 -m pc2d.cli train-2d --preset paper batch_size=4 ...  (2 x 4 = 8)
 # The Swin size behind the paper's numbers is unknown; large fits the authors' large-GPU runs.
-# Weights: the authors started from ImageNet Swin backbones. `pretrained` loads a whole transformers
-# Mask2Former checkpoint (local folder or hub id; the class head is re-initialised for the taxonomy);
-# set model.pretrained=null to train from scratch.
+# Weights as the authors': the Swin backbone from ImageNet (Swin-L: IN-22k at 384), the pixel decoder and the
+# transformer decoder from scratch. `backbone_pretrained` takes the transformers checkpoint of the backbone (a
+# hub id, a save_pretrained folder or a state-dict file; for Swin-T/S use model.name=mask2former-swin-tiny and
+# microsoft/swin-tiny-patch4-window7-224). The alternative of a whole Cityscapes-trained Mask2Former is the
+# extra preset `paper_cityscapes` (presets [paper, paper_cityscapes]). See docs/paper-fidelity.md.
 model:
   name: mask2former-swin-large
-  pretrained: facebook/mask2former-swin-large-cityscapes-semantic
+  pretrained: null
+  backbone_pretrained: microsoft/swin-large-patch4-window12-384-in22k
 optim:
   lr: 1.0e-4
   weight_decay: 0.05

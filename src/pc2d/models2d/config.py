@@ -24,6 +24,10 @@ class Model2DConfig:
 
     name: str = "segformer-b0"
     pretrained: Optional[str] = None  # local folder or hub id of a ``save_pretrained`` checkpoint
+    # Mask2Former only: ImageNet Swin weights for the backbone alone (a folder, hub id or state-dict file; the
+    # decoders from scratch, as the authors). transformers ids of the authors' backbones:
+    # microsoft/swin-{tiny,small}-patch4-window7-224 (IN-1k), microsoft/swin-{base,large}-patch4-window12-384-in22k
+    backbone_pretrained: Optional[str] = None
     arch: dict[str, Any] = field(default_factory=dict)
     backbone_arch: dict[str, Any] = field(default_factory=dict)
 

@@ -5,12 +5,15 @@ CPU runs that need a pretrained encoder offline.
 Every model is wrapped in ``Segmenter2D``, which owns the ImageNet normalisation (inputs are images in [0, 1]),
 turns the network's outputs into per-pixel class probabilities at the input resolution, and computes the
 training loss from a label map. Models build from a config alone (no network); ``pretrained`` loads weights
-with ``from_pretrained`` from a local folder or a hub id when the user has them.
+with ``from_pretrained`` from a local folder or a hub id when the user has them, and ``backbone_pretrained``
+loads only Mask2Former's Swin encoder (an ImageNet checkpoint), the pixel and transformer decoders staying
+from scratch, as the authors trained (docs/paper-fidelity.md, "2D model").
 """
 
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -103,7 +106,68 @@ def build_model(cfg: Model2DConfig, num_classes: int) -> "Segmenter2D":
         net = _from_pretrained(cls, cfg.pretrained, config)
     else:
         net = cls(config)
+    if cfg.backbone_pretrained:
+        if config.model_type != "mask2former" or cfg.pretrained:
+            raise ConfigError("model.backbone_pretrained loads a Swin backbone into a Mask2Former built from "
+                              f"scratch: it needs a mask2former-swin-* model and pretrained=null (got {cfg.name!r}, "
+                              f"pretrained={cfg.pretrained!r})")
+        load_swin_backbone(net.model.pixel_level_module.encoder, cfg.backbone_pretrained)
     return Segmenter2D(net)
+
+
+# Output norms of the four stages that Mask2Former adds to Swin: not in ImageNet checkpoints (new, as in mmseg)
+NEW_BACKBONE_KEYS = "hidden_states_norms."
+SWIN_PREFIXES = ("swin.", "backbone.", "model.pixel_level_module.encoder.")
+
+
+def load_swin_backbone(encoder: nn.Module, source: str) -> None:
+    """Load ImageNet Swin weights into ``encoder`` (a transformers ``SwinBackbone``) from a ``save_pretrained``
+    folder or hub id (``SwinModel``, ``SwinForImageClassification``, ``SwinBackbone``), or from a file holding a
+    state dict in transformers' Swin naming. Every Swin tensor must load: another size is a ``ConfigError``."""
+    own = encoder.state_dict()
+    state = _state_dict_file(source) if Path(source).is_file() else _hub_state_dict(type(encoder), source,
+                                                                                    encoder.config)
+    wanted = [k for k in own if not k.startswith(NEW_BACKBONE_KEYS)]
+    missing = [k for k in wanted if k not in state]
+    wrong = [k for k in wanted if k in state and state[k].shape != own[k].shape]
+    if missing or wrong:
+        raise ConfigError(f"Swin backbone {source!r} does not fit the {encoder.config.embed_dim}-wide Swin with "
+                          f"depths {encoder.config.depths}: {len(missing)} tensors missing, {len(wrong)} of another "
+                          f"shape (e.g. {(missing + wrong)[0]})")
+    encoder.load_state_dict({k: state[k] for k in wanted}, strict=False)
+    log.info("%s: %d Swin backbone tensors loaded, %d new (stage output norms)", source, len(wanted),
+             len(own) - len(wanted))
+
+
+def _hub_state_dict(cls: type, source: str, config: Any) -> dict[str, torch.Tensor]:
+    """The tensors that ``from_pretrained`` really found in ``source`` (not the ones it initialised)."""
+    try:
+        net, info = cls.from_pretrained(source, config=config, ignore_mismatched_sizes=True,
+                                        output_loading_info=True)
+    except (OSError, ValueError) as e:
+        raise ConfigError(f"cannot load the Swin backbone {source!r}: {e} "
+                          "(set model.backbone_pretrained=null to train it from scratch)") from e
+    absent = set(info["missing_keys"]) | {k if isinstance(k, str) else k[0] for k in info["mismatched_keys"]}
+    return {k: v for k, v in net.state_dict().items() if k not in absent}
+
+
+def _state_dict_file(path: str) -> dict[str, torch.Tensor]:
+    """A state dict from a ``.safetensors`` or torch file, its keys stripped of a Swin wrapper prefix."""
+    if path.endswith(".safetensors"):
+        from safetensors.torch import load_file
+
+        state = load_file(path)
+    else:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        state = state.get("state_dict", state)
+    out = {}
+    for key, value in state.items():
+        for prefix in SWIN_PREFIXES:
+            if key.startswith(prefix):
+                key = key[len(prefix):]
+                break
+        out[key if key.startswith(("swin.", NEW_BACKBONE_KEYS)) else f"swin.{key}"] = value
+    return out
 
 
 def _from_pretrained(cls: type, source: str, config: Any) -> nn.Module:
