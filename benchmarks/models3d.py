@@ -54,7 +54,7 @@ def bench_preset(name: str, scans: list[np.ndarray], device: str, repeat: int) -
     model = build_model(cfg.model, cfg.data.features, 11)
     model.bk.prepare(dev)
     model.to(dev).train()
-    opt = make_optimizer(model, cfg)
+    opt = make_optimizer(model, cfg, cfg.lr)
     rng = np.random.default_rng(0)
     batch_scans = [scans[i % len(scans)] for i in range(cfg.batch_size)]
     voxels = []

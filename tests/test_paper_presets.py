@@ -46,3 +46,71 @@ def test_cityscapes_model_is_an_explicit_alternative() -> None:
     cfg = paper_2d(presets=("paper", "paper_cityscapes"))
     assert cfg.model.pretrained == "facebook/mask2former-swin-large-cityscapes-semantic"
     assert cfg.model.backbone_pretrained is None
+
+
+def mmdet3d_minkunet_parameters(in_channels: int, num_classes: int, encoder_blocks: tuple[int, ...]) -> int:
+    """Parameter count of mmdet3d's MinkUNetBackbone + MinkUNetHead, following its constructor's loops: two 3^3
+    stem convs (+BN), per encoder stage a k2 s2 conv keeping the width then basic blocks (the first one widens,
+    with a 1x1 projection), per decoder stage a k2 transposed conv then blocks over [up, skip], a linear head.
+    Convs have no bias; a BatchNorm has 2 parameters per channel."""
+    def conv(k: int, cin: int, cout: int) -> int:
+        return k ** 3 * cin * cout
+
+    def block(cin: int, cout: int) -> int:
+        return conv(3, cin, cout) + conv(3, cout, cout) + 4 * cout + (conv(1, cin, cout) + 2 * cout) * (cin != cout)
+
+    enc, dec = [32, 32, 64, 128, 256], [256, 256, 128, 96, 96]  # base 32 inserted, as mmdet3d does
+    total = conv(3, in_channels, 32) + conv(3, 32, 32) + 4 * 32
+    for i in range(4):
+        total += conv(2, enc[i], enc[i]) + 2 * enc[i]
+        total += sum(block(enc[i] if j == 0 else enc[i + 1], enc[i + 1]) for j in range(encoder_blocks[i]))
+        total += conv(2, dec[i], dec[i + 1]) + 2 * dec[i + 1]
+        total += sum(block(dec[i + 1] + enc[-2 - i] if j == 0 else dec[i + 1], dec[i + 1]) for j in range(2))
+    return total + dec[-1] * num_classes + num_classes
+
+
+def test_paper_3d_model_is_mmdet3d_minkunet34_w32() -> None:
+    """Same parameter count as mmdet3d's MinkUNet34-w32 (encoder blocks 2, 3, 4, 6) for its 4 input channels;
+    the count function gives SPVNAS's 21.7M for MinkUNet-w32 with 2 blocks per stage, a check of the function."""
+    from pc2d.models3d.config import FEATURES, Train3DConfig
+    from pc2d.models3d.minkunet import build_model as build_3d
+
+    cfg = load_config(Train3DConfig, ["paper"], group="models3d")
+    assert (cfg.model.arch, cfg.model.layout, cfg.data.features, cfg.data.voxel_size) == \
+        ("minkunet34-w32", "mmdet3d", "xyz_intensity", 0.05)
+    assert FEATURES[cfg.data.features] == 4
+    model = build_3d(cfg.model, cfg.data.features, 20)
+    count = sum(p.numel() for p in model.parameters())
+    assert count == mmdet3d_minkunet_parameters(4, 20, (2, 3, 4, 6)) == 37_875_220
+    assert mmdet3d_minkunet_parameters(4, 19, (2, 2, 2, 2)) == 21_723_315
+    stem = [tuple(p.shape) for p in model.stem.parameters() if p.ndim == 5]  # spconv: (out, k, k, k, in)
+    assert stem == [(32, 3, 3, 3, 4), (32, 3, 3, 3, 32)]
+    assert tuple(model.down[0][0].weight.shape) == (32, 2, 2, 2, 32)  # the strided conv keeps the width
+
+
+def test_mmdet3d_layout_runs_forward_and_backward() -> None:
+    from pc2d.models3d.minkunet import MinkUNet
+
+    torch.manual_seed(0)
+    net = MinkUNet(4, 5, 8, (8, 16, 32, 32, 32, 32, 16, 16), (1, 2, 1, 1, 1, 1, 1, 1), layout="mmdet3d")
+    net.bk.prepare("cpu")  # the CPU fixes of spconv
+    coords = torch.cat([torch.zeros(300, 1, dtype=torch.int32), torch.randint(0, 24, (300, 3), dtype=torch.int32)], 1)
+    coords = torch.unique(coords, dim=0)
+    logits = net(torch.rand(len(coords), 4), coords, 1)
+    assert logits.shape == (len(coords), 5)
+    logits.sum().backward()
+    assert net.stem[0].weight.grad is not None
+
+
+def test_paper_3d_batch_and_learning_rate_scale_like_mmdet3d() -> None:
+    """lr 0.008 for mmdet3d's 8 x 2 scans, linear in the total batch; fine-tuning at the paper's batch 4."""
+    from dataclasses import replace
+
+    from pc2d.models3d.config import Train3DConfig, run_batch_size, run_lr
+
+    cfg = load_config(Train3DConfig, ["paper"], group="models3d")
+    assert (run_batch_size(cfg), run_lr(cfg, 8), run_lr(cfg, 1)) == (2, 0.008, 0.001)
+    tune = replace(cfg, init="source/model.pt")
+    assert (run_batch_size(tune), run_lr(tune, 1), tune.finetune_iterations) == (4, 0.002, 10000)
+    demo = load_config(Train3DConfig, ["demo"], group="models3d")
+    assert run_lr(demo, 4) == demo.lr and run_batch_size(replace(demo, init="x")) == demo.batch_size

@@ -19,7 +19,9 @@ ARCHS: dict[str, tuple[int, tuple[int, ...], tuple[int, ...]]] = {
     "minkunet-w16-small": (16, (16, 32, 64, 128, 128, 64, 48, 48), (1, 1, 1, 1, 1, 1, 1, 1)),
     "minkunet-w8-tiny": (8, (8, 16, 32, 32, 32, 32, 16, 16), (1, 1, 1, 1, 1, 1, 1, 1)),
 }
-FEATURES = {"intensity": 2, "intensity_xyz": 5, "constant": 1}  # name -> input channels
+# name -> input channels; xyz_intensity = mmdet3d's default inputs (docs/paper-fidelity.md, "3D model")
+FEATURES = {"intensity": 2, "intensity_xyz": 5, "constant": 1, "xyz_intensity": 4}
+LAYOUTS = ("spunet", "mmdet3d")  # pc2d.models3d.minkunet
 DATASETS = ("semantickitti", "synlidar", "nuscenes", "folder")
 
 
@@ -27,7 +29,8 @@ DATASETS = ("semantickitti", "synlidar", "nuscenes", "folder")
 class ModelConfig:
     arch: str = "minkunet34-w32"  # a key of ARCHS
     backend: str = "spconv"  # spconv | minkowski (guarded optional)
-    stem_kernel: int = 5  # Pointcept SpUNet stem; 3 for the small CPU variants
+    layout: str = "spunet"  # spunet (Pointcept) | mmdet3d (the paper's: two 3^3 stem convs, see minkunet.py)
+    stem_kernel: int = 5  # spunet's single stem conv (Pointcept: 5); 3 for the small CPU variants
     bn_momentum: float = 0.01  # anchors' value; short CPU runs need more (0.1) for usable eval-mode statistics
 
 
@@ -45,7 +48,9 @@ class DataConfig:
     nuscenes_version: str = ""  # empty: the single v1.0-* folder of the root
     all_sweeps: bool = False  # nuScenes: use every sweep that has labels/predictions, not only key frames
     voxel_size: float = 0.05  # metres
-    features: str = "intensity"  # intensity ([i, 1]) | intensity_xyz ([i, 1, x, y, z]/10 m) | constant ([1])
+    # intensity ([i, 1]) | intensity_xyz ([i, 1, x/10, y/10, z/10], m) | constant ([1]) | xyz_intensity
+    # ([x, y, z, i], m: mmdet3d's 4 input channels, the point coordinates and the normalised intensity)
+    features: str = "intensity"
     # Per-scan intensity normalisation, the same for every dataset (SK remission 0..1, nuScenes 0..255):
     # "equalise" = the authors' per-scan histogram equalisation to [0, 245]/255 (official-facts §2.2), which
     # removes the sensor's intensity scale and most of its distribution shape; "max" = divide by the scan max.
@@ -84,6 +89,10 @@ class Train3DConfig:
     finetune_iterations: int = 10000  # fine-tuning length (when `init` is set)
     iterations: int = 0  # > 0: pre-training length in iterations instead of epochs
     batch_size: int = 4  # scans per process
+    finetune_batch_size: int = 0  # scans per process when fine-tuning (`init` set); 0: batch_size
+    # > 0: `lr` is meant for this total batch (all processes), and the run's lr is lr x total batch / this
+    # (mmengine's linear auto_scale_lr; mmdet3d's MinkUNet34 SemanticKITTI config: lr 0.008 at 8 x 2 = 16 scans)
+    lr_base_batch: int = 0
     optimizer: str = "adamw"  # adamw | sgd
     lr: float = 0.008
     weight_decay: float = 0.01
@@ -106,6 +115,7 @@ def validate(cfg: Train3DConfig) -> Train3DConfig:
     checks = [
         (cfg.model.arch in ARCHS, f"model.arch {cfg.model.arch!r}; known: {', '.join(ARCHS)}"),
         (cfg.data.dataset in DATASETS, f"data.dataset {cfg.data.dataset!r}; known: {', '.join(DATASETS)}"),
+        (cfg.model.layout in LAYOUTS, f"model.layout {cfg.model.layout!r}; known: {', '.join(LAYOUTS)}"),
         (cfg.data.features in FEATURES, f"data.features {cfg.data.features!r}; known: {', '.join(FEATURES)}"),
         (cfg.data.intensity in ("equalise", "max"), f"data.intensity {cfg.data.intensity!r}; known: equalise, max"),
         (cfg.data.voxel_size > 0, f"data.voxel_size must be > 0, got {cfg.data.voxel_size}"),
@@ -116,10 +126,21 @@ def validate(cfg: Train3DConfig) -> Train3DConfig:
         (cfg.self_train.mode in ("threshold", "top_p"), f"self_train.mode {cfg.self_train.mode!r}"),
         (len(cfg.augment.scale) == 2, "augment.scale must be [min, max]"),
         (cfg.log_every >= 1 and cfg.checkpoint_every >= 1, "log_every and checkpoint_every must be >= 1"),
-        (min(cfg.num_workers, cfg.threads, cfg.data.max_points, cfg.stop_at) >= 0,
-         "num_workers, threads, data.max_points and stop_at must be >= 0"),
+        (min(cfg.num_workers, cfg.threads, cfg.data.max_points, cfg.stop_at, cfg.finetune_batch_size,
+             cfg.lr_base_batch) >= 0,
+         "num_workers, threads, data.max_points, stop_at, finetune_batch_size and lr_base_batch must be >= 0"),
     ]
     for ok, problem in checks:
         if not ok:
             raise ConfigError(f"invalid models3d config: {problem}")
     return cfg
+
+
+def run_batch_size(cfg: Train3DConfig) -> int:
+    """Scans per process of this run: ``finetune_batch_size`` when fine-tuning and set, else ``batch_size``."""
+    return cfg.finetune_batch_size if cfg.init and cfg.finetune_batch_size > 0 else cfg.batch_size
+
+
+def run_lr(cfg: Train3DConfig, world: int) -> float:
+    """The peak learning rate of this run: ``lr``, scaled to the total batch when ``lr_base_batch`` is set."""
+    return cfg.lr * run_batch_size(cfg) * world / cfg.lr_base_batch if cfg.lr_base_batch > 0 else cfg.lr

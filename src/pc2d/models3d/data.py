@@ -16,7 +16,7 @@ import numpy as np
 
 from pc2d.errors import DataError, warn
 from pc2d.models3d.augment import augment
-from pc2d.models3d.config import DataConfig, SelfTrainConfig, Train3DConfig
+from pc2d.models3d.config import DataConfig, SelfTrainConfig, Train3DConfig, run_batch_size
 from pc2d.models3d.selection import class_thresholds, select
 from pc2d.models3d.voxelize import collate, make_sample, normalise_intensity
 from pc2d.taxonomy import get_mapping, get_system
@@ -215,7 +215,7 @@ class TrainBatches:
 
     def indices(self, it: int) -> list[int]:
         """Scan indices of iteration ``it`` on this rank: a fresh permutation of all scans every epoch."""
-        n, b = len(self.source), self.cfg.batch_size
+        n, b = len(self.source), run_batch_size(self.cfg)
         out = []
         for j in range(b):
             s = (it * self.world + self.rank) * b + j

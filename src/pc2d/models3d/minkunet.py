@@ -1,9 +1,12 @@
-"""MinkUNet (the SpUNet of Pointcept / mmdet3d's MinkUNet34) written against the ``Backend`` interface.
+"""MinkUNet written against the ``Backend`` interface, in two layouts of the same U-Net.
 
-Layout: a submanifold stem; 4 encoder stages (strided conv k2 s2, then residual blocks); 4 decoder stages
-(inverse conv sharing the encoder's ``indice_key`` so it lands exactly on the encoder's sites, concatenation
-with the skip, residual blocks); a 1x1 classifier. BatchNorm eps 1e-3, momentum 0.01 as in the anchors (a higher
-momentum for the few-iteration CPU presets, whose running statistics would otherwise stay near their init).
+Both: a submanifold stem; 4 encoder stages (strided conv k2 s2, then residual blocks); 4 decoder stages (inverse
+conv sharing the encoder's ``indice_key`` so it lands exactly on the encoder's sites, concatenation with the
+skip, residual blocks); a 1x1 classifier. ``spunet`` (Pointcept's SpUNet): one stem conv of ``stem_kernel``, the
+strided conv changes the width. ``mmdet3d`` (mmdet3d's ``MinkUNetBackbone``, from SPVNAS, the paper's model):
+two 3^3 stem convs, the strided conv keeps the width and the stage's first block changes it
+(docs/paper-fidelity.md, "3D model"). BatchNorm eps 1e-3, momentum 0.01 (a higher momentum for the
+few-iteration CPU presets, whose running statistics would otherwise stay near their init).
 """
 
 from __future__ import annotations
@@ -40,22 +43,25 @@ class MinkUNet(nn.Module):
     """Sparse U-Net over voxels: ``forward(feats (M,C), coords (M,4) [b,x,y,z], batch_size) -> logits (M,K)``."""
 
     def __init__(self, in_channels: int, num_classes: int, width: int, channels: tuple[int, ...],
-                 layers: tuple[int, ...], stem_kernel: int = 5, backend: str = "spconv", bn_momentum: float = 0.01):
+                 layers: tuple[int, ...], stem_kernel: int = 5, backend: str = "spconv", bn_momentum: float = 0.01,
+                 layout: str = "spunet"):
         super().__init__()
         if len(channels) != 8 or len(layers) != 8:
             raise ValueError("MinkUNet needs 8 channel and 8 layer entries (4 encoder + 4 decoder stages)")
         bk = self.bk = get_backend(backend)
         bn = bn_momentum
-        self.stem = bk.sequential(bk.subm(in_channels, width, stem_kernel, "stem"), _norm(width, bn),
-                                  nn.ReLU(inplace=True))
+        mmdet3d = layout == "mmdet3d"
+        stem = [(in_channels, width, stem_kernel)] if not mmdet3d else [(in_channels, width, 3), (width, width, 3)]
+        self.stem = bk.sequential(*(m for cin, cout, k in stem
+                                    for m in (bk.subm(cin, cout, k, "stem"), _norm(cout, bn), nn.ReLU(inplace=True))))
         self.down, self.enc, self.up, self.dec = (nn.ModuleList() for _ in range(4))
         enc_c, dec_c = width, channels[-1]
         for s in range(4):
             key = f"spconv{s + 1}"
-            self.down.append(bk.sequential(bk.down(enc_c, channels[s], key), _norm(channels[s], bn),
-                                           nn.ReLU(inplace=True)))
-            self.enc.append(nn.Sequential(*(BasicBlock(bk, channels[s], channels[s], f"subm{s + 1}", bn)
-                                            for _ in range(layers[s]))))
+            down_c = enc_c if mmdet3d else channels[s]
+            self.down.append(bk.sequential(bk.down(enc_c, down_c, key), _norm(down_c, bn), nn.ReLU(inplace=True)))
+            self.enc.append(nn.Sequential(*(BasicBlock(bk, down_c if i == 0 else channels[s], channels[s],
+                                                       f"subm{s + 1}", bn) for i in range(layers[s]))))
             # decoder stage s (run in reverse order) goes from the level below back to encoder level s
             below = channels[len(channels) - s - 2]
             self.up.append(bk.sequential(bk.up(below, dec_c, key), _norm(dec_c, bn), nn.ReLU(inplace=True)))
@@ -85,4 +91,4 @@ def build_model(cfg: ModelConfig, features: str, num_classes: int) -> MinkUNet:
     """The network of a config: ``cfg.arch`` from ``ARCHS``, input width from the feature set."""
     width, channels, layers = ARCHS[cfg.arch]
     return MinkUNet(FEATURES[features], num_classes, width, channels, layers, cfg.stem_kernel, cfg.backend,
-                    cfg.bn_momentum)
+                    cfg.bn_momentum, cfg.layout)

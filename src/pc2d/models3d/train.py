@@ -27,7 +27,7 @@ from pc2d.config import to_dict
 from pc2d.errors import ConfigError, DataError
 from pc2d.io import write_json
 from pc2d.models3d.checkpoint import read_checkpoint, save_checkpoint
-from pc2d.models3d.config import Train3DConfig, validate
+from pc2d.models3d.config import Train3DConfig, run_batch_size, run_lr, validate
 from pc2d.models3d.data import ScanSource, TrainBatches
 from pc2d.models3d.minkunet import MinkUNet, build_model
 from pc2d.models3d.predict import batch_tensors
@@ -53,21 +53,21 @@ def total_iterations(cfg: Train3DConfig, num_scans: int, world: int) -> int:
         return cfg.finetune_iterations
     if cfg.iterations > 0:
         return cfg.iterations
-    return cfg.epochs * math.ceil(num_scans / (cfg.batch_size * world))
+    return cfg.epochs * math.ceil(num_scans / (run_batch_size(cfg) * world))
 
 
-def lr_factor(it: int, cfg: Train3DConfig, total: int) -> float:
-    """Linear warm-up, then cosine decay from ``lr`` to ``min_lr`` (mmdet3d's 3x schedule shape)."""
+def lr_factor(it: int, cfg: Train3DConfig, total: int, lr: float) -> float:
+    """Linear warm-up, then cosine decay from the run's peak ``lr`` to ``min_lr`` (mmdet3d's 3x schedule shape)."""
     warm = min(1.0, (it + 1) / cfg.warmup_iterations) if cfg.warmup_iterations > 0 else 1.0
-    floor = cfg.min_lr / cfg.lr if cfg.lr > 0 else 0.0
+    floor = cfg.min_lr / lr if lr > 0 else 0.0
     cos = floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * min(it, total) / max(total, 1)))
     return warm * cos
 
 
-def make_optimizer(model: nn.Module, cfg: Train3DConfig) -> torch.optim.Optimizer:
+def make_optimizer(model: nn.Module, cfg: Train3DConfig, lr: float) -> torch.optim.Optimizer:
     if cfg.optimizer == "sgd":
-        return torch.optim.SGD(model.parameters(), lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
-    return torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, eps=cfg.adam_eps)
+        return torch.optim.SGD(model.parameters(), lr=lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
+    return torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=cfg.weight_decay, eps=cfg.adam_eps)
 
 
 def init_model(cfg: Train3DConfig, num_classes: int) -> MinkUNet:
@@ -184,8 +184,9 @@ def _train(cfg: Train3DConfig, resume: bool, progress: bool) -> Path:
     model = init_model(cfg, source.num_classes)
     model.bk.prepare(device)
     model.to(device).train()
-    opt = make_optimizer(model, cfg)
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda it: lr_factor(it, cfg, total))
+    lr = run_lr(cfg, world)
+    opt = make_optimizer(model, cfg, lr)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda it: lr_factor(it, cfg, total, lr))
     start = 0
     if resume and run.last.exists():
         state = read_checkpoint(run.last)

@@ -46,10 +46,12 @@ def normalise_intensity(values: np.ndarray, method: str) -> np.ndarray:
 
 
 def point_features(xyz: np.ndarray, intensity: np.ndarray, kind: str) -> np.ndarray:
-    """Per-point network inputs (N, C): [i, 1], [i, 1, x/10, y/10, z/10] or [1]."""
+    """Per-point network inputs (N, C): [i, 1], [i, 1, x/10, y/10, z/10], [1] or [x, y, z, i]."""
     ones = np.ones((len(xyz), 1), dtype=np.float32)
     if kind == "constant":
         return ones
+    if kind == "xyz_intensity":
+        return np.concatenate([xyz, intensity[:, None]], axis=1).astype(np.float32)
     cols = [intensity[:, None].astype(np.float32), ones]
     if kind == "intensity_xyz":
         cols.append((xyz / 10.0).astype(np.float32))
