@@ -114,3 +114,63 @@ def test_paper_3d_batch_and_learning_rate_scale_like_mmdet3d() -> None:
     assert (run_batch_size(tune), run_lr(tune, 1), tune.finetune_iterations) == (4, 0.002, 10000)
     demo = load_config(Train3DConfig, ["demo"], group="models3d")
     assert run_lr(demo, 4) == demo.lr and run_batch_size(replace(demo, init="x")) == demo.batch_size
+
+
+def test_paper_2d_pipeline_resizes_around_2048x1024_and_crops_512x1024() -> None:
+    """From a 1024x512 render: resize ratio 0.5-2 of 2048x1024 (1-4x the render), 512x1024 crops."""
+    from pc2d.models2d.augment import _base_factor, augment_batch
+
+    aug = paper_2d().augment
+    assert (aug.resize_scale, aug.scale_min, aug.scale_max, aug.crop_height, aug.crop_width) == \
+        ([2048, 1024], 0.5, 2.0, 512, 1024)
+    assert (aug.cat_max_ratio, aug.flip) == (0.75, 0.5)
+    assert _base_factor(512, 1024, aug.resize_scale) == 2.0
+    images = torch.rand(2, 3, 512, 1024)
+    labels = torch.randint(0, 4, (2, 512, 1024))
+    out_i, out_l = augment_batch(images, labels, "depth", aug, 255, torch.Generator().manual_seed(0))
+    assert out_i.shape == (2, 3, 512, 1024) and out_l.shape == (2, 512, 1024)
+
+
+def test_cat_max_ratio_redraws_crops_dominated_by_one_class() -> None:
+    """A label map of class 0 with an 8x8 corner of class 1: mmseg's rule redraws the crops that are (almost)
+    all one class, so far more crops mix the two."""
+    from pc2d.models2d.augment import _random_crop
+
+    img, lab = torch.rand(3, 16, 16), torch.zeros(16, 16, dtype=torch.long)
+    lab[:8, :8] = 1
+
+    def mixed(ratio: float) -> int:
+        crops = [_random_crop(img, lab, 8, 8, 255, torch.Generator().manual_seed(s), ratio)[1] for s in range(40)]
+        return sum(0.25 < float((c == 1).float().mean()) < 0.75 for c in crops)
+
+    assert mixed(0.75) >= 35 and mixed(1.0) <= 15  # measured: 37 and 9 of 40
+
+
+def test_paper_2d_photometric_distortion_reaches_every_modality() -> None:
+    from pc2d.models2d.augment import augment_batch
+
+    aug = paper_2d().augment
+    images, labels = torch.full((4, 3, 512, 1024), 0.5), torch.zeros(4, 512, 1024, dtype=torch.long)
+    for modality in ("intensity", "depth", "normals"):
+        out, _ = augment_batch(images, labels, modality, aug, 255, torch.Generator().manual_seed(1))
+        assert not torch.allclose(out, torch.full_like(out, 0.5)), modality
+
+
+def test_paper_2d_weight_decay_spares_norms_and_queries_not_biases() -> None:
+    """mmseg's norm_decay_mult=0 and custom keys: norms, position tables, queries, level embeddings undecayed;
+    linear and conv biases decayed (the demo's rule, 1d, spares every bias)."""
+    from pc2d.models2d.train import param_groups
+
+    cfg = paper_2d()
+    cfg.model.arch, cfg.model.backbone_arch, cfg.model.backbone_pretrained = TINY_M2F, TINY_SWIN, None
+    model = build_model(cfg.model, 11)
+    decay = {id(p): g["weight_decay"] for g in param_groups(model, cfg) for p in g["params"]}
+    named = dict(model.named_parameters())
+    swin = "net.model.pixel_level_module.encoder.swin.encoder.layers.0.blocks.0."
+    assert decay[id(named[swin + "layernorm_before.weight"])] == 0.0
+    assert decay[id(named[swin + "attention.q_proj.bias"])] == 0.05
+    assert decay[id(named[swin + "attention.relative_position_bias.relative_position_bias_table"])] == 0.0
+    for key in ("transformer_module.queries_embedder.weight", "transformer_module.queries_features.weight",
+                "transformer_module.level_embed.weight", "pixel_level_module.decoder.level_embed"):
+        assert decay[id(named["net.model." + key])] == 0.0, key
+    assert decay[id(named["net.class_predictor.bias"])] == 0.05

@@ -26,11 +26,11 @@ def _uniform(gen: torch.Generator, low: float, high: float) -> float:
 
 def _augment_one(img: torch.Tensor, lab: torch.Tensor, cfg: AugmentConfig, ignore_index: int, jitter: bool,
                  gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
-    scale = _uniform(gen, cfg.scale_min, cfg.scale_max)
+    scale = _uniform(gen, cfg.scale_min, cfg.scale_max) * _base_factor(img.shape[1], img.shape[2], cfg.resize_scale)
     size = (max(1, round(img.shape[1] * scale)), max(1, round(img.shape[2] * scale)))
     img = F.interpolate(img[None], size=size, mode="bilinear", align_corners=False)[0]
     lab = F.interpolate(lab[None, None].float(), size=size, mode="nearest")[0, 0].long()
-    img, lab = _random_crop(img, lab, cfg.crop_height, cfg.crop_width, ignore_index, gen)
+    img, lab = _random_crop(img, lab, cfg.crop_height, cfg.crop_width, ignore_index, gen, cfg.cat_max_ratio)
     if _uniform(gen, 0.0, 1.0) < cfg.flip:
         img, lab = img.flip(-1), lab.flip(-1)
     if jitter:
@@ -38,16 +38,40 @@ def _augment_one(img: torch.Tensor, lab: torch.Tensor, cfg: AugmentConfig, ignor
     return img, lab
 
 
+def _base_factor(height: int, width: int, scale: list[int]) -> float:
+    """mmseg's keep-ratio rescale factor of an image to ``scale`` (W, H): the larger edge to the larger side,
+    the smaller edge to the smaller side, whichever is tighter; 1.0 without a scale."""
+    if not scale:
+        return 1.0
+    return min(max(scale) / max(height, width), min(scale) / min(height, width))
+
+
 def _random_crop(img: torch.Tensor, lab: torch.Tensor, h: int, w: int, ignore_index: int,
-                 gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
-    """A random h x w window; smaller images are padded (image 0, label ``ignore_index``) at the bottom right."""
+                 gen: torch.Generator, cat_max_ratio: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
+    """A random h x w window; smaller images are padded (image 0, label ``ignore_index``) at the bottom right.
+    With ``cat_max_ratio`` < 1, windows are redrawn (10 times at most, as mmseg) until no class covers that
+    share of the labelled pixels and at least two classes are there."""
     pad_h, pad_w = max(0, h - img.shape[1]), max(0, w - img.shape[2])
     if pad_h or pad_w:
         img = F.pad(img, (0, pad_w, 0, pad_h), value=0.0)
         lab = F.pad(lab, (0, pad_w, 0, pad_h), value=ignore_index)
-    top = int(torch.randint(img.shape[1] - h + 1, (), generator=gen))
-    left = int(torch.randint(img.shape[2] - w + 1, (), generator=gen))
+    top, left = _window(img.shape[1] - h, img.shape[2] - w, gen)
+    for _ in range(10 if cat_max_ratio < 1.0 else 0):
+        if _mixed(lab[top:top + h, left:left + w], ignore_index, cat_max_ratio):
+            break
+        top, left = _window(img.shape[1] - h, img.shape[2] - w, gen)
     return img[:, top:top + h, left:left + w], lab[top:top + h, left:left + w]
+
+
+def _window(max_top: int, max_left: int, gen: torch.Generator) -> tuple[int, int]:
+    top = int(torch.randint(max_top + 1, (), generator=gen))
+    return top, int(torch.randint(max_left + 1, (), generator=gen))
+
+
+def _mixed(lab: torch.Tensor, ignore_index: int, cat_max_ratio: float) -> bool:
+    """Whether a label window has two classes or more and none covering ``cat_max_ratio`` of it."""
+    counts = torch.unique(lab[lab != ignore_index], return_counts=True)[1]
+    return len(counts) > 1 and float(counts.max()) / float(counts.sum()) < cat_max_ratio
 
 
 def photometric(img: torch.Tensor, cfg: AugmentConfig, gen: torch.Generator) -> torch.Tensor:

@@ -41,6 +41,9 @@ class OptimConfig:
     backbone_lr_mult: float = 0.1  # meant for pretrained backbones; from-scratch presets use 1.0
     poly_power: float = 0.9
     grad_clip: float = 0.01  # max L2 norm of all gradients (mmseg Mask2Former configs: 0.01)
+    # Which tensors get no weight decay besides position tables and queries (models2d.train.optimizer_groups):
+    # 1d = every 1-D tensor (norms and biases); mmseg = norm layers only, as the authors' norm_decay_mult=0
+    no_decay: str = "1d"
 
 
 @dataclass
@@ -50,13 +53,19 @@ class AugmentConfig:
     Photometric jitter (brightness, contrast, saturation) only goes to ``photometric_modalities``: intensity and
     camera rgb are colour-like, so a brighter or greyer image is still a plausible image of the same scene.
     Depth and normals encode geometry (distance, direction) in their values; jitter would change what they say.
-    The authors applied PhotoMetricDistortion to every modality: add them to the list to do the same.
+    The authors applied PhotoMetricDistortion to every modality (the paper preset does the same).
     """
 
     crop_height: int = 512
     crop_width: int = 1024
+    # Resize by a ratio drawn in [scale_min, scale_max] of `resize_scale` (W, H), keeping the aspect ratio like
+    # mmseg's RandomResize (the authors: 2048x1024, so 1-4x a 1024x512 render); empty: of the input size
+    resize_scale: list[int] = field(default_factory=list)
     scale_min: float = 0.5
     scale_max: float = 2.0
+    # mmseg's RandomCrop: redraw a crop (up to 10 times) while one class covers >= this share of its labelled
+    # pixels (the authors: 0.75); 1.0 keeps the first crop
+    cat_max_ratio: float = 1.0
     flip: float = 0.5
     photometric_modalities: list[str] = field(default_factory=lambda: ["intensity", "rgb"])
     brightness: float = 32.0 / 255.0  # max shift

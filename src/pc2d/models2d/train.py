@@ -38,7 +38,10 @@ from pc2d.models2d.zoo import Segmenter2D, build_model, predict_probs
 log = logging.getLogger(__name__)
 
 CHECKPOINT = "checkpoint.pt"
-NO_DECAY_KEYS = ("position", "query", "level_embed")  # Swin bias tables, absolute pos embeds, queries
+# Swin's relative position bias tables and absolute position embeddings, Mask2Former's queries and level
+# embeddings: never weight-decayed (the authors' mmseg custom keys)
+NO_DECAY_KEYS = ("position", "query", "queries", "level_embed")
+NORMS = (nn.LayerNorm, nn.GroupNorm, nn.modules.batchnorm._BatchNorm)
 
 
 @dataclass
@@ -119,18 +122,23 @@ class IterationBatches:
 def param_groups(model: Segmenter2D, cfg: Train2DConfig) -> list[dict[str, Any]]:
     """The optimizer groups of ``cfg.optim`` (see ``optimizer_groups``)."""
     o = cfg.optim
-    return optimizer_groups(model, o.lr, o.backbone_lr_mult, o.weight_decay)
+    return optimizer_groups(model, o.lr, o.backbone_lr_mult, o.weight_decay, o.no_decay)
 
 
-def optimizer_groups(model: Segmenter2D, lr: float, backbone_lr_mult: float, weight_decay: float
-                     ) -> list[dict[str, Any]]:
-    """Trainable parameters in four groups: backbone / rest x decay / no decay (norms, biases, position
-    tables, queries), the authors' mmseg recipe."""
+def optimizer_groups(model: Segmenter2D, lr: float, backbone_lr_mult: float, weight_decay: float,
+                     no_decay_rule: str = "1d") -> list[dict[str, Any]]:
+    """Trainable parameters in four groups: backbone / rest x decay / no decay. Never decayed: position tables,
+    queries, level embeddings, and with ``1d`` every 1-D tensor (norms and all biases), with ``mmseg`` the
+    parameters of norm layers only (mmseg's norm_decay_mult=0: biases of convs and linears are decayed)."""
+    if no_decay_rule not in ("1d", "mmseg"):
+        raise ConfigError(f"optim.no_decay must be 1d or mmseg, got {no_decay_rule!r}")
     backbone = {id(p) for p in model.backbone().parameters()}
+    normed = {id(p) for m in model.modules() if isinstance(m, NORMS) for p in m.parameters(recurse=False)}
     groups: dict[tuple[bool, bool], list[nn.Parameter]] = {}
     for name, p in model.named_parameters():
         if p.requires_grad:
-            no_decay = p.ndim <= 1 or any(key in name for key in NO_DECAY_KEYS)
+            plain = p.ndim <= 1 if no_decay_rule == "1d" else id(p) in normed
+            no_decay = plain or any(key in name for key in NO_DECAY_KEYS)
             groups.setdefault((id(p) in backbone, no_decay), []).append(p)
     return [{"params": ps, "lr": lr * (backbone_lr_mult if in_backbone else 1.0),
              "weight_decay": 0.0 if no_decay else weight_decay}
