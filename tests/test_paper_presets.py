@@ -174,3 +174,36 @@ def test_paper_2d_weight_decay_spares_norms_and_queries_not_biases() -> None:
                 "transformer_module.level_embed.weight", "pixel_level_module.decoder.level_embed"):
         assert decay[id(named["net.model." + key])] == 0.0, key
     assert decay[id(named["net.class_predictor.bias"])] == 0.05
+
+
+def test_paper_fusion_upscales_renders_2x_and_sums_mmseg_scores() -> None:
+    """Inference at 2x the render size (the model sees 2048x1024 for a 1024x512 render), scores back at the
+    render size; Mask2Former scores kept as mmseg returns them (not normalised per pixel)."""
+    from pc2d.fusion.config import FusionConfig
+    from pc2d.models2d.zoo import predict_probs
+
+    cfg = load_config(FusionConfig, ["paper"], group="fusion")
+    assert (cfg.infer_scale, cfg.mask_scores, cfg.placement) == (2.0, "mmseg", {"width": 1024, "height": 512})
+    mcfg = paper_2d().model
+    mcfg.arch, mcfg.backbone_arch, mcfg.backbone_pretrained = TINY_M2F, TINY_SWIN, None
+    torch.manual_seed(0)
+    model = build_model(mcfg, 5)
+    seen = []
+    model.register_forward_pre_hook(lambda m, args: seen.append(tuple(args[0].shape[-2:])))
+    images = torch.rand(1, 3, 64, 128)
+    raw = predict_probs(model, images, normalise=cfg.mask_scores == "normalised", scale=cfg.infer_scale)
+    assert seen == [(128, 256)] and raw.shape == (1, 5, 64, 128)
+    assert not torch.allclose(raw.sum(1), torch.ones(1, 64, 128), atol=1e-3)
+    unit = predict_probs(model, images, scale=cfg.infer_scale)
+    assert torch.allclose(unit.sum(1), torch.ones(1, 64, 128), atol=1e-4)
+    assert torch.equal(raw.argmax(1), unit.argmax(1))  # per pixel the same ranking: only the weights differ
+
+
+def test_rare_class_preset_starts_swin_t_from_imagenet() -> None:
+    from pc2d.models2d.config import Model2DConfig
+    from pc2d.rare.config import RareConfig
+
+    rare = load_config(RareConfig, ["paper"], group="rare")
+    model = load_config(Model2DConfig, [rare.model])
+    assert (model.name, model.pretrained, model.backbone_pretrained) == \
+        ("mask2former-swin-tiny", None, "microsoft/swin-tiny-patch4-window7-224")

@@ -7,3 +7,7 @@ far: 30.0
 delta: 0.5
 occlusion: mesh
 label_from: scores
+# The authors' mmseg inference: renders upscaled 2x (1024x512 -> 2048x1024) and the scores resized back;
+# Mask2Former's semantic scores summed as mmseg returns them (docs/paper-fidelity.md, "Fusion").
+infer_scale: 2.0
+mask_scores: mmseg

@@ -3,9 +3,11 @@
 # 60 scans). Set the three roots to your copies. The Swin size of the paper is unknown (official-facts §5).
 seed: 0
 device: cuda
+# Swin-T from its ImageNet-1k backbone (decoders from scratch), as the authors' 2D models (docs/paper-fidelity.md)
 model:
   name: mask2former-swin-tiny
-  pretrained: null  # a local save_pretrained folder or hub id of ImageNet/Mask2Former weights, if you have one
+  pretrained: null
+  backbone_pretrained: microsoft/swin-tiny-patch4-window7-224
 source:
   format: nuscenes
   root: data/nuscenes

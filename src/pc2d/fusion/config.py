@@ -11,6 +11,7 @@ from pc2d.models2d.config import AMP
 OCCLUSION = ("mesh", "zbuffer", "none")
 LABEL_FROM = ("scores", "votes")
 CONFIDENCE = ("share", "background_lead")
+MASK_SCORES = ("normalised", "mmseg")
 
 
 @dataclass
@@ -27,6 +28,13 @@ class FusionConfig:
     render: dict[str, Any] = field(default_factory=dict)
     seed: int = 0  # views of a scene are seeded by (seed, scene name): same views on any rank
     batch_size: int = 8  # views per model forward pass
+    # 2D inference on the renders resized by this factor, the scores resized back to the render (the authors'
+    # mmseg test pipeline feeds 1024x512 renders at 2048x1024: 2.0)
+    infer_scale: float = 1.0
+    # Mask2Former's per-view scores: normalised over classes per pixel (every view and pixel weighs 1), or
+    # mmseg = sum_q softmax(class) x sigmoid(mask) as mmseg's head returns them, the authors' accumulated values
+    # (a pixel that no query claims weighs less). Per-pixel models (SegFormer, lite) give softmax either way.
+    mask_scores: str = "normalised"
     # 2D inference precision (pc2d.models2d.precision): auto = bf16/fp16 on CUDA, fp32 on the CPU; bf16 also
     # autocasts on the CPU (1.5x faster SegFormer-b0 inference, benchmarks/amp2d.py); none = fp32 everywhere
     amp: str = "auto"
@@ -62,6 +70,10 @@ class FusionConfig:
             raise ConfigError(f"fusion.occlusion must be one of {OCCLUSION}, got {self.occlusion!r}")
         if self.label_from not in LABEL_FROM:
             raise ConfigError(f"fusion.label_from must be one of {LABEL_FROM}, got {self.label_from!r}")
+        if self.mask_scores not in MASK_SCORES:
+            raise ConfigError(f"fusion.mask_scores must be one of {MASK_SCORES}, got {self.mask_scores!r}")
+        if self.infer_scale <= 0:
+            raise ConfigError(f"fusion.infer_scale must be > 0, got {self.infer_scale}")
         if self.confidence not in CONFIDENCE:
             raise ConfigError(f"fusion.confidence must be one of {CONFIDENCE}, got {self.confidence!r}")
         if not 0 <= self.near < self.far:

@@ -221,24 +221,28 @@ class Segmenter2D(nn.Module):
                     "mask2former": lambda: self.net.model.pixel_level_module.encoder}
         return encoders[self.kind]()
 
-    def forward(self, images: torch.Tensor, labels: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(self, images: torch.Tensor, labels: torch.Tensor | None = None, normalise: bool = True
+                ) -> torch.Tensor:
+        """Class scores at the input resolution, or the loss with ``labels``. ``normalise=False`` keeps
+        Mask2Former's semantic scores as mmseg's head returns them (not summing to 1 over classes)."""
         x = (images - self.mean) / self.std
         per_pixel = self.kind in PER_PIXEL_KINDS
         if labels is not None:
             return self._segformer_loss(x, labels) if per_pixel else self._mask2former_loss(x, labels)
-        scores = self._segformer_probs(x) if per_pixel else self._mask2former_scores(x)
+        scores = self._segformer_probs(x) if per_pixel else self._mask2former_scores(x, normalise)
         return F.interpolate(scores, size=images.shape[-2:], mode="bilinear", align_corners=False)
 
     def _segformer_probs(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(pixel_values=x).logits.float().softmax(dim=1)
 
-    def _mask2former_scores(self, x: torch.Tensor) -> torch.Tensor:
-        """Semantic scores sum_q softmax(class_q)[:-1] * sigmoid(mask_q), normalised over classes per pixel."""
+    def _mask2former_scores(self, x: torch.Tensor, normalise: bool) -> torch.Tensor:
+        """Semantic scores sum_q softmax(class_q)[:-1] * sigmoid(mask_q), with ``normalise`` over classes per
+        pixel."""
         out = self.net(pixel_values=x)
         cls = out.class_queries_logits.float().softmax(dim=-1)[..., :-1]  # drop "no object"
         masks = out.masks_queries_logits.float().sigmoid()
         scores = torch.einsum("bqc,bqhw->bchw", cls, masks)
-        return scores / scores.sum(dim=1, keepdim=True).clamp_min(1e-6)
+        return scores / scores.sum(dim=1, keepdim=True).clamp_min(1e-6) if normalise else scores
 
     def _segformer_loss(self, x: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
         logits = self.net(pixel_values=x).logits
@@ -271,12 +275,21 @@ def mask_targets(labels: torch.Tensor, ignore_index: int) -> tuple[list[torch.Te
     return masks, classes
 
 
-def predict_probs(model: nn.Module, images: torch.Tensor) -> torch.Tensor:
-    """Per-pixel class probabilities (B, C, H, W) at the input resolution, without gradients, in eval mode."""
+def predict_probs(model: nn.Module, images: torch.Tensor, normalise: bool = True, scale: float = 1.0
+                  ) -> torch.Tensor:
+    """Per-pixel class scores (B, C, H, W) at the input resolution, without gradients, in eval mode.
+
+    ``scale`` != 1 runs the model on the images resized by that factor and resizes the scores back (bilinear),
+    as mmseg's test pipeline does (the authors: 1024x512 renders fed at 2048x1024); ``normalise`` see
+    ``Segmenter2D.forward``."""
     was_training = model.training
     model.eval()
     try:
         with torch.no_grad():
-            return model(images)
+            if scale == 1.0:
+                return model(images, normalise=normalise)
+            big = F.interpolate(images, scale_factor=scale, mode="bilinear", align_corners=False)
+            return F.interpolate(model(big, normalise=normalise), size=images.shape[-2:], mode="bilinear",
+                                 align_corners=False)
     finally:
         model.train(was_training)

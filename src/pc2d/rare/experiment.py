@@ -163,7 +163,8 @@ def camera_training_set(cfg: RareConfig, root: Path, size: dict[str, Any]):
 
 
 def pretrain(cfg: RareConfig, source_scenes: list[Path], out: Path) -> Path:
-    """PC2D pre-training of an RGB model on the source's (rare-free) 3D labels, from scratch."""
+    """PC2D pre-training of an RGB model on the source's (rare-free) 3D labels, from ``cfg.model`` (from scratch,
+    or from an ImageNet backbone with ``backbone_pretrained``)."""
     from pc2d.pc2d_datasets.config import PC2DConfig
     from pc2d.pc2d_datasets.dataset import PC2DDataset
     from pc2d.rare.finetune import finetune
