@@ -207,3 +207,33 @@ def test_rare_class_preset_starts_swin_t_from_imagenet() -> None:
     model = load_config(Model2DConfig, [rare.model])
     assert (model.name, model.pretrained, model.backbone_pretrained) == \
         ("mask2former-swin-tiny", None, "microsoft/swin-tiny-patch4-window7-224")
+
+
+def test_nuscenes_sensor_height_reaches_training_and_inference_views(tmp_path) -> None:
+    """The paper's scene preset records nuScenes' 1.84 m; PC2D training views and inference views read it."""
+    import json
+
+    from pc2d.fusion.config import FusionConfig
+    from pc2d.fusion.pseudo_label import inference_views
+    from pc2d.pc2d_datasets.config import PC2DConfig
+    from pc2d.pc2d_datasets.dataset import PC2DDataset
+    from pc2d.render.toy_scene import write_toy_scene
+    from pc2d.scenes.config import PrepareConfig
+    from pc2d.scenes.prepare import finish
+    from pc2d.scenes.scene import Scene
+
+    prep = load_config(PrepareConfig, ["paper"], ["dataset=nuscenes", "normals=false"], group="scenes")
+    arrays = {"points": [], "scan_sizes": torch.zeros(1).numpy(), "poses": [], "label_source": [0]}
+    assert finish(arrays, {}, prep)["sensor_height"] == 1.84
+    scene = write_toy_scene(tmp_path, name="ns")
+    meta = json.loads((tmp_path / "ns" / "meta.json").read_text())
+    (tmp_path / "ns" / "meta.json").write_text(json.dumps({**meta, "dataset": "nuscenes", "sensor_height": 1.84}))
+    ds = PC2DDataset([tmp_path / "ns"], "depth", cfg=load_config(PC2DConfig, ["tiny"], group="pc2d"))
+    assert ds.placement(0).sensor_height == 1.84
+    car = next(ds.view(i) for i in range(len(ds)) if ds.view(i).family == "car")
+    sensor_z = float(scene.poses[0][2, 3])
+    assert abs(car.camera.position[2] - (sensor_z - 1.84 + ds.placement(0).car_height)) < 1e-6
+    views = inference_views(Scene.load(tmp_path / "ns"), FusionConfig(counts={"car": 3, "conic": 0, "top": 0,
+                                                                              "bottom": 0}))
+    low = [c for _, c in views]
+    assert all(abs(c.position[2] - (sensor_z - 1.84 + 1.6)) < 1e-6 for c in low)

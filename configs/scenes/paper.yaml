@@ -9,3 +9,5 @@ equalise: true
 normals_knn: 30
 normals_voxel: 0.02
 propagate_k: 5
+# The views' reference height above the ground: nuScenes' LIDAR_TOP 1.84 m, SemanticKITTI's 1.73 m.
+record_sensor_height: true

@@ -59,18 +59,11 @@ class Timer:
 
 def inference_views(scene: Any, cfg: FusionConfig) -> list:
     """The scene's inference cameras, as (family, Camera), deterministic in (cfg.seed, scene name)."""
-    from pc2d.views.placement import PlacementConfig, sample_views
+    from pc2d.views.placement import PlacementConfig, sample_views, scene_placement
 
-    placement = PlacementConfig(**{**INFERENCE_PLACEMENT, **measured_placement(scene), **cfg.placement})
+    placement = PlacementConfig(**{**INFERENCE_PLACEMENT, **scene_placement(scene.meta), **cfg.placement})
     counts = {k: int(v) for k, v in cfg.counts.items()}
     return sample_views(np.asarray(scene.poses), counts, placement, seed=cfg.seed, scene=scene.name)
-
-
-def measured_placement(scene: Any) -> dict[str, float]:
-    """Placement settings the scene measured itself: a scan folder's sensor height above its ground plane
-    (``pc2d prepare``), so that car and bottom views sit at the heights the defaults assume for SemanticKITTI."""
-    height = scene.meta.get("sensor_height")
-    return {} if height is None else {"sensor_height": float(height)}
 
 
 def depth_source(cfg: FusionConfig, scene: Any, cache_dir: Path | None) -> DepthSource:

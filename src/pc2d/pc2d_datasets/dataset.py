@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +20,7 @@ from pc2d.render.modalities import check_modality, empty_label_value, label_imag
 from pc2d.render.cull import CellIndex, render_culled
 from pc2d.scenes.scene import Scene
 from pc2d.views.camera import Camera
-from pc2d.views.placement import FAMILIES, heading_vectors, view_camera
+from pc2d.views.placement import FAMILIES, heading_vectors, scene_placement, view_camera
 
 
 @dataclass
@@ -71,10 +71,15 @@ class PC2DDataset(torch.utils.data.Dataset):
             raise ValueError(f"PC2DDataset: no views per scene for split {split!r}")
         self.empty_label = empty_label_value(self.cfg.render.empty_label)
         self._headings = [heading_vectors(np.asarray(s.poses), self.cfg.views.heading_axis) for s in self.scenes]
+        self._placements = [replace(self.cfg.views, **scene_placement(s.meta)) for s in self.scenes]
         self._cache: OrderedDict[int, SceneTensors] = OrderedDict()
 
     def __len__(self) -> int:
         return self.length
+
+    def placement(self, scene: int) -> Any:
+        """The camera placement of scene ``scene``: the config's, with the sensor height the scene recorded."""
+        return self._placements[scene]
 
     def view(self, i: int) -> ViewSpec:
         """The scene, family and camera of item ``i`` (cheap: no rendering)."""
@@ -91,7 +96,7 @@ class PC2DDataset(torch.utils.data.Dataset):
             k = int(np.searchsorted(bounds, r, side="right"))
             family, index, count = FAMILIES[k], int(r - (bounds[k - 1] if k else 0)), self.counts[FAMILIES[k]]
         s = self.scenes[scene]
-        cam = view_camera(np.asarray(s.poses), family, index, count, self.cfg.views, self.seed, s.name,
+        cam = view_camera(np.asarray(s.poses), family, index, count, self.placement(scene), self.seed, s.name,
                           self._headings[scene])
         return ViewSpec(scene=scene, family=family, camera=cam)
 

@@ -31,7 +31,8 @@ def preview_mosaic(scene_dirs: Sequence[Path], modalities: Sequence[str], taxono
     rows = []
     for family in FAMILIES:
         for j in range(per_family):
-            cam = view_camera(np.asarray(scene.poses), family, j, per_family, cfg.views, datasets[0].seed, scene.name)
+            cam = view_camera(np.asarray(scene.poses), family, j, per_family, datasets[0].placement(0), datasets[0].seed,
+                              scene.name)
             views = [ds.render_view(0, cam) for ds in datasets]
             tiles = [to_uint8(image).numpy() for image, _ in views]
             tiles.append(palette[views[0][1].clamp(0, 255).numpy()])

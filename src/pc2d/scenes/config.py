@@ -21,6 +21,10 @@ CROP_DEFAULTS: dict[str, tuple[float, list[list[float]]]] = {
 }
 
 
+# Nominal LiDAR heights above the ground (SemanticKITTI's HDL-64 1.73 m, nuScenes' LIDAR_TOP 1.84 m)
+SENSOR_HEIGHTS = {"semantickitti": 1.73, "nuscenes": 1.84}
+
+
 @dataclass
 class PrepareConfig:
     """How native scans become prepared scenes (``pc2d prepare``)."""
@@ -45,6 +49,9 @@ class PrepareConfig:
     intensity_range: Optional[float] = None  # folder: the sensor's full intensity scale (None = guess 1/255/65535)
     poses_max_range: float = 100.0  # folder without poses: KISS-ICP's max range (m); its voxel = range / 100
     propagate_k: int = 5  # nuScenes: K of the nearest-neighbour majority vote (paper §4.2)
+    # Record the dataset's nominal sensor height (SENSOR_HEIGHTS) in meta.json, where the virtual cameras read
+    # it (pc2d.views.placement.scene_placement); scan folders always record the height they measure
+    record_sensor_height: bool = False
     colourise: bool = False  # camera RGB per point (SemanticKITTI image_2, nuScenes CAM_FRONT), rare-class experiment
     colour_frame_margin: int = 80  # camera frames start-margin .. end+margin (official-facts §7.2)
     colour_frame_step: int = 1  # use every k-th camera frame

@@ -37,7 +37,7 @@ import numpy as np
 from pc2d.config import to_dict
 from pc2d.errors import ConfigError, DataError, warn
 from pc2d.scenes.chunks import SceneSpan, sequence_scenes
-from pc2d.scenes.config import PrepareConfig
+from pc2d.scenes.config import SENSOR_HEIGHTS, PrepareConfig
 from pc2d.scenes.geometry import crop_mask, relative_poses, transform
 from pc2d.scenes.intensity import equalise_scans
 from pc2d.scenes.normals import scene_normals
@@ -141,7 +141,9 @@ def settings_meta(cfg: PrepareConfig) -> dict[str, Any]:
 
 
 def finish(arrays: dict[str, np.ndarray], meta: dict[str, Any], cfg: PrepareConfig) -> dict[str, Any]:
-    """Normals and counts, shared by every dataset."""
+    """Normals, counts and the nominal sensor height, shared by every dataset."""
+    if cfg.record_sensor_height and cfg.dataset in SENSOR_HEIGHTS:
+        meta.setdefault("sensor_height", SENSOR_HEIGHTS[cfg.dataset])
     if cfg.normals:
         add_normals(arrays, cfg)
     src = np.bincount(arrays["label_source"], minlength=3)

@@ -20,7 +20,9 @@ Anchor poses are stratified along the trajectory: view j of ``count`` uses a pos
 from __future__ import annotations
 
 import zlib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -96,6 +98,14 @@ def sample_views(sensor_poses: np.ndarray, counts: dict[str, int] | None, cfg: P
     """All views of a scene: ``counts`` (default ``cfg.counts``) per family, as (family, camera) in family order."""
     counts = cfg.counts if counts is None else counts
     return [(f, c) for f in FAMILIES for c in sample_cameras(sensor_poses, f, counts.get(f, 0), cfg, seed, scene)]
+
+
+def scene_placement(meta: Mapping[str, Any]) -> dict[str, float]:
+    """Placement settings a prepared scene recorded (``meta.json``): its sensor height above the ground, measured
+    for a scan folder or the dataset's nominal one (``PrepareConfig.record_sensor_height``), so that car and
+    bottom views sit at their heights above the scene's own ground."""
+    height = meta.get("sensor_height")
+    return {} if height is None else {"sensor_height": float(height)}
 
 
 def view_rng(seed: int, scene: str, family: str, index: int) -> np.random.Generator:
