@@ -1,4 +1,4 @@
-"""Mapillary Vistas v1.2 reader and its mappings (official-facts §7.3) on a tiny fake folder."""
+"""Mapillary Vistas v1.2 reader and its mappings (the authors' converters) on a tiny fake folder."""
 
 import json
 

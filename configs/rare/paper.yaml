@@ -1,6 +1,6 @@
 # Rare classes on real data (paper §4.6, GPU): nuScenes source for PC2D pre-training, Mapillary Vistas v1.2 for
 # the 2D traffic-sign labels, SemanticKITTI target scored on the first 1800 scans of sequence 08 (30 scenes of
-# 60 scans). Set the three roots to your copies. The Swin size of the paper is unknown (official-facts §5).
+# 60 scans). Set the three roots to your copies. The Swin size of the paper is unknown (docs/paper-fidelity.md).
 seed: 0
 device: cuda
 # Swin-T from its ImageNet-1k backbone (decoders from scratch), as the authors' 2D models (docs/paper-fidelity.md)

@@ -1,4 +1,4 @@
-# The paper's settings (§4.2, official-facts §2): 60 scans per scene, no extension, crop and equalisation
+# The paper's settings (§4.2; docs/paper-fidelity.md, "Data and scenes"): 60 scans per scene, no extension, crop and equalisation
 # defaults of the authors' release, K=5 label propagation on nuScenes. The paper's normals come from NKSR
 # meshes; here Open3D estimates them on 2 cm voxels (on every point, normals_voxel: 0, the neighbour search
 # needs about 0.7 kB per point: 7 GB for a 10M-point scene).

@@ -1,4 +1,4 @@
-"""Named split presets: the paper's splits (official-facts §2) and the datasets' official ones.
+"""Named split presets: the paper's splits (docs/paper-fidelity.md, "Data and scenes") and the datasets' official ones.
 
 - ``semantickitti``: the paper trains on 00-07 and 09, validates on 10 and tests on 08; ``official_*`` is
   semantic-kitti-api's split (train 00-07, 09, 10 / valid 08 / test 11-21).

@@ -37,7 +37,7 @@ SEGFORMER = {  # official MiT-b0..b5 encoders (hidden sizes, depths) and decoder
     "segformer-b4": {"hidden_sizes": _SEGFORMER_WIDE, "depths": [3, 8, 27, 3], "decoder_hidden_size": 768},
     "segformer-b5": {"hidden_sizes": _SEGFORMER_WIDE, "depths": [3, 6, 40, 3], "decoder_hidden_size": 768},
 }
-SWIN = {  # the authors' mmseg Swin backbones (official-facts §5)
+SWIN = {  # the authors' mmseg Swin backbones (docs/paper-fidelity.md, "2D model")
     "mask2former-swin-tiny": {"embed_dim": 96, "depths": [2, 2, 6, 2], "num_heads": [3, 6, 12, 24], "window_size": 7},
     "mask2former-swin-small": {"embed_dim": 96, "depths": [2, 2, 18, 2], "num_heads": [3, 6, 12, 24], "window_size": 7},
     "mask2former-swin-base": {"embed_dim": 128, "depths": [2, 2, 18, 2], "num_heads": [4, 8, 16, 32],

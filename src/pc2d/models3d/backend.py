@@ -4,7 +4,8 @@ The network (``minkunet.py``) only calls the functions of a ``Backend``: build a
 features, and make the three convolution kinds (submanifold, strided down, inverse up). Swapping the library
 is then one config key (``model.backend``), like mmdet3d's ``sparseconv_backend``.
 
-spconv's CPU wheel has two defects (``shared/reference/dependencies.md``), fixed here by ``apply_cpu_fixes``:
+spconv's CPU wheel has two defects (upstream issue spconv#366 and the wrong CPU gather below), fixed here by
+``apply_cpu_fixes``:
 
 1. backward calls ``torch.cuda.current_stream()`` unconditionally (``cppcore.get_current_stream``), which
    raises "Torch not compiled with CUDA enabled" on a CPU-only torch -> return stream 0 when CUDA is absent;
@@ -172,7 +173,7 @@ def get_backend(name: str = "spconv") -> Backend:
             import MinkowskiEngine  # noqa: F401
         except ImportError as e:
             raise MissingDependencyError(
-                "model.backend=minkowski needs MinkowskiEngine (not installed; see shared/reference/dependencies.md)"
+                "model.backend=minkowski needs MinkowskiEngine (not installed: it builds from source only; use spconv)"
             ) from e
         raise ConfigError("model.backend=minkowski: MinkowskiEngine is installed but this backend is not wired yet")
     raise ConfigError(f"unknown model.backend {name!r}; known: {', '.join(BACKENDS)}")

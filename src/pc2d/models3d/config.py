@@ -12,7 +12,7 @@ from pc2d.errors import ConfigError
 
 # name -> (stem width, channels of the 4 encoder + 4 decoder stages, residual blocks per stage)
 ARCHS: dict[str, tuple[int, tuple[int, ...], tuple[int, ...]]] = {
-    # mmdetection3d minkunet34_w32 / Pointcept SpUNet-v1m1 (anchors.md §A1)
+    # mmdetection3d's minkunet34_w32 widths and blocks (docs/paper-fidelity.md, "3D model"); layout: ModelConfig
     "minkunet34-w32": (32, (32, 64, 128, 256, 256, 128, 96, 96), (2, 3, 4, 6, 2, 2, 2, 2)),
     "minkunet18-w16": (16, (16, 32, 64, 128, 128, 64, 48, 48), (2, 2, 2, 2, 2, 2, 2, 2)),
     # CPU variants: the same layout, narrower and one block per stage
@@ -31,7 +31,7 @@ class ModelConfig:
     backend: str = "spconv"  # spconv | minkowski (guarded optional)
     layout: str = "spunet"  # spunet (Pointcept) | mmdet3d (the paper's: two 3^3 stem convs, see minkunet.py)
     stem_kernel: int = 5  # spunet's single stem conv (Pointcept: 5); 3 for the small CPU variants
-    bn_momentum: float = 0.01  # anchors' value; short CPU runs need more (0.1) for usable eval-mode statistics
+    bn_momentum: float = 0.01  # mmdet3d's spconv value; short CPU runs need more (0.1) for usable eval-mode statistics
 
 
 @dataclass
@@ -52,7 +52,7 @@ class DataConfig:
     # ([x, y, z, i], m: mmdet3d's 4 input channels, the point coordinates and the normalised intensity)
     features: str = "intensity"
     # Per-scan intensity normalisation, the same for every dataset (SK remission 0..1, nuScenes 0..255):
-    # "equalise" = the authors' per-scan histogram equalisation to [0, 245]/255 (official-facts §2.2), which
+    # "equalise" = the authors' per-scan histogram equalisation to [0, 245]/255 (docs/paper-fidelity.md), which
     # removes the sensor's intensity scale and most of its distribution shape; "max" = divide by the scan max.
     intensity: str = "equalise"
     max_points: int = 0  # random subsample of larger scans during training (0 = keep all)

@@ -7,7 +7,7 @@ label in a target taxonomy (the same items as the PC2D datasets, so the same tra
   ``sequences/XX/image_2_labels/NNNNNN.png``, raw SemanticKITTI ids), e.g. the synthetic world;
 - a nuScenes-format dataset: CAM_FRONT sample_data images and ``pc2d_camera_masks/<sample_data_token>.png`` (raw
   lidarseg ids), read through the official devkit;
-- Mapillary Vistas v1.2 (``pc2d.rare.mapillary``), mapped through the table of official-facts §7.3.
+- Mapillary Vistas v1.2 (``pc2d.rare.mapillary``), mapped through the authors' tables (docs/paper-fidelity.md, "Rare classes").
 
 Training items are resized so that the crop fits (times a random scale), randomly cropped to ``height x width``
 and randomly flipped; evaluation items are resized to cover the crop and centre-cropped. The randomness of item

@@ -7,7 +7,7 @@ Expected folder (the official download unpacked)::
     <root>/{training,validation}/v1.2/labels/<key>.png   palette PNG, pixel value = class id 0..65
                                                          (RGB-coded label PNGs are decoded through the colours)
 
-The mappings are the table of official-facts §7.3 (the authors' ``remove_classes_mapillary_bg_*`` converters):
+The mappings are the authors' tables (docs/paper-fidelity.md, "Rare classes") (the authors' ``remove_classes_mapillary_bg_*`` converters):
 ``rare`` keeps traffic signs (49 back, 50 front) and road markings (23, 24 lane markings, 8 crosswalk-plain);
 ``uda`` and ``ext`` are the 12- and 16-class columns, kept as lookup arrays for completeness.
 """
@@ -51,7 +51,7 @@ def _rare_lut() -> np.ndarray:
     return lut
 
 
-#: Lookup arrays, Mapillary v1.2 id -> target id (official-facts §7.3).
+#: Lookup arrays, Mapillary v1.2 id -> target id (the authors' converters).
 LUTS: dict[str, np.ndarray] = {
     "rare": _rare_lut(),
     "uda": np.array([0, 0, 8, 11, 11, 11, 11, 7, 7, 7, 7, 7, 7, 7, 7, 8, 11, 11, 11, 6, 2, 3, 3, 7, 7, 9, 9, 0, 9,

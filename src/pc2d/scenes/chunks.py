@@ -40,7 +40,7 @@ def scene_ranges(num_scans: int, per_scene: int) -> list[tuple[int, int]]:
 
 
 def extended_frames(start: int, end: int, num_scans: int, extension: int, step: int) -> tuple[int, ...]:
-    """Frame list of a scene with extension (official-facts §2.2).
+    """Frame list of a scene with extension (docs/paper-fidelity.md, "Data and scenes").
 
     Every ``step``-th frame from max(start-E, 0) up to start (exclusive), then start..end, then every
     ``step``-th frame from end+step up to min(end+E, last) (inclusive). E = 0 gives start..end.

@@ -11,7 +11,7 @@ from pc2d.errors import ConfigError
 
 DATASETS = ("semantickitti", "nuscenes", "synlidar", "folder")
 
-# Per-dataset crop defaults of the authors' release (official-facts §2.2, §2.3): a near cube of half-size
+# Per-dataset crop defaults of the authors' release (docs/paper-fidelity.md, "Data and scenes"): a near cube of half-size
 # radius_close (0 = none) and a far box [[xmin, xmax], [ymin, ymax], [zmin, zmax]], both in the sensor frame.
 CROP_DEFAULTS: dict[str, tuple[float, list[list[float]]]] = {
     "semantickitti": (0.0, [[-1000.0, 1000.0], [-1000.0, 1000.0], [-2.2, 1000.0]]),
@@ -41,7 +41,7 @@ class PrepareConfig:
     extension_step: int = 2  # f: every f-th scan of the extension ranges
     radius_close: Optional[float] = None  # None = the dataset's default (CROP_DEFAULTS)
     box_far: Optional[list[list[float]]] = None  # None = the dataset's default (CROP_DEFAULTS)
-    equalise: bool = True  # histogram equalisation of intensities (official-facts §2.2)
+    equalise: bool = True  # histogram equalisation of intensities (docs/paper-fidelity.md)
     normals: bool = True
     normals_knn: int = 30  # neighbours of the Open3D normal estimate
     normals_radius: Optional[float] = None  # set: hybrid KNN+radius search
@@ -53,7 +53,7 @@ class PrepareConfig:
     # it (pc2d.views.placement.scene_placement); scan folders always record the height they measure
     record_sensor_height: bool = False
     colourise: bool = False  # camera RGB per point (SemanticKITTI image_2, nuScenes CAM_FRONT), rare-class experiment
-    colour_frame_margin: int = 80  # camera frames start-margin .. end+margin (official-facts §7.2)
+    colour_frame_margin: int = 80  # camera frames start-margin .. end+margin (docs/paper-fidelity.md, "Rare classes")
     colour_frame_step: int = 1  # use every k-th camera frame
     colour_depth_margin: float = 0.5  # visible if depth <= depth map + margin
     colour_max_depth: float = 50.0

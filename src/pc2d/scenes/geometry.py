@@ -6,7 +6,7 @@ import numpy as np
 
 
 def crop_mask(points: np.ndarray, radius_close: float, box_far: list[list[float]]) -> np.ndarray:
-    """Points kept by the authors' crop (official-facts §2.1), in the scan's own sensor frame.
+    """Points kept by the authors' crop (docs/paper-fidelity.md, "Data and scenes"), in the scan's own sensor frame.
 
     "near" is the cube |x|,|y|,|z| < radius_close (not a sphere, despite the name); "far" is anything outside
     ``box_far`` on any axis. Kept = not near and not far.

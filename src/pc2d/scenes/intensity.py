@@ -1,4 +1,4 @@
-"""Intensity equalisation exactly as the authors' release (official-facts §2.2)."""
+"""Intensity equalisation exactly as the authors' release (docs/paper-fidelity.md, "Data and scenes")."""
 
 from __future__ import annotations
 

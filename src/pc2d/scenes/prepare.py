@@ -1,6 +1,6 @@
 """Build prepared scenes from native datasets: crop, register, equalise, label, normals, colour; write atomically.
 
-The recipe follows the authors' release (official-facts §2) where it speaks:
+The recipe follows the authors' release (docs/paper-fidelity.md, "Data and scenes") where it speaks:
 
 - SemanticKITTI / SynLiDAR: scenes of ``scans_per_scene`` consecutive scans, ``<seq>_<start:06d>_<end:06d>``;
   a last partial chunk of fewer than N/2 scans is merged into the previous scene (so no scan is dropped);
@@ -242,7 +242,7 @@ def kitti_scene(cfg: PrepareConfig, seq: Any, span: SceneSpan) -> tuple[dict[str
 
 
 def kitti_colours(cfg: PrepareConfig, seq: Any, span: SceneSpan, arrays: dict[str, np.ndarray]) -> np.ndarray:
-    """Colour from image_2 of frames start-margin..end+margin (P2, Tr; official-facts §7.2)."""
+    """Colour from image_2 of frames start-margin..end+margin (P2, Tr; docs/paper-fidelity.md, "Rare classes")."""
     from PIL import Image
 
     from pc2d.scenes.colour import CameraView, colourise
@@ -305,7 +305,7 @@ def nuscenes_scene(cfg: PrepareConfig, reader: Any, name: str) -> tuple[dict[str
 
 def nuscenes_colours(cfg: PrepareConfig, reader: Any, name: str, ref_to_world: np.ndarray,
                      arrays: dict[str, np.ndarray]) -> np.ndarray:
-    """Colour from every CAM_FRONT image of the scene (official-facts §7.2; the other five cameras: not yet)."""
+    """Colour from every CAM_FRONT image of the scene (docs/paper-fidelity.md, "Rare classes"; the other five cameras: not yet)."""
     from PIL import Image
 
     from pc2d.scenes.colour import CameraView, colourise
