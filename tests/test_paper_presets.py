@@ -237,3 +237,20 @@ def test_nuscenes_sensor_height_reaches_training_and_inference_views(tmp_path) -
                                                                               "bottom": 0}))
     low = [c for _, c in views]
     assert all(abs(c.position[2] - (sensor_z - 1.84 + 1.6)) < 1e-6 for c in low)
+
+
+def test_bad_augment_settings_are_config_errors() -> None:
+    import pytest
+
+    from pc2d.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="resize_scale"):
+        paper_2d("augment.resize_scale=[2048]")
+    with pytest.raises(ConfigError, match="cat_max_ratio"):
+        paper_2d("augment.cat_max_ratio=0")
+    with pytest.raises(ConfigError, match="no_decay"):
+        from pc2d.models2d.train import optimizer_groups
+
+        cfg = paper_2d()
+        cfg.model.arch, cfg.model.backbone_arch, cfg.model.backbone_pretrained = TINY_M2F, TINY_SWIN, None
+        optimizer_groups(build_model(cfg.model, 11), 1e-4, 0.1, 0.05, "all")

@@ -72,6 +72,14 @@ class AugmentConfig:
     contrast: float = 0.5  # factor in [1-c, 1+c]
     saturation: float = 0.5  # factor in [1-s, 1+s]
 
+    def __post_init__(self) -> None:
+        from pc2d.errors import ConfigError
+
+        if self.resize_scale and (len(self.resize_scale) != 2 or min(self.resize_scale) <= 0):
+            raise ConfigError(f"augment.resize_scale must be [] or [width, height] > 0, got {self.resize_scale}")
+        if not 0.0 < self.cat_max_ratio <= 1.0:
+            raise ConfigError(f"augment.cat_max_ratio must be in (0, 1], got {self.cat_max_ratio}")
+
 
 @dataclass
 class DataConfig:
