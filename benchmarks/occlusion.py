@@ -6,7 +6,9 @@ the static world mesh meets no triangle before it. Each occlusion test of the fu
 ``zbuffer``, the surfel ``mesh`` at 10 cm as in the presets, and finer surfel meshes at 5 cm) then keeps some
 candidates; scored by precision and recall of "visible" (and their F1) over all views, with its time per view
 (depth map + test; the mesh build once per scene). Two rows tighten the margin from the paper's 0.5 m to 0.2 m. Points of moving objects are left out of the scores: a
-prepared scene accumulates them over time (a trail) while the truth mesh holds the static world only.
+prepared scene accumulates them over time (a trail) while the truth mesh holds the static world only; the trails
+still hide static points from the tests (not from the truth), so the same world is also scored without its
+movers (``static``), where the mesh is the whole truth.
 
 Scenes: the demo's target world (SemanticKITTI format, the demo's sim preset, sequence 00, the demo's prepare
 preset); ``--quick``: the tiny world with 6-scan scenes.
@@ -24,6 +26,7 @@ import numpy as np
 
 import common
 import pc2d  # noqa: F401  (first: it sets passive OpenMP waiting, which must precede the torch import)
+from pc2d.sim.config import FLOOR_KINDS
 
 HIT_SLACK = 0.02  # m: a truth ray reaching its surface point this much early still reaches it
 # name -> FusionConfig overrides of the paper's fusion preset (its delta 0.5 m, near 1 m, far 30 m)
@@ -38,15 +41,21 @@ TESTS = {
 }
 
 
-def world_scenes(quick: bool, tmp: Path) -> tuple[object, list[Path]]:
-    """(sim config, prepared scene folders) of the target world."""
+# the world without moving road users and pedestrians: its mesh is the whole truth (no trails in the scenes)
+STATIC_WORLD = ["style.moving_per_100m=0", "style.pedestrians_per_100m=0",
+                *(f"style.floor_passing.{kind}=0" for kind in FLOOR_KINDS["floor_passing"])]
+
+
+def world_scenes(quick: bool, static: bool, tmp: Path) -> tuple[object, list[Path]]:
+    """(sim config, prepared scene folders) of the target world, with or without its movers."""
     from pc2d.config import load_config
     from pc2d.scenes.config import PrepareConfig
     from pc2d.scenes.prepare import prepare_dataset
     from pc2d.sim.config import load_sim_config
     from pc2d.sim.simulate import simulate
 
-    sim = load_sim_config("semantickitti", "tiny" if quick else "demo", ["sequences=[\"00\"]"])
+    sim = load_sim_config("semantickitti", "tiny" if quick else "demo",
+                          ["sequences=[\"00\"]", *(STATIC_WORLD if static else [])])
     root = simulate(sim, tmp / "world", progress=False)
     over = [f"root={root}", f"out={tmp / 'scenes'}"] + (["scans_per_scene=6"] if quick else [])
     prep = load_config(PrepareConfig, ["tiny" if quick else "demo"], over, group="scenes")
@@ -130,21 +139,17 @@ def score_scene(scene: object, sim: object, views: int, tolerance: float, tmp: P
     return out
 
 
-def main() -> None:
-    p = common.parser(__doc__.split("\n")[0])
-    p.add_argument("--views", type=int, default=None, help="inference views per family and scene")
-    p.add_argument("--tolerance", type=float, default=0.1, help="m: a point this close to the static mesh is on it")
-    args = p.parse_args()
-    views = args.views or (2 if args.quick else 6)
-    with tempfile.TemporaryDirectory() as tmp:
-        sim, dirs = world_scenes(args.quick, Path(tmp))
-        from pc2d.scenes.scene import Scene
+def world_cases(quick: bool, static: bool, views: int, tolerance: float) -> tuple[list[dict], int]:
+    """The table rows of one world (with or without movers) and its mean scene size."""
+    from pc2d.scenes.scene import Scene
 
-        scenes = [Scene.load(d) for d in dirs[:1 if args.quick else 2]]
+    with tempfile.TemporaryDirectory() as tmp:
+        sim, dirs = world_scenes(quick, static, Path(tmp))
+        scenes = [Scene.load(d) for d in dirs[:1 if quick else 2]]
         totals: dict[str, dict] = {}
         for scene in scenes:
-            for name, t in score_scene(scene, sim, views, args.tolerance, Path(tmp)).items():
-                acc = totals.setdefault(name, {"tp": 0, "fp": 0, "fn": 0, "seconds": 0.0, "views": 0, "build_s": 0.0})
+            for name, t in score_scene(scene, sim, views, tolerance, Path(tmp)).items():
+                acc = totals.setdefault(name, dict.fromkeys(t, 0))
                 for k in acc:
                     acc[k] += t[k]
         points = int(np.mean([len(s.points) for s in scenes]))
@@ -152,12 +157,25 @@ def main() -> None:
     for name, t in totals.items():
         precision = t["tp"] / max(t["tp"] + t["fp"], 1)
         recall = t["tp"] / max(t["tp"] + t["fn"], 1)
-        cases.append({"test": name, "precision": round(100 * precision, 2), "recall": round(100 * recall, 2),
+        cases.append({"world": "static" if static else "demo", "test": name, "precision": round(100 * precision, 2),
+                      "recall": round(100 * recall, 2),
                       "f1": round(200 * precision * recall / max(precision + recall, 1e-12), 2),
                       "ms_per_view": round(1000 * t["seconds"] / max(t["views"], 1), 1),
                       "build_s_per_scene": round(t["build_s"] / len(scenes), 2), "views": t["views"]})
+    return cases, points
+
+
+def main() -> None:
+    p = common.parser(__doc__.split("\n")[0])
+    p.add_argument("--views", type=int, default=None, help="inference views per family and scene")
+    p.add_argument("--tolerance", type=float, default=0.1, help="m: a point this close to the static mesh is on it")
+    args = p.parse_args()
+    views = args.views or (2 if args.quick else 6)
+    demo, points = world_cases(args.quick, False, views, args.tolerance)
+    static, static_points = world_cases(args.quick, True, views, args.tolerance)
     common.report("occlusion", {"quick": args.quick, "views_per_family": views, "tolerance_m": args.tolerance,
-                                "scenes": len(scenes), "points_per_scene": points, "image": "1024x512"}, cases,
+                                "scenes_per_world": 1 if args.quick else 2, "points_per_scene": points,
+                                "points_per_scene_static": static_points, "image": "1024x512"}, demo + static,
                   args.out)
 
 

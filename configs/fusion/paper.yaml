@@ -6,6 +6,10 @@ near: 1.0
 far: 30.0
 delta: 0.5
 occlusion: mesh
+# Surfels on 5 cm voxels (the presets' default 10 cm): against ray-cast truth on the demo's target world
+# (benchmarks/occlusion.py), recall of visible points 79.9 against 76.7 % (59.9 / 54.7 with the movers' trails),
+# precision 70.1 against 70.8 %, the same time per view; the paper's NKSR mesh is not available (CUDA only).
+mesh_voxel: 0.05
 label_from: scores
 # The authors' mmseg inference: renders upscaled 2x (1024x512 -> 2048x1024) and the scores resized back;
 # Mask2Former's semantic scores summed as mmseg returns them (docs/paper-fidelity.md, "Fusion").
