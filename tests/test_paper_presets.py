@@ -255,3 +255,25 @@ def test_bad_augment_settings_are_config_errors() -> None:
         cfg = paper_2d()
         cfg.model.arch, cfg.model.backbone_arch, cfg.model.backbone_pretrained = TINY_M2F, TINY_SWIN, None
         optimizer_groups(build_model(cfg.model, 11), 1e-4, 0.1, 0.05, "all")
+
+
+def test_paper_photometric_distortion_is_mmsegs_with_hue() -> None:
+    """HSV conversions as colorsys; hue and saturation move a coloured render, never a grey one."""
+    import colorsys
+
+    from pc2d.models2d.augment import hsv_to_rgb, mmseg_photometric, rgb_to_hsv
+
+    aug = paper_2d().augment
+    assert (aug.photometric, aug.hue) == ("mmseg", 0.1)
+    img = torch.rand(3, 6, 6, generator=torch.Generator().manual_seed(0))
+    h, s, v = rgb_to_hsv(img)
+    ref = torch.tensor([colorsys.rgb_to_hsv(*img[:, i, j].tolist()) for i in range(6) for j in range(6)])
+    assert torch.allclose(torch.stack([h, s, v], -1).reshape(-1, 3), ref, atol=1e-6)
+    assert torch.allclose(hsv_to_rgb(h, s, v), img, atol=1e-6)
+    aug.brightness = aug.contrast = 0.0  # only saturation and hue left
+    grey = torch.full((3, 4, 4), 0.4)
+    moved = [not torch.allclose(mmseg_photometric(img, aug, torch.Generator().manual_seed(k)), img, atol=1e-5)
+             for k in range(8)]
+    assert any(moved)
+    assert all(torch.allclose(mmseg_photometric(grey, aug, torch.Generator().manual_seed(k)), grey, atol=1e-6)
+               for k in range(8))

@@ -22,8 +22,8 @@ optim:
   grad_clip: 0.01
   no_decay: mmseg
 # mmseg's pipeline as the authors': RandomResize of 2048x1024 by a ratio in [0.5, 2] (1-4x the 1024x512 render),
-# RandomCrop 512x1024 redrawn while one class covers 75 % of it, flip 0.5, PhotoMetricDistortion on every
-# modality (depth and normals too).
+# RandomCrop 512x1024 redrawn while one class covers 75 % of it, flip 0.5, PhotoMetricDistortion (with its hue
+# jitter and random contrast position) on every modality (depth and normals too).
 augment:
   crop_height: 512
   crop_width: 1024
@@ -33,6 +33,7 @@ augment:
   cat_max_ratio: 0.75
   flip: 0.5
   photometric_modalities: [intensity, depth, normals, rgb]
+  photometric: mmseg
 data:
   pc2d_preset: paper
   num_workers: 8

@@ -75,7 +75,10 @@ def _mixed(lab: torch.Tensor, ignore_index: int, cat_max_ratio: float) -> bool:
 
 
 def photometric(img: torch.Tensor, cfg: AugmentConfig, gen: torch.Generator) -> torch.Tensor:
-    """mmseg-style PhotoMetricDistortion without hue: brightness, contrast, saturation, each with p=0.5."""
+    """Photometric jitter of ``cfg.photometric``: ``basic`` = brightness, contrast, saturation (a mix with the
+    grey image), each with p=0.5, in this order; ``mmseg`` = mmseg's PhotoMetricDistortion (``mmseg_photometric``)."""
+    if cfg.photometric == "mmseg":
+        return mmseg_photometric(img, cfg, gen)
     if _uniform(gen, 0.0, 1.0) < 0.5:
         img = img + _uniform(gen, -cfg.brightness, cfg.brightness)
     if _uniform(gen, 0.0, 1.0) < 0.5:
@@ -84,3 +87,44 @@ def photometric(img: torch.Tensor, cfg: AugmentConfig, gen: torch.Generator) -> 
         grey = img.mean(dim=0, keepdim=True)
         img = grey + (img - grey) * _uniform(gen, 1.0 - cfg.saturation, 1.0 + cfg.saturation)
     return img.clamp(0.0, 1.0)
+
+
+def mmseg_photometric(img: torch.Tensor, cfg: AugmentConfig, gen: torch.Generator) -> torch.Tensor:
+    """mmseg's PhotoMetricDistortion on an image in [0, 1]: brightness; contrast first or last (a coin); then in
+    HSV, saturation scaled and hue shifted by up to ``cfg.hue`` (a fraction of the colour circle); each step
+    with p=0.5, the image clipped after each."""
+    if _uniform(gen, 0.0, 1.0) < 0.5:
+        img = (img + _uniform(gen, -cfg.brightness, cfg.brightness)).clamp(0.0, 1.0)
+    contrast_first = _uniform(gen, 0.0, 1.0) < 0.5
+
+    def contrast(x: torch.Tensor) -> torch.Tensor:
+        if _uniform(gen, 0.0, 1.0) < 0.5:
+            x = (x * _uniform(gen, 1.0 - cfg.contrast, 1.0 + cfg.contrast)).clamp(0.0, 1.0)
+        return x
+
+    if contrast_first:
+        img = contrast(img)
+    h, sat, v = rgb_to_hsv(img)
+    if _uniform(gen, 0.0, 1.0) < 0.5:
+        sat = (sat * _uniform(gen, 1.0 - cfg.saturation, 1.0 + cfg.saturation)).clamp(0.0, 1.0)
+    if _uniform(gen, 0.0, 1.0) < 0.5:
+        h = (h + _uniform(gen, -cfg.hue, cfg.hue)) % 1.0
+    img = hsv_to_rgb(h, sat, v)
+    return img if contrast_first else contrast(img)
+
+
+def rgb_to_hsv(img: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(3, H, W) RGB in [0, 1] -> hue (a fraction of the circle), saturation, value, each (H, W)."""
+    r, g, b = img
+    v, _ = img.max(dim=0)
+    c = v - img.min(dim=0).values
+    safe = c.clamp_min(1e-12)
+    h = torch.where(v == r, ((g - b) / safe) % 6, torch.where(v == g, (b - r) / safe + 2, (r - g) / safe + 4))
+    h = torch.where(c > 0, h / 6, torch.zeros_like(h))
+    return h, torch.where(v > 0, c / v.clamp_min(1e-12), torch.zeros_like(v)), v
+
+
+def hsv_to_rgb(h: torch.Tensor, s: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """The inverse of ``rgb_to_hsv``: (3, H, W) RGB."""
+    k = (torch.tensor([5.0, 3.0, 1.0], device=h.device).view(3, 1, 1) + h * 6) % 6
+    return v - v * s * (torch.minimum(k, 4 - k).clamp(0.0, 1.0))

@@ -68,15 +68,21 @@ class AugmentConfig:
     cat_max_ratio: float = 1.0
     flip: float = 0.5
     photometric_modalities: list[str] = field(default_factory=lambda: ["intensity", "rgb"])
+    # basic: brightness, contrast, saturation in this order; mmseg: mmseg's PhotoMetricDistortion (contrast
+    # first or last at random, saturation and hue in HSV; pc2d.models2d.augment.mmseg_photometric)
+    photometric: str = "basic"
     brightness: float = 32.0 / 255.0  # max shift
     contrast: float = 0.5  # factor in [1-c, 1+c]
     saturation: float = 0.5  # factor in [1-s, 1+s]
+    hue: float = 18.0 / 180.0  # mmseg only: max hue shift, a fraction of the colour circle (mmseg: 18 of 180)
 
     def __post_init__(self) -> None:
         from pc2d.errors import ConfigError
 
         if self.resize_scale and (len(self.resize_scale) != 2 or min(self.resize_scale) <= 0):
             raise ConfigError(f"augment.resize_scale must be [] or [width, height] > 0, got {self.resize_scale}")
+        if self.photometric not in ("basic", "mmseg"):
+            raise ConfigError(f"augment.photometric must be basic or mmseg, got {self.photometric!r}")
         if not 0.0 < self.cat_max_ratio <= 1.0:
             raise ConfigError(f"augment.cat_max_ratio must be in (0, 1], got {self.cat_max_ratio}")
 
