@@ -117,7 +117,7 @@ def build_model(cfg: Model2DConfig, num_classes: int) -> "Segmenter2D":
 
 # Output norms of the four stages that Mask2Former adds to Swin: not in ImageNet checkpoints (new, as in mmseg)
 NEW_BACKBONE_KEYS = "hidden_states_norms."
-SWIN_PREFIXES = ("swin.", "backbone.", "model.pixel_level_module.encoder.")
+WRAPPER_PREFIXES = ("backbone.", "model.pixel_level_module.encoder.")  # Swin inside another model
 
 
 def load_swin_backbone(encoder: nn.Module, source: str) -> None:
@@ -152,7 +152,8 @@ def _hub_state_dict(cls: type, source: str, config: Any) -> dict[str, torch.Tens
 
 
 def _state_dict_file(path: str) -> dict[str, torch.Tensor]:
-    """A state dict from a ``.safetensors`` or torch file, its keys stripped of a Swin wrapper prefix."""
+    """A state dict from a ``.safetensors`` or torch file in ``SwinBackbone``'s names (``swin.*``): a wrapper's
+    prefix is stripped, and a bare ``SwinModel``'s keys get ``swin.``. mmseg's own Swin naming is not read."""
     if path.endswith(".safetensors"):
         from safetensors.torch import load_file
 
@@ -162,10 +163,7 @@ def _state_dict_file(path: str) -> dict[str, torch.Tensor]:
         state = state.get("state_dict", state)
     out = {}
     for key, value in state.items():
-        for prefix in SWIN_PREFIXES:
-            if key.startswith(prefix):
-                key = key[len(prefix):]
-                break
+        key = next((key[len(p):] for p in WRAPPER_PREFIXES if key.startswith(p)), key)
         out[key if key.startswith(("swin.", NEW_BACKBONE_KEYS)) else f"swin.{key}"] = value
     return out
 
