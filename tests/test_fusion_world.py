@@ -161,5 +161,5 @@ def test_a_checkpoint_without_recorded_views_gives_those_its_config_names(tmp_pa
         record = read_checkpoint(tmp_path / f"{modality}.pt")
         save_checkpoint(tmp_path / f"{modality}.pt", model_of(record), {**record["meta"], "train_config": run})
     views = view_settings(to_dict(load_config(PC2DConfig, ["demo"], group="pc2d")))
-    assert views["placement"]["width"] == 512
+    assert (views["placement"]["width"], views["placement"]["height"]) == (256, 128)  # the demo preset's views
     assert all(m.views == views for m in load_ensemble(path, "cpu").members)

@@ -61,9 +61,9 @@ class Timer:
 
 def inference_views(scene: Any, cfg: FusionConfig) -> list:
     """The scene's inference cameras, as (family, Camera), deterministic in (cfg.seed, scene name)."""
-    from pc2d.views.placement import PlacementConfig, sample_views
+    from pc2d.views.placement import PlacementConfig, sample_views, scene_placement
 
-    placement = PlacementConfig(**{**INFERENCE_PLACEMENT, **measured_placement(scene), **cfg.placement})
+    placement = PlacementConfig(**{**INFERENCE_PLACEMENT, **scene_placement(scene.meta), **cfg.placement})
     counts = {k: int(v) for k, v in cfg.counts.items()}
     return sample_views(np.asarray(scene.poses), counts, placement, seed=cfg.seed, scene=scene.name)
 
@@ -89,13 +89,6 @@ def with_trained_views(cfg: FusionConfig, ensemble: Any) -> FusionConfig:
                               "ensemble on such views")
     return replace(cfg, placement={**cfg.placement, **trained[0]["placement"]},
                    render={**cfg.render, **trained[0]["render"]})
-
-
-def measured_placement(scene: Any) -> dict[str, float]:
-    """Placement settings the scene measured itself: a scan folder's sensor height above its ground plane
-    (``pc2d prepare``), so that car and bottom views sit at the heights the defaults assume for SemanticKITTI."""
-    height = scene.meta.get("sensor_height")
-    return {} if height is None else {"sensor_height": float(height)}
 
 
 def depth_source(cfg: FusionConfig, scene: Any, cache_dir: Path | None) -> DepthSource:
@@ -144,7 +137,8 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
     views = inference_views(scene, cfg)
     points = to_tensor(np.array(scene.points, dtype=np.float32), device)  # a writable copy of the memory map
     timer = Timer(device)
-    members = [(member_predictor(m, scene, rcfg, device), member_weight(m, device)) for m in ensemble.members]
+    members = [(member_predictor(m, scene, rcfg, device, cfg.infer_scale, cfg.mask_scores == "normalised"),
+                member_weight(m, device)) for m in ensemble.members]
     dtype = autocast_dtype(cfg.amp, device)
     with timer.phase("setup"):
         cells = CellIndex(points, cfg.cull_cell) if cfg.cull_cell > 0 else None

@@ -23,6 +23,10 @@ class Model2DConfig:
 
     name: str = "segformer-b0"
     pretrained: Optional[str] = None  # local folder or hub id of a ``save_pretrained`` checkpoint
+    # Mask2Former only: ImageNet Swin weights for the backbone alone (a folder, hub id or state-dict file; the
+    # decoders from scratch, as the authors). transformers ids of the authors' backbones:
+    # microsoft/swin-{tiny,small}-patch4-window7-224 (IN-1k), microsoft/swin-{base,large}-patch4-window12-384-in22k
+    backbone_pretrained: Optional[str] = None
     arch: dict[str, Any] = field(default_factory=dict)
     backbone_arch: dict[str, Any] = field(default_factory=dict)
 
@@ -36,6 +40,9 @@ class OptimConfig:
     backbone_lr_mult: float = 0.1  # meant for pretrained backbones; from-scratch presets use 1.0
     poly_power: float = 0.9
     grad_clip: float = 0.01  # max L2 norm of all gradients (mmseg Mask2Former configs: 0.01)
+    # Which tensors get no weight decay besides position tables and queries (models2d.train.optimizer_groups):
+    # 1d = every 1-D tensor (norms and biases); mmseg = norm layers only, as the authors' norm_decay_mult=0
+    no_decay: str = "1d"
 
 
 @dataclass
@@ -45,18 +52,38 @@ class AugmentConfig:
     Photometric jitter (brightness, contrast, saturation) only goes to ``photometric_modalities``: intensity and
     camera rgb are colour-like, so a brighter or greyer image is still a plausible image of the same scene.
     Depth and normals encode geometry (distance, direction) in their values; jitter would change what they say.
-    The authors applied PhotoMetricDistortion to every modality: add them to the list to do the same.
+    The authors applied PhotoMetricDistortion to every modality (the paper preset does the same).
     """
 
     crop_height: int = 512
     crop_width: int = 1024
+    # Resize by a ratio drawn in [scale_min, scale_max] of `resize_scale` (W, H), keeping the aspect ratio like
+    # mmseg's RandomResize (the authors: 2048x1024, so 1-4x a 1024x512 render); empty: of the input size
+    resize_scale: list[int] = field(default_factory=list)
     scale_min: float = 0.5
     scale_max: float = 2.0
+    # mmseg's RandomCrop: redraw a crop (up to 10 times) while one class covers >= this share of its labelled
+    # pixels (the authors: 0.75); 1.0 keeps the first crop
+    cat_max_ratio: float = 1.0
     flip: float = 0.5
     photometric_modalities: list[str] = field(default_factory=lambda: ["intensity", "rgb"])
+    # basic: brightness, contrast, saturation in this order; mmseg: mmseg's PhotoMetricDistortion (contrast
+    # first or last at random, saturation and hue in HSV; pc2d.models2d.augment.mmseg_photometric)
+    photometric: str = "basic"
     brightness: float = 32.0 / 255.0  # max shift
     contrast: float = 0.5  # factor in [1-c, 1+c]
     saturation: float = 0.5  # factor in [1-s, 1+s]
+    hue: float = 18.0 / 180.0  # mmseg only: max hue shift, a fraction of the colour circle (mmseg: 18 of 180)
+
+    def __post_init__(self) -> None:
+        from pc2d.errors import ConfigError
+
+        if self.resize_scale and (len(self.resize_scale) != 2 or min(self.resize_scale) <= 0):
+            raise ConfigError(f"augment.resize_scale must be [] or [width, height] > 0, got {self.resize_scale}")
+        if self.photometric not in ("basic", "mmseg"):
+            raise ConfigError(f"augment.photometric must be basic or mmseg, got {self.photometric!r}")
+        if not 0.0 < self.cat_max_ratio <= 1.0:
+            raise ConfigError(f"augment.cat_max_ratio must be in (0, 1], got {self.cat_max_ratio}")
 
 
 @dataclass

@@ -5,12 +5,15 @@ CPU runs that need a pretrained encoder offline.
 Every model is wrapped in ``Segmenter2D``, which owns the ImageNet normalisation (inputs are images in [0, 1]),
 turns the network's outputs into per-pixel class probabilities at the input resolution, and computes the
 training loss from a label map. Models build from a config alone (no network); ``pretrained`` loads weights
-with ``from_pretrained`` from a local folder or a hub id when the user has them.
+with ``from_pretrained`` from a local folder or a hub id when the user has them, and ``backbone_pretrained``
+loads only Mask2Former's Swin encoder (an ImageNet checkpoint), the pixel and transformer decoders staying
+from scratch, as the authors trained (docs/paper-fidelity.md, "2D model").
 """
 
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -35,7 +38,7 @@ SEGFORMER = {  # official MiT-b0..b5 encoders (hidden sizes, depths) and decoder
     "segformer-b4": {"hidden_sizes": _SEGFORMER_WIDE, "depths": [3, 8, 27, 3], "decoder_hidden_size": 768},
     "segformer-b5": {"hidden_sizes": _SEGFORMER_WIDE, "depths": [3, 6, 40, 3], "decoder_hidden_size": 768},
 }
-SWIN = {  # the authors' mmseg Swin backbones (official-facts §5)
+SWIN = {  # the authors' mmseg Swin backbones (docs/paper-fidelity.md, "2D model")
     "mask2former-swin-tiny": {"embed_dim": 96, "depths": [2, 2, 6, 2], "num_heads": [3, 6, 12, 24], "window_size": 7},
     "mask2former-swin-small": {"embed_dim": 96, "depths": [2, 2, 18, 2], "num_heads": [3, 6, 12, 24], "window_size": 7},
     "mask2former-swin-base": {"embed_dim": 128, "depths": [2, 2, 18, 2], "num_heads": [4, 8, 16, 32],
@@ -104,7 +107,66 @@ def build_segmenter(cfg: Model2DConfig, num_classes: int) -> "Segmenter2D":
         net = _from_pretrained(cls, cfg.pretrained, config)
     else:
         net = cls(config)
+    if cfg.backbone_pretrained:
+        if config.model_type != "mask2former" or cfg.pretrained:
+            raise ConfigError("model.backbone_pretrained loads a Swin backbone into a Mask2Former built from "
+                              f"scratch: it needs a mask2former-swin-* model and pretrained=null (got {cfg.name!r}, "
+                              f"pretrained={cfg.pretrained!r})")
+        load_swin_backbone(net.model.pixel_level_module.encoder, cfg.backbone_pretrained)
     return Segmenter2D(net)
+
+
+# Output norms of the four stages that Mask2Former adds to Swin: not in ImageNet checkpoints (new, as in mmseg)
+NEW_BACKBONE_KEYS = "hidden_states_norms."
+WRAPPER_PREFIXES = ("backbone.", "model.pixel_level_module.encoder.")  # Swin inside another model
+
+
+def load_swin_backbone(encoder: nn.Module, source: str) -> None:
+    """Load ImageNet Swin weights into ``encoder`` (a transformers ``SwinBackbone``) from a ``save_pretrained``
+    folder or hub id (``SwinModel``, ``SwinForImageClassification``, ``SwinBackbone``), or from a file holding a
+    state dict in transformers' Swin naming. Every Swin tensor must load: another size is a ``ConfigError``."""
+    own = encoder.state_dict()
+    state = _state_dict_file(source) if Path(source).is_file() else _hub_state_dict(type(encoder), source,
+                                                                                    encoder.config)
+    wanted = [k for k in own if not k.startswith(NEW_BACKBONE_KEYS)]
+    missing = [k for k in wanted if k not in state]
+    wrong = [k for k in wanted if k in state and state[k].shape != own[k].shape]
+    if missing or wrong:
+        raise ConfigError(f"Swin backbone {source!r} does not fit the {encoder.config.embed_dim}-wide Swin with "
+                          f"depths {encoder.config.depths}: {len(missing)} tensors missing, {len(wrong)} of another "
+                          f"shape (e.g. {(missing + wrong)[0]})")
+    encoder.load_state_dict({k: state[k] for k in wanted}, strict=False)
+    log.info("%s: %d Swin backbone tensors loaded, %d new (stage output norms)", source, len(wanted),
+             len(own) - len(wanted))
+
+
+def _hub_state_dict(cls: type, source: str, config: Any) -> dict[str, torch.Tensor]:
+    """The tensors that ``from_pretrained`` really found in ``source`` (not the ones it initialised)."""
+    try:
+        net, info = cls.from_pretrained(source, config=config, ignore_mismatched_sizes=True,
+                                        output_loading_info=True)
+    except (OSError, ValueError) as e:
+        raise ConfigError(f"cannot load the Swin backbone {source!r}: {e} "
+                          "(set model.backbone_pretrained=null to train it from scratch)") from e
+    absent = set(info["missing_keys"]) | {k if isinstance(k, str) else k[0] for k in info["mismatched_keys"]}
+    return {k: v for k, v in net.state_dict().items() if k not in absent}
+
+
+def _state_dict_file(path: str) -> dict[str, torch.Tensor]:
+    """A state dict from a ``.safetensors`` or torch file in ``SwinBackbone``'s names (``swin.*``): a wrapper's
+    prefix is stripped, and a bare ``SwinModel``'s keys get ``swin.``. mmseg's own Swin naming is not read."""
+    if path.endswith(".safetensors"):
+        from safetensors.torch import load_file
+
+        state = load_file(path)
+    else:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        state = state.get("state_dict", state)
+    out = {}
+    for key, value in state.items():
+        key = next((key[len(p):] for p in WRAPPER_PREFIXES if key.startswith(p)), key)
+        out[key if key.startswith(("swin.", NEW_BACKBONE_KEYS)) else f"swin.{key}"] = value
+    return out
 
 
 def _from_pretrained(cls: type, source: str, config: Any) -> nn.Module:
@@ -158,24 +220,28 @@ class Segmenter2D(nn.Module):
                     "mask2former": lambda: self.net.model.pixel_level_module.encoder}
         return encoders[self.kind]()
 
-    def forward(self, images: torch.Tensor, labels: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(self, images: torch.Tensor, labels: torch.Tensor | None = None, normalise: bool = True
+                ) -> torch.Tensor:
+        """Class scores at the input resolution, or the loss with ``labels``. ``normalise=False`` keeps
+        Mask2Former's semantic scores as mmseg's head returns them (not summing to 1 over classes)."""
         x = (images - self.mean) / self.std
         per_pixel = self.kind in PER_PIXEL_KINDS
         if labels is not None:
             return self._segformer_loss(x, labels) if per_pixel else self._mask2former_loss(x, labels)
-        scores = self._segformer_probs(x) if per_pixel else self._mask2former_scores(x)
+        scores = self._segformer_probs(x) if per_pixel else self._mask2former_scores(x, normalise)
         return F.interpolate(scores, size=images.shape[-2:], mode="bilinear", align_corners=False)
 
     def _segformer_probs(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(pixel_values=x).logits.float().softmax(dim=1)
 
-    def _mask2former_scores(self, x: torch.Tensor) -> torch.Tensor:
-        """Semantic scores sum_q softmax(class_q)[:-1] * sigmoid(mask_q), normalised over classes per pixel."""
+    def _mask2former_scores(self, x: torch.Tensor, normalise: bool) -> torch.Tensor:
+        """Semantic scores sum_q softmax(class_q)[:-1] * sigmoid(mask_q), with ``normalise`` over classes per
+        pixel."""
         out = self.net(pixel_values=x)
         cls = out.class_queries_logits.float().softmax(dim=-1)[..., :-1]  # drop "no object"
         masks = out.masks_queries_logits.float().sigmoid()
         scores = torch.einsum("bqc,bqhw->bchw", cls, masks)
-        return scores / scores.sum(dim=1, keepdim=True).clamp_min(1e-6)
+        return scores / scores.sum(dim=1, keepdim=True).clamp_min(1e-6) if normalise else scores
 
     def _segformer_loss(self, x: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
         logits = self.net(pixel_values=x).logits
@@ -199,12 +265,21 @@ def mask_targets(labels: torch.Tensor, ignore_index: int) -> tuple[list[torch.Te
     return masks, classes
 
 
-def predict_probs(model: nn.Module, images: torch.Tensor) -> torch.Tensor:
-    """Per-pixel class probabilities (B, C, H, W) at the input resolution, without gradients, in eval mode."""
+def predict_probs(model: nn.Module, images: torch.Tensor, normalise: bool = True, scale: float = 1.0
+                  ) -> torch.Tensor:
+    """Per-pixel class scores (B, C, H, W) at the input resolution, without gradients, in eval mode.
+
+    ``scale`` != 1 runs the model on the images resized by that factor and resizes the scores back (bilinear),
+    as mmseg's test pipeline does (the authors: 1024x512 renders fed at 2048x1024); ``normalise`` see
+    ``Segmenter2D.forward``."""
     was_training = model.training
     model.eval()
     try:
         with torch.no_grad():
-            return model(images)
+            if scale == 1.0:
+                return model(images, normalise=normalise)
+            big = F.interpolate(images, scale_factor=scale, mode="bilinear", align_corners=False)
+            return F.interpolate(model(big, normalise=normalise), size=images.shape[-2:], mode="bilinear",
+                                 align_corners=False)
     finally:
         model.train(was_training)

@@ -4,7 +4,8 @@ The network (``minkunet.py``) only calls the functions of a ``Backend``: build a
 features, and make the three convolution kinds (submanifold, strided down, inverse up). Another library would
 be one more ``Backend`` and one config value (``model.backend``), like mmdet3d's ``sparseconv_backend``.
 
-spconv's CPU wheel has two defects, fixed here by ``apply_cpu_fixes``:
+spconv's CPU wheel has two defects (upstream issue spconv#366 and the wrong CPU gather below), fixed here by
+``apply_cpu_fixes``:
 
 1. backward calls ``torch.cuda.current_stream()`` unconditionally (``cppcore.get_current_stream``), which
    raises "Torch not compiled with CUDA enabled" on a CPU-only torch -> return stream 0 when CUDA is absent;

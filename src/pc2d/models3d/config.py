@@ -14,22 +14,25 @@ from pc2d.runtime import AMP
 
 # name -> (stem width, channels of the 4 encoder + 4 decoder stages, residual blocks per stage)
 ARCHS: dict[str, tuple[int, tuple[int, ...], tuple[int, ...]]] = {
-    # mmdetection3d minkunet34_w32 / Pointcept SpUNet-v1m1
+    # mmdetection3d's minkunet34_w32 widths and blocks (docs/paper-fidelity.md, "3D model"); layout: ModelConfig
     "minkunet34-w32": (32, (32, 64, 128, 256, 256, 128, 96, 96), (2, 3, 4, 6, 2, 2, 2, 2)),
     "minkunet18-w16": (16, (16, 32, 64, 128, 128, 64, 48, 48), (2, 2, 2, 2, 2, 2, 2, 2)),
     # CPU variants: the same layout, narrower and one block per stage
     "minkunet-w16-small": (16, (16, 32, 64, 128, 128, 64, 48, 48), (1, 1, 1, 1, 1, 1, 1, 1)),
     "minkunet-w8-tiny": (8, (8, 16, 32, 32, 32, 32, 16, 16), (1, 1, 1, 1, 1, 1, 1, 1)),
 }
-FEATURES = {"intensity": 2, "intensity_xyz": 5, "constant": 1}  # name -> input channels
+# name -> input channels; xyz_intensity = mmdet3d's default inputs (docs/paper-fidelity.md, "3D model")
+FEATURES = {"intensity": 2, "intensity_xyz": 5, "constant": 1, "xyz_intensity": 4}
+LAYOUTS = ("spunet", "mmdet3d")  # pc2d.models3d.minkunet
 
 
 @dataclass
 class ModelConfig:
     arch: str = "minkunet34-w32"  # a key of ARCHS
     backend: str = "spconv"  # pc2d.models3d.backend.BACKENDS (spconv)
-    stem_kernel: int = 5  # Pointcept SpUNet stem; 3 for the small CPU variants
-    bn_momentum: float = 0.01  # anchors' value; short CPU runs need more (0.1) for usable eval-mode statistics
+    layout: str = "spunet"  # spunet (Pointcept) | mmdet3d (the paper's: two 3^3 stem convs, see minkunet.py)
+    stem_kernel: int = 5  # spunet's single stem conv (Pointcept: 5); 3 for the small CPU variants
+    bn_momentum: float = 0.01  # mmdet3d's spconv value; short CPU runs need more (0.1) for usable eval-mode statistics
 
 
 @dataclass
@@ -46,7 +49,9 @@ class DataConfig:
     nuscenes_version: str = ""  # empty: the single v1.0-* folder of the root
     all_sweeps: bool = False  # nuScenes: use every sweep that has labels/predictions, not only key frames
     voxel_size: float = 0.05  # metres
-    features: str = "intensity"  # intensity ([i, 1]) | intensity_xyz ([i, 1, x, y, z]/10 m) | constant ([1])
+    # intensity ([i, 1]) | intensity_xyz ([i, 1, x/10, y/10, z/10], m) | constant ([1]) | xyz_intensity
+    # ([x, y, z, i], m: mmdet3d's 4 input channels, the point coordinates and the normalised intensity)
+    features: str = "intensity"
     # Per-scan intensity normalisation, the same for every dataset (SK remission 0..1, nuScenes 0..255):
     # "equalise" = the authors' per-scan histogram equalisation to [0, 245]/255 (scenes/intensity.py), which
     # removes the sensor's intensity scale and most of its distribution shape; "max" = divide by the scan max.
@@ -105,6 +110,10 @@ class Train3DConfig:
     finetune_iterations: int = 10000  # fine-tuning length (when `init` is set)
     iterations: int = 0  # > 0: pre-training length in iterations instead of epochs
     batch_size: int = 4  # scans per process
+    finetune_batch_size: int = 0  # scans per process when fine-tuning (`init` set); 0: batch_size
+    # > 0: `lr` is meant for this total batch (all processes), and the run's lr is lr x total batch / this
+    # (mmengine's linear auto_scale_lr; mmdet3d's MinkUNet34 SemanticKITTI config: lr 0.008 at 8 x 2 = 16 scans)
+    lr_base_batch: int = 0
     optimizer: str = "adamw"  # adamw | sgd
     lr: float = 0.008
     weight_decay: float = 0.01
@@ -131,6 +140,7 @@ def validate(cfg: Train3DConfig) -> Train3DConfig:
     checks = [
         (cfg.model.arch in ARCHS, f"model.arch {cfg.model.arch!r}; known: {', '.join(ARCHS)}"),
         (cfg.data.dataset in FORMATS, f"data.dataset {cfg.data.dataset!r}; known: {', '.join(FORMATS)}"),
+        (cfg.model.layout in LAYOUTS, f"model.layout {cfg.model.layout!r}; known: {', '.join(LAYOUTS)}"),
         (cfg.data.features in FEATURES, f"data.features {cfg.data.features!r}; known: {', '.join(FEATURES)}"),
         (cfg.data.intensity in ("equalise", "max"), f"data.intensity {cfg.data.intensity!r}; known: equalise, max"),
         (cfg.data.voxel_size > 0, f"data.voxel_size must be > 0, got {cfg.data.voxel_size}"),
@@ -144,10 +154,21 @@ def validate(cfg: Train3DConfig) -> Train3DConfig:
         (cfg.mix.share == 0 or not cfg.init or (cfg.mix.dataset in FORMATS and cfg.mix.root),
          "fine-tuning with mix.share > 0 needs mix.dataset (a known format) and mix.root (or mix.share=0)"),
         (cfg.log_every >= 1 and cfg.checkpoint_every >= 1, "log_every and checkpoint_every must be >= 1"),
-        (min(cfg.num_workers, cfg.threads, cfg.data.max_points, cfg.stop_at) >= 0,
-         "num_workers, threads, data.max_points and stop_at must be >= 0"),
+        (min(cfg.num_workers, cfg.threads, cfg.data.max_points, cfg.stop_at, cfg.finetune_batch_size,
+             cfg.lr_base_batch) >= 0,
+         "num_workers, threads, data.max_points, stop_at, finetune_batch_size and lr_base_batch must be >= 0"),
     ]
     for ok, problem in checks:
         if not ok:
             raise ConfigError(f"invalid models3d config: {problem}")
     return cfg
+
+
+def run_batch_size(cfg: Train3DConfig) -> int:
+    """Scans per process of this run: ``finetune_batch_size`` when fine-tuning and set, else ``batch_size``."""
+    return cfg.finetune_batch_size if cfg.init and cfg.finetune_batch_size > 0 else cfg.batch_size
+
+
+def run_lr(cfg: Train3DConfig, world: int) -> float:
+    """The peak learning rate of this run: ``lr``, scaled to the total batch when ``lr_base_batch`` is set."""
+    return cfg.lr * run_batch_size(cfg) * world / cfg.lr_base_batch if cfg.lr_base_batch > 0 else cfg.lr

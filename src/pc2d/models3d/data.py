@@ -16,7 +16,7 @@ import numpy as np
 from pc2d.errors import DataError, warn
 from pc2d.formats import Scan
 from pc2d.models3d.augment import augment
-from pc2d.models3d.config import DataConfig, SelfTrainConfig, Train3DConfig
+from pc2d.models3d.config import DataConfig, SelfTrainConfig, Train3DConfig, run_batch_size
 from pc2d.models3d.selection import class_thresholds, select
 from pc2d.models3d.voxelize import collate, make_sample, normalise_intensity
 from pc2d.taxonomy import get_mapping, get_system
@@ -148,8 +148,9 @@ class TrainBatches:
     def __init__(self, source: ScanSource, cfg: Train3DConfig, rank: int = 0, world: int = 1,
                  mix: ScanSource | None = None):
         self.cfg, self.rank, self.world = cfg, rank, world
-        n_mix = cfg.mix.scans_per_batch(cfg.batch_size) if mix is not None else 0
-        self.parts = [(source, cfg.batch_size - n_mix)] + ([(mix, n_mix)] if n_mix else [])
+        batch = run_batch_size(cfg)
+        n_mix = cfg.mix.scans_per_batch(batch) if mix is not None else 0
+        self.parts = [(source, batch - n_mix)] + ([(mix, n_mix)] if n_mix else [])
         self.source = source
 
     def indices(self, it: int) -> list[tuple[int, int]]:
@@ -187,7 +188,7 @@ def mix_source(cfg: Train3DConfig) -> ScanSource | None:
     """The labelled scans ``cfg.mix`` mixes into fine-tuning batches (None when off or when pre-training), read
     with the run's voxel size, features, intensity rule and taxonomy."""
     m = cfg.mix
-    if not cfg.init or m.scans_per_batch(cfg.batch_size) == 0:
+    if not cfg.init or m.scans_per_batch(run_batch_size(cfg)) == 0:
         return None
     data = replace(cfg.data, dataset=m.dataset, root=m.root, split=m.split, sequences=list(m.sequences), labels="gt",
                    pseudo_top_p=0.0, nuscenes_version="", all_sweeps=False)

@@ -11,7 +11,7 @@ from pc2d.errors import ConfigError
 from pc2d.formats import FORMATS
 
 
-# Per-dataset crop defaults of the authors' release: a near cube of half-size
+# Per-dataset crop defaults of the authors' release (docs/paper-fidelity.md, "Data and scenes"): a near cube of half-size
 # radius_close (0 = none) and a far box [[xmin, xmax], [ymin, ymax], [zmin, zmax]], both in the sensor frame.
 CROP_DEFAULTS: dict[str, tuple[float, list[list[float]]]] = {
     "semantickitti": (0.0, [[-1000.0, 1000.0], [-1000.0, 1000.0], [-2.2, 1000.0]]),
@@ -19,6 +19,10 @@ CROP_DEFAULTS: dict[str, tuple[float, list[list[float]]]] = {
     "nuscenes": (2.0, [[-1000.0, 1000.0], [-1000.0, 1000.0], [-2.5, 1000.0]]),
     "folder": (0.0, [[-1000.0, 1000.0], [-1000.0, 1000.0], [-1000.0, 1000.0]]),  # unknown mount height: no crop
 }
+
+
+# Nominal LiDAR heights above the ground (SemanticKITTI's HDL-64 1.73 m, nuScenes' LIDAR_TOP 1.84 m)
+SENSOR_HEIGHTS = {"semantickitti": 1.73, "nuscenes": 1.84}
 
 
 @dataclass
@@ -37,7 +41,7 @@ class PrepareConfig:
     extension_step: int = 2  # f: every f-th scan of the extension ranges
     radius_close: Optional[float] = None  # None = the dataset's default (CROP_DEFAULTS)
     box_far: Optional[list[list[float]]] = None  # None = the dataset's default (CROP_DEFAULTS)
-    equalise: bool = True  # histogram equalisation of intensities (the authors' release, scenes/intensity.py)
+    equalise: bool = True  # histogram equalisation of intensities (docs/paper-fidelity.md)
     normals: bool = True
     normals_knn: int = 30  # neighbours of the Open3D normal estimate
     normals_radius: Optional[float] = None  # set: hybrid KNN+radius search
@@ -45,8 +49,11 @@ class PrepareConfig:
     intensity_range: Optional[float] = None  # folder: the sensor's full intensity scale (None = guess 1/255/65535)
     poses_max_range: float = 100.0  # folder without poses: KISS-ICP's max range (m); its voxel = range / 100
     propagate_k: int = 5  # nuScenes: K of the nearest-neighbour majority vote (paper §4.2)
+    # Record the dataset's nominal sensor height (SENSOR_HEIGHTS) in meta.json, where the virtual cameras read
+    # it (pc2d.views.placement.scene_placement); scan folders always record the height they measure
+    record_sensor_height: bool = False
     colourise: bool = False  # camera RGB per point (SemanticKITTI image_2, nuScenes CAM_FRONT), rare-class experiment
-    colour_frame_margin: int = 80  # camera frames start-margin .. end+margin (the authors' release)
+    colour_frame_margin: int = 80  # camera frames start-margin .. end+margin (docs/paper-fidelity.md, "Rare classes")
     colour_frame_step: int = 1  # use every k-th camera frame
     colour_depth_margin: float = 0.5  # visible if depth <= depth map + margin
     colour_max_depth: float = 50.0

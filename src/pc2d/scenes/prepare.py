@@ -1,6 +1,6 @@
 """Build prepared scenes from native datasets: crop, register, equalise, label, normals, colour; write atomically.
 
-The recipe follows the authors' release where it speaks:
+The recipe follows the authors' release (docs/paper-fidelity.md, "Data and scenes") where it speaks:
 
 - SemanticKITTI / SynLiDAR: scenes of ``scans_per_scene`` consecutive scans, ``<seq>_<start:06d>_<end:06d>``;
   a last partial chunk of fewer than N/2 scans is merged into the previous scene (so no scan is dropped);
@@ -37,7 +37,7 @@ import numpy as np
 from pc2d.config import to_dict
 from pc2d.errors import ConfigError, DataError, warn
 from pc2d.scenes.chunks import SceneSpan, sequence_scenes
-from pc2d.scenes.config import PrepareConfig
+from pc2d.scenes.config import SENSOR_HEIGHTS, PrepareConfig
 from pc2d.scenes.geometry import crop_mask, relative_poses, transform
 from pc2d.scenes.intensity import equalise_scans
 from pc2d.scenes.normals import scene_normals
@@ -141,7 +141,9 @@ def settings_meta(cfg: PrepareConfig) -> dict[str, Any]:
 
 
 def finish(arrays: dict[str, np.ndarray], meta: dict[str, Any], cfg: PrepareConfig) -> dict[str, Any]:
-    """Normals and counts, shared by every dataset."""
+    """Normals, counts and the nominal sensor height, shared by every dataset."""
+    if cfg.record_sensor_height and cfg.dataset in SENSOR_HEIGHTS:
+        meta.setdefault("sensor_height", SENSOR_HEIGHTS[cfg.dataset])
     if cfg.normals:
         add_normals(arrays, cfg)
     src = np.bincount(arrays["label_source"], minlength=3)
@@ -240,7 +242,7 @@ def kitti_scene(cfg: PrepareConfig, seq: Any, span: SceneSpan) -> tuple[dict[str
 
 
 def kitti_colours(cfg: PrepareConfig, seq: Any, span: SceneSpan, arrays: dict[str, np.ndarray]) -> np.ndarray:
-    """Colour from image_2 of frames start-margin..end+margin (P2, Tr; the authors' release)."""
+    """Colour from image_2 of frames start-margin..end+margin (P2, Tr; docs/paper-fidelity.md, "Rare classes")."""
     from PIL import Image
 
     from pc2d.scenes.colour import CameraView, colourise
@@ -303,7 +305,7 @@ def nuscenes_scene(cfg: PrepareConfig, reader: Any, name: str) -> tuple[dict[str
 
 def nuscenes_colours(cfg: PrepareConfig, reader: Any, name: str, ref_to_world: np.ndarray,
                      arrays: dict[str, np.ndarray]) -> np.ndarray:
-    """Colour from every CAM_FRONT image of the scene (the authors' release; the other five cameras: not yet)."""
+    """Colour from every CAM_FRONT image of the scene (docs/paper-fidelity.md, "Rare classes"; the other five cameras: not yet)."""
     from PIL import Image
 
     from pc2d.scenes.colour import CameraView, colourise
