@@ -48,6 +48,25 @@ class LidarConfig:
 
 
 @dataclass
+class AppearanceConfig:
+    """What makes a photo differ from a render of camera-colourised points (``pc2d.sim.photo``).
+
+    A flat-shaded image (all zeros) gives every surface one colour, and a point that takes its colour from it
+    renders exactly as the photo looked: no camera-to-render gap. Real photos carry fine surface texture (which
+    sparse points alias), a different exposure and white balance in every frame (so points coloured from several
+    frames disagree), lens blur (colours bleed across object edges), vignetting and signal-dependent noise.
+    """
+
+    texture: float = 0.0  # amplitude of a multiplicative surface texture, fixed to the world's surfaces
+    texture_scale: float = 0.15  # m: wavelength of the finest of its two octaves
+    exposure: float = 0.0  # std of the per-image exposure, in stops (log2 of the gain)
+    white_balance: float = 0.0  # std of the per-image, per-channel gains
+    vignetting: float = 0.0  # brightness lost in the image corners (share)
+    blur: float = 0.0  # sigma of the Gaussian lens blur, pixels of the full-size image
+    shot_noise: float = 0.0  # signal-dependent noise: std = shot_noise x sqrt(value) (0..255 scale)
+
+
+@dataclass
 class CameraConfig:
     """A forward pinhole camera rendered by ray casting (KITTI image_2 or nuScenes CAM_FRONT)."""
 
@@ -60,6 +79,7 @@ class CameraConfig:
     mount_forward: float = 0.27  # camera ahead of the LiDAR (SemanticKITTI) / of the ego origin (nuScenes)
     mount_height: float = 1.65  # camera above the ground (m)
     noise: float = 3.0  # std of per-pixel colour noise (0..255 scale)
+    appearance: AppearanceConfig = field(default_factory=AppearanceConfig)
 
 
 @dataclass
@@ -162,6 +182,10 @@ def check(cfg: SimConfig) -> None:
         problems.append("need 0 < lidar.min_range < lidar.max_range")
     if cfg.style.lanes[0] < 1 or cfg.style.lanes[1] < cfg.style.lanes[0]:
         problems.append("style.lanes must be [min, max] with 1 <= min <= max")
+    look = cfg.camera.appearance
+    if min(look.texture, look.texture_scale, look.exposure, look.white_balance, look.vignetting, look.blur,
+           look.shot_noise) < 0 or look.texture >= 1 or look.vignetting >= 1 or look.texture_scale == 0:
+        problems.append("camera.appearance: values must be >= 0, texture and vignetting < 1, texture_scale > 0")
     for key in ("floor_parked", "floor_passing"):
         table = getattr(cfg.style, key)
         unknown = sorted(set(table) - set(FLOOR_KINDS[key]))

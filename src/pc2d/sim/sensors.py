@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pc2d.sim.config import LidarConfig
+from pc2d.sim import photo
+from pc2d.sim.config import AppearanceConfig, LidarConfig
 from pc2d.sim.meshes import Mesh
 
 _SUN = np.array([0.35, 0.25, 0.9]) / np.linalg.norm([0.35, 0.25, 0.9])  # default direction toward the sun
@@ -144,9 +145,11 @@ class CameraImage:
 
 
 def render_camera(caster: Caster, dynamic: Mesh, K: np.ndarray, cam_from_world: np.ndarray, width: int, height: int,
-                  rng: np.random.Generator, noise: float = 3.0, sun: np.ndarray = _SUN) -> CameraImage:
+                  rng: np.random.Generator, noise: float = 3.0, sun: np.ndarray = _SUN,
+                  look: AppearanceConfig | None = None, scale: float = 1.0) -> CameraImage:
     """Ray cast one ray per pixel centre (OpenCV pinhole, pixel (u, v) at integer coordinates) and shade it
-    with a sun (unit vector toward it), an ambient term, distance fog and a sky gradient."""
+    with a sun (unit vector toward it), an ambient term, distance fog and a sky gradient; ``look`` adds a
+    photo's texture, exposure, blur and noise (``pc2d.sim.photo``; ``scale``: image size / full size)."""
     u, v = np.meshgrid(np.arange(width), np.arange(height))
     d_cam = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u, float)], -1).reshape(-1, 3)
     d_cam /= np.linalg.norm(d_cam, axis=1, keepdims=True)
@@ -154,10 +157,17 @@ def render_camera(caster: Caster, dynamic: Mesh, K: np.ndarray, cam_from_world: 
     dirs = d_cam @ world_from_cam[:3, :3].T
     h = caster.cast(world_from_cam[:3, 3], dirs, dynamic)
     hit = np.isfinite(h.t)
+    look = look or AppearanceConfig()
     light = 0.45 + 0.55 * np.clip(h.normal @ sun, 0, 1)
+    if look.texture:
+        where = world_from_cam[:3, 3] + dirs[hit] * h.t[hit, None]
+        light[hit] *= photo.surface_texture(where, look)
     fog = 1 - np.exp(-np.where(hit, h.t, 0) / 400.0)
     sky = _SKY_LOW + (_SKY_HIGH - _SKY_LOW) * np.clip(dirs[:, 2:3] * 3, 0, 1)
     colour = h.colour * light[:, None] * (1 - fog[:, None]) + sky * fog[:, None]
-    colour = np.where(hit[:, None], colour, sky) + rng.standard_normal(colour.shape, dtype=np.float32) * noise
+    colour = np.where(hit[:, None], colour, sky)
+    if look != AppearanceConfig():
+        colour = photo.finish(colour.reshape(height, width, 3), look, rng, scale).reshape(-1, 3)
+    colour = colour + rng.standard_normal(colour.shape, dtype=np.float32) * noise
     rgb = np.clip(np.round(colour), 0, 255).astype(np.uint8).reshape(height, width, 3)
     return CameraImage(rgb, h.cls.reshape(height, width), h.moving.reshape(height, width))

@@ -122,7 +122,7 @@ def frames(cfg: SimConfig, name: str, world: World | None = None) -> Iterator[Fr
         image = None
         if cfg.camera.enabled and i % max(cfg.camera.every, 1) == 0:
             image = render_camera(caster, dynamic, K, np.linalg.inv(vehicle @ cam_mount), w, h, rng, cfg.camera.noise,
-                                  world.sun)
+                                  world.sun, cfg.camera.appearance, cfg.camera.scale)
         yield Frame(i, t, vehicle, lidar, scan, image)
 
 

@@ -10,6 +10,10 @@ camera:
   every: 1
   mount_forward: 0.27
   mount_height: 1.65
+  # a photo's look (pc2d.sim.photo): without it a colourised point renders as the photo looked, and the
+  # rare-class experiment has no camera-to-render gap to bridge
+  appearance: {texture: 0.35, texture_scale: 0.15, exposure: 0.35, white_balance: 0.06, vignetting: 0.3,
+               blur: 1.2, shot_noise: 0.6}
 style:
   road_width: [6.0, 8.0]
   lanes: [2, 2]
