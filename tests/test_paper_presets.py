@@ -277,3 +277,16 @@ def test_paper_photometric_distortion_is_mmsegs_with_hue() -> None:
     assert any(moved)
     assert all(torch.allclose(mmseg_photometric(grey, aug, torch.Generator().manual_seed(k)), grey, atol=1e-6)
                for k in range(8))
+
+
+def test_in_domain_sk_to_sk10_preset_pseudo_labels_sequence_08() -> None:
+    """The ablation's SK-trained column: PC2D models from SemanticKITTI's training sequences, target 08."""
+    from pc2d.datasets.splits import splits
+    from pc2d.pipeline.config import ExperimentConfig
+
+    cfg = load_config(ExperimentConfig, ["sk2sk10"], group="experiments")
+    assert (cfg.source.dataset, cfg.target.dataset) == ("semantickitti", "semantickitti")
+    table = splits("semantickitti")
+    assert table[cfg.source.train_split] == ["00", "01", "02", "03", "04", "05", "06", "07", "09"]
+    assert table[cfg.target.train_split] == table[cfg.target.test_split] == ["08"]
+    assert cfg.models2d.presets == ["paper"] and cfg.taxonomy == "common10"
