@@ -26,7 +26,7 @@ target:
   format: semantickitti
   preset: demo
   seed: 2
-  overrides: ["sequences=['08']", "num_scans=180"]
+  overrides: ["sequences=['08']", "num_scans=180", "camera.every=1"]  # colourisation reads every frame's image
 camera_world:
   format: semantickitti
   preset: demo
