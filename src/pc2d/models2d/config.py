@@ -39,7 +39,7 @@ class OptimConfig:
     weight_decay: float = 0.05
     backbone_lr_mult: float = 0.1  # meant for pretrained backbones; from-scratch presets use 1.0
     poly_power: float = 0.9
-    grad_clip: float = 0.01  # max L2 norm of all gradients (mmseg Mask2Former configs: 0.01)
+    grad_clip: float = 0.01  # max L2 norm of all gradients (mmseg Mask2Former configs: 0.01; 0: off)
     # Which tensors get no weight decay besides position tables and queries (models2d.train.optimizer_groups):
     # 1d = every 1-D tensor (norms and biases); mmseg = norm layers only, as the authors' norm_decay_mult=0
     no_decay: str = "1d"
@@ -107,6 +107,12 @@ class Train2DConfig:
     data: DataConfig = field(default_factory=DataConfig)
     taxonomy: str = "common10"
     batch_size: int = 8  # per process
+    # A 2D checkpoint to start from (its architecture and weights; a new class head when the taxonomy has another
+    # class count; ``model`` is then unused), e.g. a PC2D-pretrained model fine-tuned on camera images
+    init: str = ""
+    # Freeze the first backbone stage (SegFormer: stages[0]; Swin: patch embedding + first stage + its norm;
+    # models2d.transfer.first_stage): no gradient, eval mode, its weights end as they started (paper §4.6)
+    freeze_first_stage: bool = False
     class_balance: bool = False  # SegFormer: class weights 1/sqrt(batch pixel count) (the authors: plain CE)
     # Ensemble file: per-class member weights from the members' validation IoUs (val_iou; beyond the paper) or none
     member_class_weights: str = "none"

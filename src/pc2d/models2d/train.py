@@ -1,7 +1,9 @@
 """Iteration-based training of one 2D model on the PC2D views of one modality (single process or DDP).
 
 The recipe is the authors' mmseg one: AdamW, poly decay (power 0.9) by iteration, backbone learning rate x0.1,
-gradient clipping, random resize / crop / flip, photometric jitter for colour-like modalities. Under ``torchrun``
+gradient clipping, random resize / crop / flip, photometric jitter for colour-like modalities. A run starts
+from scratch or from another 2D checkpoint (``init``, e.g. camera fine-tuning of a PC2D-pretrained model),
+optionally with its first backbone stage frozen (``models2d.transfer``). Under ``torchrun``
 every process trains on its own share of each global batch (gloo on CPU, nccl on CUDA) and rank 0 writes the
 checkpoint, TensorBoard logs and validation scores.
 
@@ -30,7 +32,8 @@ from pc2d.models2d.config import Train2DConfig
 from pc2d.models2d.data import build_datasets, trained_views
 from pc2d.errors import ConfigError, DataError
 from pc2d.models2d.ensemble import MemberSpec, class_weights_from_val, write_ensemble_file
-from pc2d.models2d.zoo import Segmenter2D, build_segmenter, predict_probs
+from pc2d.models2d.transfer import start_model, train_mode
+from pc2d.models2d.zoo import Segmenter2D, predict_probs
 from pc2d.runtime import (DistInfo, autocast, autocast_dtype, dist_env, epoch_order, grad_scaler, process_group,
                           resolve_device, sync_buffers, wrap_ddp)
 
@@ -128,8 +131,9 @@ def same_run_or_refuse(record: dict[str, Any], cfg: Train2DConfig, modality: str
                 table.pop(tail or head, None)
         return flat
 
-    diff = changes(settings(record["meta"].get("train_config", {}), record["meta"].get("modality", "")),
-                   settings(to_dict(cfg), modality))
+    # keys added to Train2DConfig after the record was written count as their defaults
+    old = {**to_dict(Train2DConfig()), **record["meta"].get("train_config", {})}
+    diff = changes(settings(old, record["meta"].get("modality", "")), settings(to_dict(cfg), modality))
     if not diff:
         return record
     if not force:
@@ -164,7 +168,8 @@ def _run(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset
          num_classes: int, record: dict[str, Any] | None, class_names: list[str] | None, device: torch.device,
          dinfo: DistInfo) -> TrainResult:
     torch.manual_seed(cfg.seed)
-    model = build_segmenter(cfg.model, num_classes).to(device)
+    model, name = start_model(cfg, num_classes)
+    model = model.to(device)
     model.class_balance = cfg.class_balance
     if dinfo.world > 1 and device.type == "cuda":  # BatchNorm statistics over the global batch (mmseg: SyncBN)
         model = nn.SyncBatchNorm.convert_sync_batchnorm(model)
@@ -187,14 +192,14 @@ def _run(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset
                                                                   cfg.batch_size, dinfo.rank, dinfo.world, cfg.seed),
                         num_workers=cfg.data.num_workers, pin_memory=device.type == "cuda")
     writer = _writer(out_dir, dinfo)
-    meta = {"taxonomy": cfg.taxonomy, "modality": modality, "model": cfg.model.name, "iteration": start,
+    meta = {"taxonomy": cfg.taxonomy, "modality": modality, "model": name, "iteration": start,
             "iterations": cfg.iterations, "world_size": dinfo.world, "train_config": to_dict(cfg), "val": None,
             "views": trained_views(train_set)}
     if record is not None:
         meta["val"] = record["meta"].get("val")
     losses: list[float] = []
     bar = _progress(start, cfg.iterations, modality, dinfo)
-    model.train()
+    train_mode(model, cfg.freeze_first_stage)
     for it, batch in zip(range(start, cfg.iterations), loader):
         loss = _step(net, model, optimizer, scheduler, scaler, batch, cfg, modality, dtype, device, dinfo, it)
         losses.append(loss)
@@ -206,7 +211,7 @@ def _run(cfg: Train2DConfig, modality: str, train_set: Dataset, val_set: Dataset
             writer.add_scalar("train/lr", optimizer.param_groups[-1]["lr"], done)
         if val_set is not None and dinfo.main and (done == cfg.iterations or (cfg.val_every and done % cfg.val_every == 0)):
             meta["val"] = score_views(model, val_set, num_classes, cfg.batch_size, device, class_names)
-            model.train()
+            train_mode(model, cfg.freeze_first_stage)
             if writer is not None:
                 writer.add_scalar("val/miou", meta["val"]["miou"], done)
             bar.write(f"[{modality}] iteration {done}: val mIoU {100 * meta['val']['miou']:.1f}")
@@ -238,7 +243,8 @@ def _step(net: nn.Module, model: Segmenter2D, optimizer: torch.optim.Optimizer, 
     optimizer.zero_grad(set_to_none=True)
     scaler.scale(loss).backward()
     scaler.unscale_(optimizer)
-    torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.optim.grad_clip)
+    if cfg.optim.grad_clip > 0:
+        torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.optim.grad_clip)
     scaler.step(optimizer)
     scaler.update()
     scheduler.step()
