@@ -90,8 +90,12 @@ def test_ablation_switches(tiny_run: Path) -> None:
 def test_ablation_table(tiny_run: Path) -> None:
     from pc2d.pipeline.ablation import run_ablation
 
-    rows = run_ablation(tiny_config("ablation.stages=[b,c,e]"), tiny_run)
-    assert list(rows) == ["b", "c", "e"]
+    from pc2d.models2d.checkpoint import load_segmenter
+
+    rows = run_ablation(tiny_config("ablation.stages=[a,b,c,e]"), tiny_run)
+    assert list(rows) == ["a", "b", "c", "e"]
+    camera, meta = load_segmenter(tiny_run / "ablation" / "a_camera_model" / "checkpoint.pt")  # the models2d trainer's
+    assert (meta["modality"], meta["iteration"], camera.num_classes) == ("rgb", 20, 11)
     assert all(r["miou"] is None or 0 <= r["miou"] <= 100 for r in rows.values())
     # with the occlusion test off, occluded points take votes too: more (point, view) pairs than with it on
     views = {s: sum(int(np.load(p).sum()) for p in (tiny_run / "ablation" / s).glob("scenes/*/seen.npy"))

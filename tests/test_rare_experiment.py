@@ -1,15 +1,17 @@
-"""`run_rare` on the tiny synthetic world: both arms end to end, the frozen stage, the rare-free source, resume."""
+"""`run_rare` on the tiny synthetic world: both arms end to end, the frozen stage, the rare-free source, stage
+markers (a re-run skips finished stages)."""
 
 import json
+from pathlib import Path
 
-import numpy as np
+import pytest
 import torch
 
 from pc2d.models2d.checkpoint import load_segmenter
 from pc2d.rare.camera_data import camera_dataset
 from pc2d.rare.config import CameraDataConfig
-from pc2d.rare.experiment import check_no_rare, run_rare
-from pc2d.rare.finetune import freeze_first_stage
+from pc2d.models2d.transfer import freeze_first_stage
+from pc2d.rare.experiment import STAGES, check_no_rare, run_rare
 
 
 def test_camera_masks_of_the_synthetic_world(sk_tiny, ns_tiny) -> None:
@@ -24,11 +26,17 @@ def test_camera_masks_of_the_synthetic_world(sk_tiny, ns_tiny) -> None:
     assert nusc[0]["image"].shape == (3, 32, 64) and int(nusc[0]["label"].max()) <= 10
 
 
-def test_tiny_run_prints_both_arms_and_resumes(tmp_path, sk_tiny, ns_tiny) -> None:
-    out = tmp_path / "rare"
+@pytest.fixture(scope="module")
+def tiny_rare(tmp_path_factory, sk_tiny, ns_tiny) -> tuple[Path, dict, list[str], list[str]]:
+    """One tiny run."""
+    out = tmp_path_factory.mktemp("rare") / "run"
     overrides = [f"source.root={ns_tiny}", f"target.root={sk_tiny}"]
     lines: list[str] = []
-    result = run_rare("rare_tiny", out, overrides, echo=lines.append)
+    return out, run_rare("rare_tiny", out, overrides, echo=lines.append), lines, overrides
+
+
+def test_tiny_run_prints_both_arms(tiny_rare) -> None:
+    out, result, lines, _ = tiny_rare
     table = lines[-1]
     assert "baseline: camera-only 2D model" in table and "method: PC2D pre-training + camera fine-tuning" in table
     saved = json.loads((out / "rare.json").read_text())
@@ -37,10 +45,12 @@ def test_tiny_run_prints_both_arms_and_resumes(tmp_path, sk_tiny, ns_tiny) -> No
         assert f"{saved[arm]['iou']:>6.1f}" in table
         assert saved[arm]["gt_points"] > 0  # the target's 3D ground truth has traffic signs (evaluation only)
         assert saved[arm]["iterations"] == 12
+        assert json.loads((out / arm / "scores.json").read_text()) == saved[arm]
     assert saved["class"] == "traffic_sign"
+    assert set(saved["timings_s"]) == set(saved["cpu_s"]) == {s.name for s in STAGES}
 
-    clean = sorted((out / "scenes" / "source_norare").iterdir())
-    assert clean
+    clean = [Path(d) for d in _marker(out, "scenes/source_norare")["result"]["scenes"]]
+    assert clean and all(d.parent == out / "scenes" / "source_norare" for d in clean)
     check_no_rare(clean, "common10", "traffic_sign")
 
     pre, pre_meta = load_segmenter(out / "method" / "pretrain" / "checkpoint.pt")
@@ -52,7 +62,24 @@ def test_tiny_run_prints_both_arms_and_resumes(tmp_path, sk_tiny, ns_tiny) -> No
     assert all(torch.equal(a[k], b[k]) for k in frozen)
     assert any(not torch.equal(a[k], b[k]) for k in a if k not in frozen and a[k].shape == b[k].shape)
 
-    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("checkpoint.pt")}
+
+def _marker(out: Path, stage: str) -> dict:
+    return json.loads((out / stage / "stage.json").read_text())
+
+
+def test_rerun_skips_finished_stages(tiny_rare) -> None:
+    out, result, _, overrides = tiny_rare
+    markers = {s.name: out / s.name / "stage.json" for s in STAGES}
+    assert all(m.exists() for m in markers.values())
+    files = [*markers.values(), *out.rglob("checkpoint.pt")]
+    stamps = {p: p.stat().st_mtime_ns for p in files}
     again = run_rare("rare_tiny", out, overrides, echo=lambda s: None)
-    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
-    assert np.isclose(again["method"]["iou"], result["method"]["iou"])
+    assert {p: p.stat().st_mtime_ns for p in files} == stamps  # every stage skipped
+    assert again["method"]["iou"] == result["method"]["iou"] and again["timings_s"] == result["timings_s"]
+
+    markers["score"].unlink()  # an unfinished stage runs again, alone
+    again = run_rare("rare_tiny", out, overrides, echo=lambda s: None)
+    assert markers["score"].exists() and again["baseline"] == result["baseline"]
+    assert {p: p.stat().st_mtime_ns for p in files if p != markers["score"]} == \
+        {p: t for p, t in stamps.items() if p != markers["score"]}
+

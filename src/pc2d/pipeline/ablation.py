@@ -15,13 +15,14 @@ pseudo-labelling does with them. Results go to ``<out>/ablation/ablation.json`` 
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from rich.console import Console
 from rich.table import Table
 
-from pc2d.config import load_config, to_dict
+from pc2d.config import load_config
 from pc2d.io import write_json
 from pc2d.pipeline.config import ExperimentConfig
 from pc2d.pipeline.experiment import STAGES
@@ -44,25 +45,24 @@ def stage_fusion_overrides(ctx: Context, stage: str) -> list[str]:
 
 
 def camera_model(ctx: Context) -> Path:
-    """Stage (a)'s 2D model: trained on the source dataset's camera images and their 2D masks."""
+    """Stage (a)'s 2D model: trained on the source dataset's camera images and their 2D masks with the
+    experiment's 2D settings (the models2d trainer and its augmentation, as the PC2D models of (b)-(e))."""
+    from pc2d.models2d.train import train_model
     from pc2d.rare.camera_data import camera_dataset
-    from pc2d.rare.config import CameraDataConfig, FinetuneConfig
-    from pc2d.rare.finetune import finetune
+    from pc2d.rare.config import CameraDataConfig
     from pc2d.taxonomy import get_system
 
     m2d = train2d_config(ctx)
     size = fusion_config(ctx).placement
+    # images cropped to the inference view size, as rendered views are; the trainer resizes, crops and flips
     cam = CameraDataConfig(format=ctx.cfg.source.dataset, root=str(data_root(ctx, "source")),
-                           height=int(size.get("height", 256)), width=int(size.get("width", 512)), repeats=200)
-    iters = ctx.cfg.ablation.camera_model_iterations or m2d.iterations
-    ft = FinetuneConfig(iterations=iters, batch_size=m2d.batch_size, lr=m2d.optim.lr,
-                        backbone_lr_mult=m2d.optim.backbone_lr_mult, freeze_first_stage=False,
-                        log_every=m2d.log_every, seed=ctx.cfg.seed)
+                           height=int(size.get("height", 256)), width=int(size.get("width", 512)),
+                           scale_max=1.0, flip=False, repeats=200)
     data = camera_dataset(cam, ctx.cfg.taxonomy, train=True, seed=ctx.cfg.seed)
-    out = ctx.stage_dir("ablation") / "a_camera_model" / "checkpoint.pt"
-    return finetune(data, ft, get_system(ctx.cfg.taxonomy).num_classes, out, model_cfg=to_dict(m2d.model),
-                    meta={"taxonomy": ctx.cfg.taxonomy, "modality": "rgb", "stage": "ablation-a"},
-                    device=ctx.device)
+    run = replace(m2d, iterations=ctx.cfg.ablation.camera_model_iterations or m2d.iterations)
+    out = ctx.stage_dir("ablation") / "a_camera_model"
+    return train_model(run, "rgb", data, None, out, get_system(ctx.cfg.taxonomy).num_classes, resume=True,
+                       force=ctx.forced("ablation")).checkpoint
 
 
 def rgb_target_scenes(ctx: Context) -> Path:

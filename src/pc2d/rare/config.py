@@ -2,8 +2,9 @@
 
 Presets: ``rare_tiny`` (tests), ``rare_demo`` (the CPU demo, <= 15 min) and
 ``paper`` (the paper's settings for GPU users). Stage sections that belong to other packages
-(simulation, scene preparation, PC2D views, fusion) are passed through as plain dicts of overrides on top of the
-named preset of that stage, so this file does not copy their schemas.
+(simulation, scene preparation, PC2D views, 2D model and training, fusion) are passed through as plain dicts of
+overrides on top of the named preset of that stage (or of ``train_2d_defaults``), so this file does not copy
+their schemas; they are checked by those schemas when the config loads.
 """
 
 from __future__ import annotations
@@ -33,24 +34,13 @@ class CameraDataConfig:
     focus_prob: float = 0.5
 
 
-@dataclass
-class FinetuneConfig:
-    """One iteration-based training run of a 2D model on items ``{"image", "label"}`` (AdamW + poly decay)."""
-
-    iterations: int = 10000  # paper §4.6: 10,000 fine-tuning iterations
-    batch_size: int = 8
-    lr: float = 1e-4
-    weight_decay: float = 0.05
-    backbone_lr_mult: float = 0.1  # the authors' mmseg setting; runs from scratch use 1.0
-    poly_power: float = 0.9
-    grad_clip: float = 1.0  # max L2 norm of the gradients (0: off)
-    # Cross-entropy weights 1/sqrt(pixel count) per batch (models2d's class balance; the authors: plain CE):
-    # without them a short CPU run never predicts a class that fills 0.5 % of the pixels (traffic signs).
-    class_balance: bool = False
-    freeze_first_stage: bool = True  # SegFormer: stages[0]; Swin: patch embedding + first stage (+ its norm)
-    num_workers: int = 0
-    log_every: int = 50
-    seed: int = 0
+def train_2d_defaults(backbone_lr_mult: float = 0.1, freeze_first_stage: bool = False) -> dict[str, Any]:
+    """``Train2DConfig`` keys of one 2D run of the experiment (the models2d trainer): its defaults except 10,000
+    iterations (paper §4.6), gradient clipping at norm 1, and no augmentation by the trainer: camera items come
+    resized, cropped and flipped by the camera dataset, PC2D views as rendered."""
+    return {"iterations": 10000, "freeze_first_stage": freeze_first_stage,
+            "optim": {"backbone_lr_mult": backbone_lr_mult, "grad_clip": 1.0},
+            "augment": {"scale_min": 1.0, "scale_max": 1.0, "flip": 0.0, "photometric_modalities": []}}
 
 
 @dataclass
@@ -92,12 +82,25 @@ class RareConfig:
     pc2d_preset: Optional[str] = "tiny"  # configs/pc2d/<name>.yaml: the source's PC2D views for pre-training;
     # their width, height and FOV are also those of the camera crops and of the inference views
     pc2d: dict[str, Any] = field(default_factory=dict)
-    pretrain: FinetuneConfig = field(default_factory=lambda: FinetuneConfig(freeze_first_stage=False,
-                                                                             backbone_lr_mult=1.0))
-    baseline_train: FinetuneConfig = field(default_factory=lambda: FinetuneConfig(freeze_first_stage=False,
-                                                                                   backbone_lr_mult=1.0))
-    finetune: FinetuneConfig = field(default_factory=FinetuneConfig)
+    # The three 2D runs: Train2DConfig keys (models2d) on top of ``train_2d_defaults()``; the experiment sets
+    # their model, taxonomy, device, start checkpoint (``init``) and crop size (the view size), and their seed
+    # unless given
+    pretrain: dict[str, Any] = field(default_factory=lambda: train_2d_defaults(backbone_lr_mult=1.0))
+    baseline_train: dict[str, Any] = field(default_factory=lambda: train_2d_defaults(backbone_lr_mult=1.0))
+    finetune: dict[str, Any] = field(default_factory=lambda: train_2d_defaults(freeze_first_stage=True))
     fusion_preset: Optional[str] = None  # configs/fusion/<name>.yaml (None: FusionConfig defaults)
     baseline: ArmConfig = field(default_factory=ArmConfig)
     method: ArmConfig = field(default_factory=ArmConfig)
     max_target_scenes: Optional[int] = None  # evaluate on the first N prepared target scenes (None: all)
+
+    def __post_init__(self) -> None:
+        from pc2d.config import load_config
+        from pc2d.errors import ConfigError
+        from pc2d.models2d.config import Model2DConfig, Train2DConfig
+
+        for key, schema in (("model", Model2DConfig), ("pretrain", Train2DConfig),
+                            ("baseline_train", Train2DConfig), ("finetune", Train2DConfig)):
+            try:
+                load_config(schema, [getattr(self, key)])
+            except ConfigError as e:
+                raise ConfigError(f"rare config, {key}: {e}") from e

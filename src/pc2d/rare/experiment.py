@@ -9,36 +9,44 @@ segmented in a target's point clouds through pseudo-labels:
   fine-tuning on the same camera images with the first backbone stage frozen.
 
 Both arms pseudo-label the target scenes through ``pc2d.fusion`` and are scored against the target's 3D ground
-truth in the ``rare`` taxonomy (used for evaluation only). Output folder::
+truth in the ``rare`` taxonomy (used for evaluation only). The steps are stages of the pipeline's runner
+(``pc2d.pipeline.runner``): each is named by its folder, writes ``<folder>/stage.json`` when it finishes, and a
+re-run skips the finished ones. The 2D runs are the models2d trainer's (``pc2d.models2d.train.train_model``).
+Output folder::
 
     <out>/worlds/{source,target,camera}/   simulated datasets (source: nuScenes, target and camera: SemanticKITTI)
     <out>/scenes/{source,source_norare,target}/   prepared, colourised scenes (source_norare: rare class removed)
     <out>/method/{pretrain,finetune}/checkpoint.pt, <out>/baseline/train/checkpoint.pt
     <out>/{baseline,method}/pseudo_labels/     fusion outputs (per scene, and native per-scan label files)
-    <out>/{baseline,method}/scores.json        per-arm scores
+    <out>/{baseline,method}/scores.json        per-arm scores (stage ``score``: <out>/score/stage.json)
     <out>/rare.json                            {"baseline": {"iou": %}, "method": {"iou": %}, ...}
-
-Every step skips work that is already on disk, so an interrupted run resumes.
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterable
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from pc2d.config import load_config
 from pc2d.errors import DataError
 from pc2d.io import write_json
-from pc2d.rare.config import ArmConfig, RareConfig, WorldConfig
+from pc2d.pipeline.runner import Context, Stage, run_stages
+from pc2d.rare.config import RareConfig, WorldConfig
+
+if TYPE_CHECKING:
+    from torch.utils.data import Dataset
+
+    from pc2d.models2d.config import Train2DConfig
 
 ARMS = {
     "baseline": "camera-only 2D model (the earlier method)",
     "method": "PC2D pre-training + camera fine-tuning",
 }
+ARM_MODELS = {"baseline": "baseline/train", "method": "method/finetune"}  # the stage that trains each arm's model
 
 
 def load_rare_config(config: RareConfig | str | Path, overrides: Iterable[str] = ()) -> RareConfig:
@@ -58,19 +66,15 @@ def _as_dict(cfg: Any) -> dict[str, Any]:
 
 
 def simulate_world(world: WorldConfig, out: Path) -> Path:
-    """The dataset root of ``world``: its ``root`` if given, else simulated into ``out`` once (marker
-    ``simulated.json``)."""
+    """The dataset root of ``world``: its ``root`` if given, else simulated into ``out`` (sequences written
+    earlier are skipped)."""
     from pc2d.sim.config import load_sim_config
     from pc2d.sim.simulate import simulate
 
     if world.root:
         return Path(world.root)
-    marker = out / "simulated.json"
-    if not marker.exists():
-        cfg = load_sim_config(world.format, world.preset, [*world.overrides, f"seed={world.seed}"])
-        simulate(cfg, out, progress=False)
-        write_json(marker, {"format": world.format, "preset": world.preset, "seed": world.seed})
-    return out
+    return simulate(load_sim_config(world.format, world.preset, [*world.overrides, f"seed={world.seed}"]), out,
+                    progress=False)
 
 
 def prepare_world(cfg: RareConfig, world: WorldConfig, root: Path, out: Path) -> list[Path]:
@@ -150,11 +154,13 @@ def view_size(cfg: RareConfig) -> dict[str, Any]:
     return {"width": views.width, "height": views.height, "hfov_deg": views.hfov_deg}
 
 
-def camera_training_set(cfg: RareConfig, root: Path, size: dict[str, Any]):
-    """The 2D-labelled camera images (the stand-in for Mapillary Vistas) in the experiment's taxonomy."""
+def camera_training_set(cfg: RareConfig, root: Path) -> Dataset:
+    """The 2D-labelled camera images (the stand-in for Mapillary Vistas) in the experiment's taxonomy, cropped
+    to the view size."""
     from pc2d.rare.camera_data import camera_dataset
     from pc2d.rare.config import CameraDataConfig
 
+    size = view_size(cfg)
     fixed = {"root": str(root), "height": size["height"], "width": size["width"]}
     if not cfg.camera.root:  # the simulated camera world: its own format
         fixed["format"] = cfg.camera_world.format
@@ -162,47 +168,55 @@ def camera_training_set(cfg: RareConfig, root: Path, size: dict[str, Any]):
     return camera_dataset(ccfg, cfg.taxonomy, train=True, seed=cfg.seed)
 
 
-def pretrain(cfg: RareConfig, source_scenes: list[Path], out: Path) -> Path:
-    """PC2D pre-training of an RGB model on the source's (rare-free) 3D labels, from ``cfg.model`` (from scratch,
-    or from an ImageNet backbone with ``backbone_pretrained``)."""
-    from pc2d.pc2d_datasets.config import PC2DConfig
-    from pc2d.pc2d_datasets.dataset import PC2DDataset
-    from pc2d.rare.finetune import finetune
+def train2d_config(cfg: RareConfig, run: dict[str, Any], taxonomy: str, init: str = "") -> Train2DConfig:
+    """The models2d config of one 2D run: ``run`` (Train2DConfig keys) with the experiment's seed unless it names
+    one, and the experiment's model, ``taxonomy``, device, start checkpoint and view-sized crops."""
+    from pc2d.models2d.config import Train2DConfig
+
+    size = view_size(cfg)
+    fixed = {"model": cfg.model, "taxonomy": taxonomy, "device": cfg.device, "init": init,
+             "augment": {"crop_height": size["height"], "crop_width": size["width"]}}
+    return load_config(Train2DConfig, [{"seed": cfg.seed}, run, fixed])
+
+
+def train_2d(ctx: Context, stage: str, run: dict[str, Any], data: Dataset, taxonomy: str,
+             init: str = "") -> dict[str, Any]:
+    """Train one RGB model with the models2d trainer into ``<out>/<stage>/checkpoint.pt`` (an interrupted run
+    resumes from its last checkpoint)."""
+    from pc2d.models2d.train import train_model
     from pc2d.taxonomy import get_system
 
-    ckpt = out / "checkpoint.pt"
-    if ckpt.exists():
-        return ckpt
-    pcfg = load_config(PC2DConfig, [*_preset(cfg.pc2d_preset), cfg.pc2d], group="pc2d")
-    views = PC2DDataset(source_scenes, "rgb", cfg.pretrain_taxonomy, pcfg, "train", cfg.seed, cfg.device)
-    return finetune(views, cfg.pretrain, get_system(cfg.pretrain_taxonomy).num_classes, ckpt,
-                    model_cfg=cfg.model, meta=_meta(cfg, cfg.pretrain_taxonomy, "pc2d-pretrain"), device=cfg.device)
-
-
-def _meta(cfg: RareConfig, taxonomy: str, stage: str) -> dict[str, Any]:
-    return {"taxonomy": taxonomy, "modality": "rgb", "model": cfg.model.get("name", "segformer-b0"), "stage": stage}
+    result = train_model(train2d_config(ctx.cfg, run, taxonomy, init), "rgb", data, None, ctx.stage_dir(stage),
+                         get_system(taxonomy).num_classes, resume=True)
+    return {"checkpoint": str(result.checkpoint), "iterations": result.iteration}
 
 
 # ---------------------------------------------------------------- pseudo-labels and scores
 
 
-def pseudo_label_arm(cfg: RareConfig, arm: ArmConfig, checkpoint: Path, target_scenes: list[Path], out: Path,
-                     size: dict[str, Any]) -> dict[str, Any]:
-    """Pseudo-label the target scenes with one RGB model and score them in ``cfg.taxonomy`` (IoU in %)."""
+def pseudo_labels(ctx: Context, arm: str) -> dict[str, Any]:
+    """Pseudo-label the target scenes with one arm's RGB model into ``<out>/<arm>/pseudo_labels``."""
     from pc2d.fusion.config import FusionConfig
     from pc2d.fusion.run import pseudo_label_scenes
     from pc2d.models2d.checkpoint import load_segmenter
     from pc2d.models2d.ensemble import Ensemble, Member
 
-    model, _ = load_segmenter(checkpoint)
-    ensemble = Ensemble(cfg.taxonomy, [Member("rgb", model.to(cfg.device), 1.0)])
-    fixed = {"placement": size, "taxonomy": cfg.taxonomy}
-    fcfg = load_config(FusionConfig, [*_preset(cfg.fusion_preset), fixed, arm.fusion], group="fusion")
-    pseudo_label_scenes(target_scenes, ensemble, fcfg, out, cfg.device, progress=False)
-    return score(cfg, target_scenes, out)
+    cfg = ctx.cfg
+    model, _ = load_segmenter(ctx.results[ARM_MODELS[arm]]["checkpoint"])
+    ensemble = Ensemble(cfg.taxonomy, [Member("rgb", model.to(ctx.device), 1.0)])
+    fixed = {"placement": view_size(cfg), "taxonomy": cfg.taxonomy}
+    fcfg = load_config(FusionConfig, [*_preset(cfg.fusion_preset), fixed, getattr(cfg, arm).fusion], group="fusion")
+    out = ctx.stage_dir(f"{arm}/pseudo_labels")
+    return {"root": str(out), "scenes": pseudo_label_scenes(target_scenes(ctx), ensemble, fcfg, out, ctx.device,
+                                                            progress=False)}
 
 
-def score(cfg: RareConfig, target_scenes: list[Path], pseudo_root: Path) -> dict[str, Any]:
+def target_scenes(ctx: Context) -> list[Path]:
+    """The prepared target scenes that are pseudo-labelled and scored (the first ``max_target_scenes``)."""
+    return [Path(d) for d in ctx.results["scenes"]["target"]][:ctx.cfg.max_target_scenes or None]
+
+
+def score(cfg: RareConfig, scenes: list[Path], pseudo_root: Path) -> dict[str, Any]:
     """IoU (%) of the pseudo-labels against the target's 3D ground truth, one confusion matrix over all scenes."""
     from pc2d.fusion import outputs
     from pc2d.metrics import ConfusionMatrix
@@ -211,7 +225,7 @@ def score(cfg: RareConfig, target_scenes: list[Path], pseudo_root: Path) -> dict
 
     system = get_system(cfg.taxonomy)
     cm = ConfusionMatrix(system.num_classes)
-    for d in target_scenes:
+    for d in scenes:
         scene = Scene.load(d)
         gt = get_mapping(scene.dataset, cfg.taxonomy)(np.asarray(scene.labels), path=scene.root / "labels.npy")
         cm.update(gt, outputs.load_result(pseudo_root, scene.name).label)
@@ -237,67 +251,98 @@ def table(result: dict[str, Any], rare_class: str) -> str:
     return "\n".join([*rows, f"{'gain':<{width}}  {gain:>+6.1f}"])
 
 
-# ---------------------------------------------------------------- the experiment
+# ---------------------------------------------------------------- the stages
+
+
+def worlds_stage(ctx: Context) -> dict[str, Any]:
+    """The dataset roots: the source, target and camera worlds simulated unless the config names their roots."""
+    cfg = ctx.cfg
+    roots = {k: simulate_world(getattr(cfg, k), ctx.out / "worlds" / k) for k in ("source", "target")}
+    roots["camera"] = Path(cfg.camera.root) if cfg.camera.root else simulate_world(cfg.camera_world,
+                                                                                   ctx.out / "worlds" / "camera")
+    return {k: str(v) for k, v in roots.items()}
+
+
+def scenes_stage(ctx: Context) -> dict[str, Any]:
+    """Prepared, camera-colourised source and target scenes."""
+    roots = ctx.results["worlds"]
+    return {k: [str(d) for d in prepare_world(ctx.cfg, getattr(ctx.cfg, k), Path(roots[k]), ctx.out / "scenes" / k)]
+            for k in ("source", "target")}
+
+
+def norare_stage(ctx: Context) -> dict[str, Any]:
+    """The source scenes with the rare class relabelled "unlabelled", checked rare-free."""
+    cfg = ctx.cfg
+    rare_ids = rare_raw_ids(cfg.source.format, cfg.pretrain_taxonomy, cfg.rare_class)
+    out = ctx.stage_dir("scenes/source_norare")
+    clean = [remove_rare(Path(d), out / Path(d).name, rare_ids) for d in ctx.results["scenes"]["source"]]
+    check_no_rare(clean, cfg.pretrain_taxonomy, cfg.rare_class)
+    return {"scenes": [str(d) for d in clean], "removed_raw_ids": [int(i) for i in rare_ids]}
+
+
+def pretrain_stage(ctx: Context) -> dict[str, Any]:
+    """PC2D pre-training of an RGB model on the source's rare-free 3D labels, from ``cfg.model`` (from scratch,
+    or from an ImageNet backbone with ``backbone_pretrained``)."""
+    from pc2d.pc2d_datasets.config import PC2DConfig
+    from pc2d.pc2d_datasets.dataset import PC2DDataset
+
+    cfg = ctx.cfg
+    pcfg = load_config(PC2DConfig, [*_preset(cfg.pc2d_preset), cfg.pc2d], group="pc2d")
+    scenes = [Path(d) for d in ctx.results["scenes/source_norare"]["scenes"]]
+    views = PC2DDataset(scenes, "rgb", cfg.pretrain_taxonomy, pcfg, "train", cfg.seed, ctx.device)
+    return train_2d(ctx, "method/pretrain", cfg.pretrain, views, cfg.pretrain_taxonomy)
+
+
+def finetune_stage(ctx: Context) -> dict[str, Any]:
+    """The pre-trained model fine-tuned on the camera images (new head for the experiment's taxonomy)."""
+    cameras = camera_training_set(ctx.cfg, Path(ctx.results["worlds"]["camera"]))
+    return train_2d(ctx, "method/finetune", ctx.cfg.finetune, cameras, ctx.cfg.taxonomy,
+                    init=ctx.results["method/pretrain"]["checkpoint"])
+
+
+def baseline_stage(ctx: Context) -> dict[str, Any]:
+    """The camera-only 2D model, trained from ``cfg.model`` on the camera images."""
+    cameras = camera_training_set(ctx.cfg, Path(ctx.results["worlds"]["camera"]))
+    return train_2d(ctx, "baseline/train", ctx.cfg.baseline_train, cameras, ctx.cfg.taxonomy)
+
+
+def score_stage(ctx: Context) -> dict[str, Any]:
+    """Each arm's pseudo-labels scored against the target's 3D ground truth; writes ``<out>/<arm>/scores.json``."""
+    result = {}
+    for arm in ARMS:
+        result[arm] = {**score(ctx.cfg, target_scenes(ctx), Path(ctx.results[f"{arm}/pseudo_labels"]["root"])),
+                       "iterations": ctx.results[ARM_MODELS[arm]]["iterations"]}
+        write_json(ctx.out / arm / "scores.json", result[arm])
+    return result
+
+
+STAGES = [
+    Stage("worlds", worlds_stage, "simulate the source, target and camera worlds"),
+    Stage("scenes", scenes_stage, "prepare the source and target scenes (camera colours)"),
+    Stage("scenes/source_norare", norare_stage, "remove the rare class from the source"),
+    Stage("method/pretrain", pretrain_stage, "method: PC2D pre-training"),
+    Stage("method/finetune", finetune_stage, "method: camera fine-tuning (first stage frozen)"),
+    Stage("baseline/train", baseline_stage, "baseline: camera-only training"),
+    *[Stage(f"{arm}/pseudo_labels", partial(pseudo_labels, arm=arm), f"{arm}: pseudo-labels") for arm in ARMS],
+    Stage("score", score_stage, "rare-class IoU of each arm"),
+]
 
 
 def run_rare(config: RareConfig | str | Path, out: str | Path, overrides: Iterable[str] = (),
              echo: Any = print) -> dict[str, Any]:
-    """Run both arms (on the synthetic world, or on the real datasets whose roots the config names); prints
-    progress through ``echo``, then the table; writes ``<out>/rare.json`` and returns the same dict.
+    """Run (or resume) both arms (on the synthetic world, or on the real datasets whose roots the config names);
+    prints the table through ``echo``; writes ``<out>/rare.json`` and returns the same dict.
 
     ``config``: a ``RareConfig``, a YAML path or a preset name (``rare_tiny``, ``rare_demo``, ``paper``);
-    ``overrides``: ``key=value`` strings on top of it. Finished steps found under ``out`` are skipped.
+    ``overrides``: ``key=value`` strings on top of it. Stages that finished under ``out`` are skipped.
     """
-    import torch
-
-    from pc2d.models2d.checkpoint import read_checkpoint
-    from pc2d.rare.finetune import finetune
-    from pc2d.taxonomy import get_system
-
     cfg = load_rare_config(config, overrides)
     out = Path(out)
-    torch.manual_seed(cfg.seed)
-    timings: dict[str, float] = {}
-
-    def step(name: str, fn, *args):
-        echo(f"[rare] {name} ...")
-        t0 = time.perf_counter()
-        value = fn(*args)
-        timings[name] = round(time.perf_counter() - t0, 2)
-        echo(f"[rare] {name}: {timings[name]:.1f} s")
-        return value
-
-    worlds = {k: step(f"simulate {k}", simulate_world, getattr(cfg, k), out / "worlds" / k)
-              for k in ("source", "target")}
-    camera_root = Path(cfg.camera.root) if cfg.camera.root else step(
-        "simulate camera images", simulate_world, cfg.camera_world, out / "worlds" / "camera")
-    source = step("prepare source", prepare_world, cfg, cfg.source, worlds["source"], out / "scenes" / "source")
-    target = step("prepare target", prepare_world, cfg, cfg.target, worlds["target"], out / "scenes" / "target")
-    target = target[: cfg.max_target_scenes] if cfg.max_target_scenes else target
-    rare_ids = rare_raw_ids(cfg.source.format, cfg.pretrain_taxonomy, cfg.rare_class)
-    clean = [remove_rare(d, out / "scenes" / "source_norare" / d.name, rare_ids) for d in source]
-    check_no_rare(clean, cfg.pretrain_taxonomy, cfg.rare_class)
-
-    size = view_size(cfg)
-    cameras = camera_training_set(cfg, camera_root, size)
-    num_classes = get_system(cfg.taxonomy).num_classes
-    pre = step("method: PC2D pre-training", pretrain, cfg, clean, out / "method" / "pretrain")
-    checkpoints = {
-        "method": step("method: camera fine-tuning (first stage frozen)", finetune, cameras, cfg.finetune,
-                       num_classes, out / "method" / "finetune" / "checkpoint.pt", pre, None,
-                       _meta(cfg, cfg.taxonomy, "camera-finetune"), cfg.device),
-        "baseline": step("baseline: camera-only training", finetune, cameras, cfg.baseline_train, num_classes,
-                         out / "baseline" / "train" / "checkpoint.pt", None, cfg.model,
-                         _meta(cfg, cfg.taxonomy, "camera-only"), cfg.device),
-    }
-    result: dict[str, Any] = {}
-    for name in ARMS:
-        result[name] = step(f"{name}: pseudo-labels", pseudo_label_arm, cfg, getattr(cfg, name), checkpoints[name],
-                            target, out / name / "pseudo_labels", size)
-        result[name]["iterations"] = int(read_checkpoint(checkpoints[name])["meta"]["iteration"])
-        write_json(out / name / "scores.json", result[name])
-    result.update({"class": cfg.rare_class, "taxonomy": cfg.taxonomy, "target_scenes": [d.name for d in target],
-                   "timings_s": timings})
+    ctx = run_stages(STAGES, Context(cfg=cfg, out=out, device=cfg.device))
+    result = {**ctx.results["score"], "class": cfg.rare_class, "taxonomy": cfg.taxonomy,
+              "target_scenes": [d.name for d in target_scenes(ctx)],
+              "timings_s": {k: round(v, 2) for k, v in ctx.timings.items()},
+              "cpu_s": {k: round(v, 2) for k, v in ctx.cpu_timings.items()}}
     write_json(out / "rare.json", result)
     echo(table(result, cfg.rare_class))
     return result

@@ -24,12 +24,13 @@ scenes_preset: paper
 pc2d_preset: paper
 pc2d:
   length: 400000  # paper §4.2: 400k samples per modality
-pretrain: {iterations: 90000, batch_size: 8, lr: 1.0e-4, backbone_lr_mult: 0.1, freeze_first_stage: false,
-           num_workers: 8}
-baseline_train: {iterations: 90000, batch_size: 8, lr: 1.0e-4, backbone_lr_mult: 0.1, freeze_first_stage: false,
-                 num_workers: 8}
-finetune: {iterations: 10000, batch_size: 8, lr: 1.0e-4, backbone_lr_mult: 0.1, freeze_first_stage: true,
-           num_workers: 8}
+# Train2DConfig keys (models2d) of the three 2D runs, on top of rare.config.train_2d_defaults
+pretrain: {iterations: 90000, batch_size: 8, optim: {lr: 1.0e-4, backbone_lr_mult: 0.1},
+           freeze_first_stage: false, data: {num_workers: 8}}
+baseline_train: {iterations: 90000, batch_size: 8, optim: {lr: 1.0e-4, backbone_lr_mult: 0.1},
+                 freeze_first_stage: false, data: {num_workers: 8}}
+finetune: {iterations: 10000, batch_size: 8, optim: {lr: 1.0e-4, backbone_lr_mult: 0.1},
+           freeze_first_stage: true, data: {num_workers: 8}}
 fusion_preset: paper
 baseline:
   fusion: {counts: {car: 1000, conic: 0, top: 0, bottom: 0}}  # the earlier method: car views only

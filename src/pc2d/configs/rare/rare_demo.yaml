@@ -40,12 +40,13 @@ pc2d:
   views: {width: 256, height: 128, hfov_deg: 60.0}
   voxel_size: 0.1  # render one point per 10 cm voxel: views stay dense, rendering 4x cheaper
   render: {empty_label: background}  # as measured (the main demo's preset ignores empty pixels)
-pretrain: {iterations: 1200, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: false,
-           class_balance: true, log_every: 100}
-baseline_train: {iterations: 900, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 1.0, freeze_first_stage: false,
-                 class_balance: true, log_every: 100}
-finetune: {iterations: 900, batch_size: 4, lr: 6.0e-4, backbone_lr_mult: 0.1, freeze_first_stage: true,
-           class_balance: true, log_every: 100}
+# Train2DConfig keys (models2d) of the three 2D runs, on top of rare.config.train_2d_defaults
+pretrain: {iterations: 1200, batch_size: 4, optim: {lr: 6.0e-4, backbone_lr_mult: 1.0},
+           freeze_first_stage: false, class_balance: true, log_every: 100}
+baseline_train: {iterations: 900, batch_size: 4, optim: {lr: 6.0e-4, backbone_lr_mult: 1.0},
+                 freeze_first_stage: false, class_balance: true, log_every: 100}
+finetune: {iterations: 900, batch_size: 4, optim: {lr: 6.0e-4, backbone_lr_mult: 0.1},
+           freeze_first_stage: true, class_balance: true, log_every: 100}
 fusion_preset: demo
 baseline:
   fusion: {counts: {car: 60, conic: 0, top: 0, bottom: 0}, occlusion: zbuffer}  # the earlier method: car views

@@ -14,12 +14,13 @@ pc2d_preset: tiny
 pc2d:
   length: 1000
   views: {width: 64, height: 32, hfov_deg: 60.0}
-pretrain: {iterations: 12, batch_size: 4, lr: 1.0e-3, backbone_lr_mult: 1.0, freeze_first_stage: false, log_every: 4,
-           class_balance: true}
-baseline_train: {iterations: 12, batch_size: 4, lr: 1.0e-3, backbone_lr_mult: 1.0, freeze_first_stage: false,
-                 log_every: 4, class_balance: true}
-finetune: {iterations: 12, batch_size: 4, lr: 1.0e-3, backbone_lr_mult: 1.0, freeze_first_stage: true, log_every: 4,
-           class_balance: true}
+# Train2DConfig keys (models2d) of the three 2D runs, on top of rare.config.train_2d_defaults
+pretrain: {iterations: 12, batch_size: 4, optim: {lr: 1.0e-3, backbone_lr_mult: 1.0}, freeze_first_stage: false,
+           log_every: 4, class_balance: true}
+baseline_train: {iterations: 12, batch_size: 4, optim: {lr: 1.0e-3, backbone_lr_mult: 1.0},
+                 freeze_first_stage: false, log_every: 4, class_balance: true}
+finetune: {iterations: 12, batch_size: 4, optim: {lr: 1.0e-3, backbone_lr_mult: 1.0}, freeze_first_stage: true,
+           log_every: 4, class_balance: true}
 fusion_preset: tiny
 baseline:
   fusion: {counts: {car: 4, conic: 0, top: 0, bottom: 0}, occlusion: zbuffer}
