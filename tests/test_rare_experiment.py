@@ -1,5 +1,5 @@
 """`run_rare` on the tiny synthetic world: both arms end to end, the frozen stage, the rare-free source, stage
-markers (a re-run skips finished stages)."""
+markers (a re-run skips finished stages), world seeds."""
 
 import json
 from pathlib import Path
@@ -28,8 +28,8 @@ def test_camera_masks_of_the_synthetic_world(sk_tiny, ns_tiny) -> None:
 
 @pytest.fixture(scope="module")
 def tiny_rare(tmp_path_factory, sk_tiny, ns_tiny) -> tuple[Path, dict, list[str], list[str]]:
-    """One tiny run."""
-    out = tmp_path_factory.mktemp("rare") / "run"
+    """One tiny run in ``<base>/seed-0`` (the folder of world seed 0 of a multi-seed run)."""
+    out = tmp_path_factory.mktemp("rare") / "seed-0"
     overrides = [f"source.root={ns_tiny}", f"target.root={sk_tiny}"]
     lines: list[str] = []
     return out, run_rare("rare_tiny", out, overrides, echo=lines.append), lines, overrides
@@ -83,3 +83,23 @@ def test_rerun_skips_finished_stages(tiny_rare) -> None:
     assert {p: p.stat().st_mtime_ns for p in files if p != markers["score"]} == \
         {p: t for p, t in stamps.items() if p != markers["score"]}
 
+
+def test_seeds_give_mean_and_spread_per_arm(tiny_rare) -> None:
+    from typer.testing import CliRunner
+
+    from pc2d.cli import app
+    from pc2d.sim.rerun import RECORD
+
+    out, _, _, overrides = tiny_rare
+    base = out.parent  # seed 0 is the fixture's run: skipped
+    run = CliRunner().invoke(app, ["rare", "rare_tiny", "--out", str(base), "--seeds", "0,1", *overrides])
+    assert run.exit_code == 0, run.output
+    agg = json.loads((base / "rare_seeds.json").read_text())
+    runs = [json.loads((base / f"seed-{k}" / "rare.json").read_text()) for k in (0, 1)]
+    assert agg["seeds"] == [0, 1]
+    for arm in ("baseline", "method"):
+        assert agg["arms"][arm]["iou"]["values"] == [r[arm]["iou"] for r in runs]
+    cameras = [json.loads((base / f"seed-{k}" / "worlds" / "camera" / RECORD).read_text()) for k in (0, 1)]
+    assert [c["config"]["seed"] for c in cameras] == [3, 4]  # the camera world's seed shifted by the world seed
+    report = (base / "rare_seeds.md").read_text()
+    assert "world seeds [0, 1]" in report and "±" in report and "gain (method - baseline)" in report

@@ -15,6 +15,11 @@ def _experiment(config: str, overrides: Optional[list[str]]):  # type: ignore[no
     return load_config(ExperimentConfig, [config], overrides or [], group="experiments")
 
 
+def _seed_list(seeds: str) -> list[int]:
+    """``0,1,2`` -> [0, 1, 2]."""
+    return [int(k) for k in seeds.split(",") if k.strip()]
+
+
 def demo(
     out: Path = typer.Option(Path("demo_out"), help="Output folder (a re-run resumes and skips finished stages)."),
     seed: int = typer.Option(0, help="Seed of the synthetic world and of every stage."),
@@ -31,8 +36,8 @@ def demo(
     if seeds:
         from pc2d.pipeline.seeds import run_seeds
 
-        ks = [int(k) for k in seeds.split(",") if k.strip()]
-        run_seeds(lambda k: _experiment("demo", [f"seed={k}", *(overrides or [])]), ks, out, device=device)
+        run_seeds(lambda k: _experiment("demo", [f"seed={k}", *(overrides or [])]), _seed_list(seeds), out,
+                  device=device)
         typer.echo((out / "seeds_report.md").read_text())
         return
     cfg = _experiment("demo", [f"seed={seed}", *(overrides or [])])
@@ -82,11 +87,17 @@ def view(
 
 def rare(
     config: str = typer.Argument("rare_demo", help="Rare-class experiment YAML or preset (rare_demo, rare_tiny, paper)."),
-    out: Path = typer.Option(..., help="Output folder; writes rare.json (finished steps are skipped on a re-run)."),
-    overrides: Optional[list[str]] = typer.Argument(None, help="key=value overrides of the rare-class config, e.g. finetune.iterations=500."),
+    out: Path = typer.Option(..., help="Output folder; writes rare.json (finished stages are skipped on a re-run)."),
+    seeds: Optional[str] = typer.Option(None, help="Comma-separated world seeds (e.g. 0,1,2): one run per seed in OUT/seed-K (every seed of the config shifted by K), then mean ± std per arm in OUT/rare_seeds.md."),
+    overrides: Optional[list[str]] = typer.Argument(None, help="key=value overrides of the rare-class config, e.g. finetune.iterations=500 finetune.optim.lr=3e-4."),
 ) -> None:
     """Rare classes (paper §4.6): traffic signs with 2D labels only, baseline (camera-only 2D model on
     car views) vs the method (PC2D pre-training, then camera fine-tuning with the first stage frozen)."""
+    if seeds:
+        from pc2d.rare.seeds import run_rare_seeds
+
+        run_rare_seeds(config, _seed_list(seeds), out, overrides or [])
+        return
     from pc2d.rare.experiment import run_rare
 
     run_rare(config, out, overrides or [])

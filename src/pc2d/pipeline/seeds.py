@@ -2,7 +2,8 @@
 
 One run's figure moves with the world and the machine (2-3 mIoU); a claim is only worth making where the
 difference between two methods exceeds that spread. ``run_seeds`` runs (or resumes) ``<out>/seed-<k>`` for each
-seed and writes ``<out>/seeds_summary.json`` and ``<out>/seeds_report.md``.
+seed and writes ``<out>/seeds_summary.json`` and ``<out>/seeds_report.md``. ``per_seed`` and ``stats`` are shared
+with the other multi-seed experiment (``pc2d.rare.seeds``).
 """
 
 from __future__ import annotations
@@ -11,11 +12,17 @@ import json
 import statistics
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from pc2d.io import write_json, write_text
 
 SECTIONS = ("methods", "val", "train_labels")
+T = TypeVar("T")
+
+
+def per_seed(run: Callable[[int, Path], T], seeds: Sequence[int], out: str | Path) -> list[T]:
+    """``run(seed, <out>/seed-<seed>)`` for each seed in order (each run resumes its own folder)."""
+    return [run(k, Path(out) / f"seed-{k}") for k in seeds]
 
 
 def stats(values: Sequence[float | None]) -> dict[str, Any]:
@@ -116,10 +123,12 @@ def run_seeds(make_config: Callable[[int], Any], seeds: Sequence[int], out: str 
     """Run (or resume) the experiment of ``make_config(seed)`` for each seed; write and return the aggregate."""
     from pc2d.pipeline.experiment import run_experiment
 
+    def summary(seed: int, folder: Path) -> dict[str, Any]:
+        run_experiment(make_config(seed), folder, device=device)
+        return json.loads((folder / "summary.json").read_text())
+
     out = Path(out)
-    for seed in seeds:
-        run_experiment(make_config(seed), out / f"seed-{seed}", device=device)
-    agg = aggregate([json.loads((out / f"seed-{k}" / "summary.json").read_text()) for k in seeds])
+    agg = aggregate(per_seed(summary, seeds, out))
     write_json(out / "seeds_summary.json", agg)
     write_text(out / "seeds_report.md", markdown(agg))
     return agg

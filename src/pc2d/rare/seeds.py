@@ -1,0 +1,64 @@
+"""The rare-class experiment on several worlds: one run per world seed, then mean ± std per arm.
+
+One run's rare-class IoU moves by several points with the world (a scene more or less with signs), so the gain
+of the method is only worth claiming where it exceeds that spread. World seed ``k`` shifts every seed of the
+config by ``k``: the three simulated worlds (source, target, camera images) and the training runs; ``k = 0`` is
+the config's own run. ``run_rare_seeds`` runs (or resumes) ``<out>/seed-<k>`` for each seed (the layout of one
+run, ``pc2d.rare.experiment``) and writes ``<out>/rare_seeds.json`` and ``<out>/rare_seeds.md``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from pc2d.io import write_json, write_text
+from pc2d.pipeline.seeds import per_seed, pm, stats
+from pc2d.rare.config import RareConfig
+from pc2d.rare.experiment import ARMS, load_rare_config, run_rare
+
+
+def seed_config(cfg: RareConfig, k: int) -> RareConfig:
+    """``cfg`` with every seed shifted by ``k`` (its worlds, its training runs)."""
+    worlds = {w: replace(getattr(cfg, w), seed=getattr(cfg, w).seed + k) for w in ("source", "target", "camera_world")}
+    return replace(cfg, seed=cfg.seed + k, **worlds)
+
+
+def aggregate(results: list[dict[str, Any]], seeds: Sequence[int]) -> dict[str, Any]:
+    """Per arm, the rare class's IoU and the mIoU over the runs; the gain of the method over the baseline."""
+    first = results[0]
+    return {"class": first["class"], "taxonomy": first["taxonomy"], "seeds": list(seeds),
+            "arms": {arm: {m: stats([r[arm][m] for r in results]) for m in ("iou", "miou")} for arm in ARMS},
+            "gain": stats([r["method"]["iou"] - r["baseline"]["iou"] for r in results]),
+            "total_wall_s": stats([sum(r["timings_s"].values()) for r in results])}
+
+
+def markdown(agg: dict[str, Any]) -> str:
+    """The multi-seed table: mean ± std and the per-seed values of each arm's rare-class IoU and mIoU."""
+    def values(st: dict[str, Any]) -> str:
+        return ", ".join("-" if v is None else f"{v:.1f}" for v in st["values"])
+
+    lines = [f"# Rare classes: {agg['class']} IoU (%) of the target's pseudo-labels, world seeds {agg['seeds']}", "",
+             f"Mean ± standard deviation over the seeds; mIoU over the classes of `{agg['taxonomy']}`.", "",
+             "| arm | IoU | per seed | mIoU |", "|---|---|---|---|"]
+    for arm, what in ARMS.items():
+        r = agg["arms"][arm]
+        lines.append(f"| {arm}: {what} | **{pm(r['iou'])}** | {values(r['iou'])} | {pm(r['miou'])} |")
+    gain = agg["gain"]
+    lines += [f"| gain (method - baseline) | {pm(gain)} | {values(gain)} | |", "",
+              f"Wall time per run: {pm(agg['total_wall_s'])} s."]
+    return "\n".join(lines) + "\n"
+
+
+def run_rare_seeds(config: RareConfig | str | Path, seeds: Sequence[int], out: str | Path,
+                   overrides: Iterable[str] = (), echo: Any = print) -> dict[str, Any]:
+    """Run (or resume) the experiment of ``config`` once per world seed; write, print and return the aggregate."""
+    cfg = load_rare_config(config, overrides)
+    out = Path(out)
+    agg = aggregate(per_seed(lambda k, folder: run_rare(seed_config(cfg, k), folder, echo=echo), seeds, out), seeds)
+    write_json(out / "rare_seeds.json", agg)
+    write_text(out / "rare_seeds.md", markdown(agg))
+    echo(markdown(agg))
+    return agg
