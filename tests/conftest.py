@@ -2,7 +2,8 @@
 
 ``sk_tiny`` (SemanticKITTI: sequence "00", 12 scans, image_2 + image_2_labels), ``ns_tiny`` (nuScenes
 v1.0-mini: scene-0757, 21 sweeps of which 3 key frames with lidarseg, CAM_FRONT on key frames) and
-``sl_tiny`` (SynLiDAR: sequence "00", 12 scans) are dataset roots of ``pc2d simulate --preset tiny --seed 0``.
+``sl_tiny`` (SynLiDAR: sequence "00", 12 scans) are dataset roots of ``pc2d simulate --preset tiny --seed 0``;
+``ns_six`` is ``ns_tiny`` with all six nuScenes cameras on key frames.
 Treat them as read-only: other tests share them.
 """
 
@@ -18,11 +19,11 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 import pytest
 
 
-def _simulate(fmt: str, factory: pytest.TempPathFactory) -> Path:
+def _simulate(fmt: str, factory: pytest.TempPathFactory, *overrides: str, name: str = "tiny") -> Path:
     from pc2d.sim.config import load_sim_config
     from pc2d.sim.simulate import simulate
 
-    return simulate(load_sim_config(fmt, "tiny"), factory.mktemp(f"{fmt}_tiny"), progress=False)
+    return simulate(load_sim_config(fmt, "tiny", overrides), factory.mktemp(f"{fmt}_{name}"), progress=False)
 
 
 @pytest.fixture(scope="session")
@@ -35,6 +36,14 @@ def sk_tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def ns_tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A tiny nuScenes-format (v1.0-mini with lidarseg) dataset root."""
     return _simulate("nuscenes", tmp_path_factory)
+
+
+@pytest.fixture(scope="session")
+def ns_six(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``ns_tiny`` with the six cameras of nuScenes on its key frames."""
+    from pc2d.datasets.nuscenes import CAMERAS
+
+    return _simulate("nuscenes", tmp_path_factory, f"camera.channels=[{','.join(CAMERAS)}]", name="six")
 
 
 @pytest.fixture(scope="session")

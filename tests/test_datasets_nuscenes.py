@@ -31,12 +31,12 @@ def make_scene(seed: int = 0) -> nw.NuScene:
         sweeps.append(nw.NuSweep(
             points=pts, ego_to_world=_rz(90 * (i == 1), (10.0 + i, 20.0, 0.0)), timestamp_us=1_000_000 + 50_000 * i,
             is_key_frame=key, labels=rng.integers(0, 32, n).astype(np.uint8) if key else None,
-            image=rng.integers(0, 255, (6, 8, 3)).astype(np.uint8) if i % 2 == 0 else None,
-            image_mask=np.full((6, 8), i, dtype=np.uint8) if i % 2 == 0 else None))
+            images={"CAM_FRONT": nw.NuImage(rng.integers(0, 255, (6, 8, 3)).astype(np.uint8),
+                                            np.full((6, 8), i, dtype=np.uint8))} if i % 2 == 0 else {}))
     camera = nw.NuCamera(camera_to_ego=_rz(0, (1.5, 0, 1.5)), intrinsic=np.array([[4.0, 0, 4], [0, 4, 3], [0, 0, 1]]),
                          width=8, height=6)
     return nw.NuScene(name="scene-0001", location="boston-seaport", lidar_to_ego=_rz(90, (1.0, 0.0, 2.0)),
-                      sweeps=sweeps, camera=camera)
+                      sweeps=sweeps, cameras=[camera])
 
 
 @pytest.fixture(scope="module")
@@ -105,8 +105,9 @@ def test_camera_frames_and_masks(dataset) -> None:
     cams = reader.cameras("scene-0001")
     assert [c.is_key_frame for c in cams] == [True, False, False]  # images on sweeps 0, 2, 4
     assert cams[0].path.parent.name == "CAM_FRONT" and cams[0].path.parent.parent.name == "samples"
-    np.testing.assert_allclose(cams[0].intrinsic, scene.camera.intrinsic)
-    np.testing.assert_allclose(cams[1].camera_to_world, scene.sweeps[2].ego_to_world @ scene.camera.camera_to_ego)
+    (camera,) = scene.cameras
+    np.testing.assert_allclose(cams[0].intrinsic, camera.intrinsic)
+    np.testing.assert_allclose(cams[1].camera_to_world, scene.sweeps[2].ego_to_world @ camera.camera_to_ego)
     assert (cams[0].width, cams[0].height) == (8, 6)
     assert cams[1].mask_path == root / "pc2d_camera_masks" / f"{cams[1].token}.png"
     assert np.asarray(Image.open(cams[1].mask_path)).tolist() == [[2] * 8] * 6

@@ -256,7 +256,7 @@ def test_cli_prepare_info_and_export_las(sk_root: Path, tmp_path: Path) -> None:
 
 
 def test_nuscenes_end_to_end_through_the_devkit(tmp_path: Path) -> None:
-    from pc2d.sim.nuscenes_writer import NuCamera, NuScene, NuSweep, write_nuscenes
+    from pc2d.sim.nuscenes_writer import NuCamera, NuImage, NuScene, NuSweep, write_nuscenes
 
     red = np.zeros((32, 64, 3), np.uint8)
     red[..., 0] = 220
@@ -267,13 +267,13 @@ def test_nuscenes_end_to_end_through_the_devkit(tmp_path: Path) -> None:
         key = i % 2 == 0
         sweeps.append(NuSweep(points=pts, ego_to_world=lidar_pose(i), timestamp_us=10**6 + 50_000 * i,
                               is_key_frame=key, labels=np.where(lab == 40, 24, 28).astype(np.uint8) if key else None,
-                              image=red))
+                              images={"CAM_FRONT": NuImage(red)}))
     cam_to_ego = np.eye(4)
     cam_to_ego[:3, :3] = np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float)  # camera z = ego x (forward)
     camera = NuCamera(camera_to_ego=cam_to_ego, intrinsic=np.array([[50.0, 0, 32], [0, 50, 16], [0, 0, 1]]),
                       width=64, height=32)
     root = tmp_path / "ns"
-    write_nuscenes(root, [NuScene("scene-0001", "pc2d-town", np.eye(4), sweeps, camera)])
+    write_nuscenes(root, [NuScene("scene-0001", "pc2d-town", np.eye(4), sweeps, [camera])])
     cfg = PrepareConfig(dataset="nuscenes", root=str(root), out=str(tmp_path / "out"), normals_voxel=0.1,
                         colourise=True)
     (path,) = prep.prepare_dataset(cfg, progress=False)

@@ -58,6 +58,10 @@ def test_cli_rejects_an_unknown_format_and_bad_override(tmp_path) -> None:
     assert isinstance(result.exception, ConfigError) and "sequences" in str(result.exception)
     result = CliRunner().invoke(app, ["simulate", "--out", str(tmp_path), "lidar.min_range=200"])
     assert isinstance(result.exception, ConfigError) and "min_range" in str(result.exception)
+    for fmt, channels in (("nuscenes", "[CAM_FRONT,CAM_TOP]"), ("nuscenes", "[]"), ("semantickitti", "[CAM_BACK]")):
+        result = CliRunner().invoke(app, ["simulate", "--format", fmt, "--out", str(tmp_path),
+                                          f"camera.channels={channels}"])
+        assert isinstance(result.exception, ConfigError) and "camera.channels" in str(result.exception)
 
 
 def test_size_presets_compose_in_order() -> None:

@@ -64,6 +64,35 @@ def test_nuscenes_devkit_iterates_scenes_samples_sweeps_and_lidarseg(ns_tiny) ->
     assert len(infos) == 21 and sum(reader.labels(i) is not None for i in infos) == 3
 
 
+def test_nuscenes_sim_writes_the_six_cameras_the_devkit_reads(ns_tiny, ns_six) -> None:
+    from nuscenes.nuscenes import NuScenes
+    from PIL import Image
+
+    from pc2d.datasets.nuscenes import CAMERAS, pose_to_matrix
+
+    nusc = NuScenes(version="v1.0-mini", dataroot=str(ns_six), verbose=False)
+    assert {s["channel"] for s in nusc.sensor} == {"LIDAR_TOP", *CAMERAS}
+    reader = NuScenesReader(ns_six)
+    for channel, mount in CAMERAS.items():
+        for sample in nusc.sample:
+            sd = nusc.get("sample_data", sample["data"][channel])
+            path, _, K = nusc.get_sample_data(sd["token"])
+            assert sd["channel"] == channel and sd["filename"].startswith(f"samples/{channel}/")
+            assert Image.open(path).size == (sd["width"], sd["height"]) == (240, 135)
+            assert K[0, 0] == 1266.0 * 0.15 * mount.focal_scale and K[0, 2] == (240 - 1) / 2
+        cs = nusc.get("calibrated_sensor", sd["calibrated_sensor_token"])
+        axis = pose_to_matrix(cs["translation"], cs["rotation"])[:3, 2]  # the optical axis in the ego frame
+        yaw = np.deg2rad(mount.yaw_deg)
+        np.testing.assert_allclose(axis, [np.cos(yaw), np.sin(yaw), 0.0], atol=1e-9)
+        cams = reader.cameras("scene-0757", channel)
+        assert len(cams) == 3 and all(c.mask_path is not None for c in cams)
+    # more cameras leave the LiDAR and CAM_FRONT as they were, byte for byte
+    for folder in ("samples/LIDAR_TOP", "sweeps/LIDAR_TOP", "samples/CAM_FRONT"):
+        old, new = sorted((ns_tiny / folder).iterdir()), sorted((ns_six / folder).iterdir())
+        assert [f.name for f in old] == [f.name for f in new]
+        assert all(a.read_bytes() == b.read_bytes() for a, b in zip(old, new))
+
+
 def test_semantickitti_reader_reads_semantickitti_and_synlidar(sk_tiny, sl_tiny) -> None:
     seq = semantickitti.Sequence(sk_tiny, "00")
     assert seq.num_scans == 12 and len(seq.lidar_poses) == 12

@@ -79,7 +79,7 @@ def test_moving_objects_carry_moving_labels_and_smear_when_registered(sk_tiny) -
     assert max(shifts) > 1.0  # the same moving instance lies elsewhere in the world: a "shadow" trail
 
 
-def test_camera_masks_agree_with_lidar_labels(sk_tiny, ns_tiny) -> None:
+def test_camera_masks_agree_with_lidar_labels(sk_tiny, ns_six) -> None:
     seq = semantickitti.Sequence(sk_tiny, "00")
     P2, Tr = seq.calib["P2"], seq.calib["Tr"]
     agree = []
@@ -89,19 +89,19 @@ def test_camera_masks_agree_with_lidar_labels(sk_tiny, ns_tiny) -> None:
     assert min(agree) > 0.9
     from nuscenes.nuscenes import NuScenes
 
-    from pc2d.datasets.nuscenes import pose_to_matrix
+    from pc2d.datasets.nuscenes import CAMERAS, pose_to_matrix
 
-    nusc = NuScenes(version="v1.0-mini", dataroot=str(ns_tiny), verbose=False)
-    for sample in nusc.sample:
-        lidar, cam = (nusc.get("sample_data", sample["data"][c]) for c in ("LIDAR_TOP", "CAM_FRONT"))
+    nusc = NuScenes(version="v1.0-mini", dataroot=str(ns_six), verbose=False)
+    for sample, channel in ((sample, channel) for sample in nusc.sample for channel in CAMERAS):
+        lidar, cam = (nusc.get("sample_data", sample["data"][c]) for c in ("LIDAR_TOP", channel))
         cs_l, cs_c = (nusc.get("calibrated_sensor", s["calibrated_sensor_token"]) for s in (lidar, cam))
         cam_from_lidar = (np.linalg.inv(pose_to_matrix(cs_c["translation"], cs_c["rotation"]))
                           @ pose_to_matrix(cs_l["translation"], cs_l["rotation"]))
         K = np.array(cs_c["camera_intrinsic"])
         P = K @ cam_from_lidar[:3]
-        points = np.fromfile(ns_tiny / lidar["filename"], dtype=np.float32).reshape(-1, 5)[:, :3]
-        labels = np.fromfile(ns_tiny / nusc.get("lidarseg", lidar["token"])["filename"], dtype=np.uint8)
-        mask = np.array(Image.open(ns_tiny / "pc2d_camera_masks" / f"{cam['token']}.png"))
+        points = np.fromfile(ns_six / lidar["filename"], dtype=np.float32).reshape(-1, 5)[:, :3]
+        labels = np.fromfile(ns_six / nusc.get("lidarseg", lidar["token"])["filename"], dtype=np.uint8)
+        mask = np.array(Image.open(ns_six / "pc2d_camera_masks" / f"{cam['token']}.png"))
         assert _agreement(points, labels, P, mask) > 0.85
 
 

@@ -27,6 +27,26 @@ MASK_DIR = "pc2d_camera_masks"
 
 
 @dataclass(frozen=True)
+class CameraMount:
+    """How a nuScenes camera is mounted, roughly: its yaw and its focal length relative to CAM_FRONT's."""
+
+    yaw_deg: float  # about the ego's up axis from straight ahead, left positive
+    focal_scale: float = 1.0
+
+
+# The six cameras of the release in the authors' colour priority (CAM_FRONT first: where cameras overlap, a point
+# keeps the first one's colour), with their approximate mounting; CAM_BACK's lens is wider (fx ~809 px, ~1266)
+CAMERAS: dict[str, CameraMount] = {
+    "CAM_FRONT": CameraMount(0.0),
+    "CAM_FRONT_LEFT": CameraMount(55.0),
+    "CAM_FRONT_RIGHT": CameraMount(-55.0),
+    "CAM_BACK": CameraMount(180.0, 0.64),
+    "CAM_BACK_LEFT": CameraMount(110.0),
+    "CAM_BACK_RIGHT": CameraMount(-110.0),
+}
+
+
+@dataclass(frozen=True)
 class SweepInfo:
     """A LIDAR_TOP sample_data as the reader returns it."""
 

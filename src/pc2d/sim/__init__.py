@@ -26,7 +26,8 @@ What is written (through ``pc2d.datasets`` writers):
   Instance ids go in the label's upper 16 bits.
 - nuScenes v1.0-mini: all tables plus lidarseg on key frames (every ``keyframe_every``-th sweep at 20 Hz),
   LIDAR_TOP points (x, y, z, intensity 0..255, ring) in the nuScenes LiDAR frame (x right, y forward),
-  CAM_FRONT images on key frames with masks in ``pc2d_camera_masks/``. Scene names are real nuScenes names
+  camera images on key frames (``camera.channels``: CAM_FRONT, or up to all six at their nuScenes yaws) with
+  masks in ``pc2d_camera_masks/``. Scene names are real nuScenes names
   (the demo's scene-0103 belongs to the official val split = the paper split's test set).
 - SynLiDAR: SemanticKITTI files with SynLiDAR ids, LiDAR-frame poses, no calib and no camera.
 - ``pc2d_simulation.json`` at the root: the full config that made the dataset.

@@ -29,9 +29,9 @@ def simulate(
     """Write a synthetic driving dataset (procedural streets, ray-cast LiDAR and camera) in a native format.
 
     SemanticKITTI: sequences/XX/{velodyne,labels,image_2,image_2_labels,poses.txt,calib.txt,times.txt};
-    nuScenes: v1.0-mini tables with lidarseg on key frames, CAM_FRONT, pc2d_camera_masks; SynLiDAR:
-    sequences/XX/{velodyne,labels,poses.txt,times.txt}. Sequences already written are skipped; a root
-    simulated with another config is refused (or replaced with --force).
+    nuScenes: v1.0-mini tables with lidarseg on key frames, the camera.channels (CAM_FRONT; up to all six),
+    pc2d_camera_masks; SynLiDAR: sequences/XX/{velodyne,labels,poses.txt,times.txt}. Sequences already written
+    are skipped; a root simulated with another config is refused (or replaced with --force).
     """
     from pc2d.sim.config import check, load_sim_config
     from pc2d.sim.simulate import sequence_names, simulate as run

@@ -68,7 +68,7 @@ class AppearanceConfig:
 
 @dataclass
 class CameraConfig:
-    """A forward pinhole camera rendered by ray casting (KITTI image_2 or nuScenes CAM_FRONT)."""
+    """Pinhole cameras rendered by ray casting: KITTI image_2, or the nuScenes ``channels`` (one size, one lens)."""
 
     enabled: bool = True
     width: int = 1241
@@ -79,6 +79,9 @@ class CameraConfig:
     mount_forward: float = 0.27  # camera ahead of the LiDAR (SemanticKITTI) / of the ego origin (nuScenes)
     mount_height: float = 1.65  # camera above the ground (m)
     noise: float = 3.0  # std of per-pixel colour noise (0..255 scale)
+    # nuScenes: the channels rendered on key frames, each at its yaw (pc2d.datasets.nuscenes.CAMERAS), all at the
+    # mount above; CAM_FRONT alone keeps datasets small and fast, all six are what the authors colourise from
+    channels: list[str] = field(default_factory=lambda: ["CAM_FRONT"])
     appearance: AppearanceConfig = field(default_factory=AppearanceConfig)
 
 
@@ -182,6 +185,7 @@ def check(cfg: SimConfig) -> None:
         problems.append("need 0 < lidar.min_range < lidar.max_range")
     if cfg.style.lanes[0] < 1 or cfg.style.lanes[1] < cfg.style.lanes[0]:
         problems.append("style.lanes must be [min, max] with 1 <= min <= max")
+    problems += _channel_problems(cfg)
     look = cfg.camera.appearance
     if min(look.texture, look.texture_scale, look.exposure, look.white_balance, look.vignetting, look.blur,
            look.shot_noise) < 0 or look.texture >= 1 or look.vignetting >= 1 or look.texture_scale == 0:
@@ -195,3 +199,17 @@ def check(cfg: SimConfig) -> None:
             problems.append(f"style.{key}: counts must be >= 0")
     if problems:
         raise ConfigError("sim config: " + "; ".join(problems))
+
+
+def _channel_problems(cfg: SimConfig) -> list[str]:
+    """camera.channels: distinct nuScenes cameras, at least one; other formats have their one camera."""
+    from pc2d.datasets.nuscenes import CAMERAS
+
+    channels = cfg.camera.channels
+    if cfg.format != "nuscenes":
+        return [] if channels == CameraConfig().channels else ["camera.channels is a nuScenes setting"]
+    unknown = sorted(set(channels) - set(CAMERAS))
+    if not channels or len(set(channels)) != len(channels) or unknown:
+        return [f"camera.channels must be distinct nuScenes cameras ({', '.join(CAMERAS)}), at least one "
+                f"(got {channels})"]
+    return []

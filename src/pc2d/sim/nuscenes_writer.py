@@ -5,7 +5,7 @@ nuScenes-lidarseg merged in, which the official devkit (and ``pc2d.datasets.nusc
                       sample_annotation,sample_data,scene,sensor,visibility,lidarseg}.json
     <root>/samples/LIDAR_TOP/<log>__LIDAR_TOP__<timestamp_us>.pcd.bin    key frames, float32 x5
     <root>/sweeps/LIDAR_TOP/<log>__LIDAR_TOP__<timestamp_us>.pcd.bin     other sweeps
-    <root>/samples|sweeps/CAM_FRONT/<log>__CAM_FRONT__<timestamp_us>.jpg camera images (optional)
+    <root>/samples|sweeps/<CAM_*>/<log>__<CAM_*>__<timestamp_us>.jpg    camera images (optional, any channels)
     <root>/lidarseg/<version>/<sample_data_token>_lidarseg.bin           uint8 raw lidarseg ids, key frames
     <root>/maps/<token>.png                                              a blank map mask per location
     <root>/pc2d_camera_masks/<camera sample_data token>.png              pc2d extension (not a nuScenes table):
@@ -44,27 +44,34 @@ class NuCamera:
 
 
 @dataclass
+class NuImage:
+    """One camera's image taken with a sweep and, optionally, its pc2d mask."""
+
+    rgb: np.ndarray  # (H, W, 3) uint8
+    mask: np.ndarray | None = None  # (H, W) uint8 raw lidarseg ids
+
+
+@dataclass
 class NuSweep:
-    """One LIDAR_TOP sweep, with optional lidarseg labels (key frames) and a camera image taken with it."""
+    """One LIDAR_TOP sweep, with optional lidarseg labels (key frames) and the camera images taken with it."""
 
     points: np.ndarray  # (N, 5) float32: x, y, z, intensity 0..255, ring
     ego_to_world: np.ndarray  # (4, 4)
     timestamp_us: int
     is_key_frame: bool
     labels: np.ndarray | None = None  # (N,) uint8 raw lidarseg ids (key frames)
-    image: np.ndarray | None = None  # (H, W, 3) uint8
-    image_mask: np.ndarray | None = None  # (H, W) uint8 raw lidarseg ids
+    images: dict[str, NuImage] = field(default_factory=dict)  # camera channel -> image
 
 
 @dataclass
 class NuScene:
-    """One scene: a LiDAR calibration, a list of sweeps in time order (the first a key frame), a camera."""
+    """One scene: a LiDAR calibration, a list of sweeps in time order (the first a key frame), its cameras."""
 
     name: str
     location: str
     lidar_to_ego: np.ndarray  # (4, 4)
     sweeps: list[NuSweep] = field(default_factory=list)
-    camera: NuCamera | None = None
+    cameras: list[NuCamera] = field(default_factory=list)
 
 
 def token(*parts: object) -> str:
@@ -111,13 +118,17 @@ def _check_scene(scene: NuScene) -> None:
     times = np.array([s.timestamp_us for s in scene.sweeps])
     if (np.diff(times) <= 0).any():
         raise ValueError(f"{scene.name}: sweep timestamps must increase")
+    channels = [c.channel for c in scene.cameras]
+    if len(set(channels)) != len(channels):
+        raise ValueError(f"{scene.name}: camera channels must be distinct, got {channels}")
     for i, s in enumerate(scene.sweeps):
         if s.points.ndim != 2 or s.points.shape[1] != 5:
             raise ValueError(f"{scene.name} sweep {i}: points must be (N, 5), got {s.points.shape}")
         if s.labels is not None and (not s.is_key_frame or len(s.labels) != len(s.points)):
             raise ValueError(f"{scene.name} sweep {i}: labels need a key frame and one id per point")
-        if s.image is not None and scene.camera is None:
-            raise ValueError(f"{scene.name} sweep {i}: an image needs scene.camera")
+        unknown = sorted(set(s.images) - set(channels))
+        if unknown:
+            raise ValueError(f"{scene.name} sweep {i}: images of {unknown} need those channels in scene.cameras")
 
 
 class _Writer:
@@ -142,11 +153,9 @@ class _Writer:
         self.t["log"].append({"token": token("log", scene.name), "logfile": log, "vehicle": "pc2d",
                               "date_captured": "2026-01-01", "location": scene.location})
         lidar_cs = self._calibrated(scene.name, LIDAR, "lidar", scene.lidar_to_ego, [])
-        cam_cs = None
-        if scene.camera is not None:
-            cam = scene.camera
-            cam_cs = self._calibrated(scene.name, cam.channel, "camera", cam.camera_to_ego,
-                                      np.asarray(cam.intrinsic, dtype=np.float64).tolist())
+        cam_cs = {cam.channel: self._calibrated(scene.name, cam.channel, "camera", cam.camera_to_ego,
+                                                np.asarray(cam.intrinsic, dtype=np.float64).tolist())
+                  for cam in scene.cameras}
         keys = [i for i, s in enumerate(scene.sweeps) if s.is_key_frame]
         samples = [token("sample", scene.name, i) for i in keys]
         for j, i in enumerate(keys):
@@ -156,18 +165,20 @@ class _Writer:
                                      "scene_token": token("scene", scene.name)})
         # each sweep belongs to the next key frame's sample (the ones after the last key frame to the last one)
         owner = np.minimum(np.searchsorted(keys, np.arange(len(scene.sweeps))), len(keys) - 1)
-        lidar_sd, cam_sd = [], []
+        lidar_sd: list[dict] = []
+        cam_sd: dict[str, list[dict]] = {channel: [] for channel in cam_cs}  # one linked chain per channel
         for i, sweep in enumerate(scene.sweeps):
             ego = token("ego_pose", scene.name, i)
             translation, rotation = matrix_to_pose(sweep.ego_to_world)
             self.t["ego_pose"].append({"token": ego, "translation": translation, "rotation": rotation,
                                        "timestamp": int(sweep.timestamp_us)})
             lidar_sd.append(self._lidar(scene, log, i, sweep, samples[owner[i]], ego, lidar_cs))
-            if sweep.image is not None:
-                cam_sd.append(self._camera(scene, log, i, sweep, samples[owner[i]], ego, cam_cs))
-        _link(lidar_sd)
-        _link(cam_sd)
-        self.t["sample_data"].extend(lidar_sd + cam_sd)
+            for channel, image in sweep.images.items():
+                cam_sd[channel].append(self._camera(scene.name, log, i, sweep, channel, image, samples[owner[i]],
+                                                    ego, cam_cs[channel]))
+        for records in (lidar_sd, *cam_sd.values()):
+            _link(records)
+            self.t["sample_data"].extend(records)
         self.t["scene"].append({"token": token("scene", scene.name), "log_token": token("log", scene.name),
                                 "nbr_samples": len(samples), "first_sample_token": samples[0],
                                 "last_sample_token": samples[-1], "name": scene.name,
@@ -195,15 +206,15 @@ class _Writer:
                 "timestamp": int(sweep.timestamp_us), "fileformat": "pcd", "is_key_frame": bool(sweep.is_key_frame),
                 "height": 0, "width": 0, "filename": filename, "prev": "", "next": ""}
 
-    def _camera(self, scene: NuScene, log: str, i: int, sweep: NuSweep, sample: str, ego: str, cs: str) -> dict:
-        cam = scene.camera
-        sd = token("sample_data", scene.name, cam.channel, i)
+    def _camera(self, scene: str, log: str, i: int, sweep: NuSweep, channel: str, image: NuImage, sample: str,
+                ego: str, cs: str) -> dict:
+        sd = token("sample_data", scene, channel, i)
         folder = "samples" if sweep.is_key_frame else "sweeps"
-        filename = f"{folder}/{cam.channel}/{log}__{cam.channel}__{int(sweep.timestamp_us)}.jpg"
-        write_bytes(self.root / filename, _jpeg(sweep.image))
-        if sweep.image_mask is not None:
-            write_image_labels(self.root / MASK_DIR / f"{sd}.png", sweep.image_mask)
-        height, width = sweep.image.shape[:2]
+        filename = f"{folder}/{channel}/{log}__{channel}__{int(sweep.timestamp_us)}.jpg"
+        write_bytes(self.root / filename, _jpeg(image.rgb))
+        if image.mask is not None:
+            write_image_labels(self.root / MASK_DIR / f"{sd}.png", image.mask)
+        height, width = image.rgb.shape[:2]
         return {"token": sd, "sample_token": sample, "ego_pose_token": ego, "calibrated_sensor_token": cs,
                 "timestamp": int(sweep.timestamp_us), "fileformat": "jpg", "is_key_frame": bool(sweep.is_key_frame),
                 "height": int(height), "width": int(width), "filename": filename, "prev": "", "next": ""}

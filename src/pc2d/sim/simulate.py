@@ -32,6 +32,7 @@ _CAM_AXES = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 _NUSCENES_LIDAR_AXES = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 KITTI_STEREO_BASELINE = 0.54  # P1/P3 right cameras (m)
 KITTI_CAM2_OFFSET = 0.06  # P2 left colour camera offset from camera 0 (m)
+KITTI_CAMERA = "image_2"  # the colour camera the SemanticKITTI-like world renders
 NUSCENES_EPOCH_US = 1_533_000_000_000_000
 
 
@@ -44,7 +45,7 @@ class Frame:
     vehicle: np.ndarray  # (4, 4) world <- vehicle
     lidar: np.ndarray  # (4, 4) world <- LiDAR sensor
     scan: LidarScan
-    image: CameraImage | None
+    images: dict[str, CameraImage]  # camera name (KITTI_CAMERA or a nuScenes channel) -> image; empty: none taken
 
 
 def _rigid(R: np.ndarray, t) -> np.ndarray:
@@ -65,11 +66,12 @@ def velo_to_cam(cfg: SimConfig) -> np.ndarray:
     return np.linalg.inv(_rigid(_CAM_AXES, centre))
 
 
-def intrinsics(cfg: SimConfig) -> tuple[np.ndarray, int, int]:
-    """Camera matrix and image size after ``camera.scale`` (principal point at the image centre)."""
+def intrinsics(cfg: SimConfig, focal_scale: float = 1.0) -> tuple[np.ndarray, int, int]:
+    """Camera matrix and image size after ``camera.scale`` (principal point at the image centre); ``focal_scale``:
+    a wider (< 1) lens than ``camera.focal`` on the same sensor."""
     c = cfg.camera
     w, h = max(int(round(c.width * c.scale)), 8), max(int(round(c.height * c.scale)), 8)
-    f = c.focal * c.scale
+    f = c.focal * c.scale * focal_scale
     return np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1.0]]), w, h
 
 
@@ -85,12 +87,24 @@ def kitti_calib(cfg: SimConfig) -> dict[str, np.ndarray]:
     return P
 
 
-def camera_mount(cfg: SimConfig) -> np.ndarray:
-    """vehicle <- camera (OpenCV axes): KITTI image_2 through Tr and P2, nuScenes CAM_FRONT directly."""
-    if cfg.format == "nuscenes":
-        return _rigid(_CAM_AXES, (cfg.camera.mount_forward, 0.0, cfg.camera.mount_height))
-    cam2_from_cam0 = _rigid(np.eye(3), (KITTI_CAM2_OFFSET, 0.0, 0.0))
-    return lidar_mount(cfg) @ np.linalg.inv(cam2_from_cam0 @ velo_to_cam(cfg))
+def camera_rig(cfg: SimConfig) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Camera name -> (vehicle <- camera (OpenCV axes), camera matrix): KITTI image_2 through Tr and P2; each
+    nuScenes ``camera.channels`` directly, turned by its yaw about the vehicle's up axis (``CAMERAS``)."""
+    if cfg.format != "nuscenes":
+        cam2_from_cam0 = _rigid(np.eye(3), (KITTI_CAM2_OFFSET, 0.0, 0.0))
+        return {KITTI_CAMERA: (lidar_mount(cfg) @ np.linalg.inv(cam2_from_cam0 @ velo_to_cam(cfg)),
+                               intrinsics(cfg)[0])}
+    from scipy.spatial.transform import Rotation
+
+    from pc2d.datasets.nuscenes import CAMERAS
+
+    centre = (cfg.camera.mount_forward, 0.0, cfg.camera.mount_height)
+    rig = {}
+    for channel in cfg.camera.channels:
+        mount = CAMERAS[channel]
+        yaw = Rotation.from_euler("z", mount.yaw_deg, degrees=True).as_matrix()
+        rig[channel] = (_rigid(yaw @ _CAM_AXES, centre), intrinsics(cfg, mount.focal_scale)[0])
+    return rig
 
 
 def _seed(cfg: SimConfig, name: str, *more: int) -> list[int]:
@@ -109,8 +123,8 @@ def frames(cfg: SimConfig, name: str, world: World | None = None) -> Iterator[Fr
     """The scans (and camera images) of sequence ``name``, one after the other."""
     world = world or sequence_world(cfg, name)
     caster = Caster(world.static)
-    mount, cam_mount = lidar_mount(cfg), camera_mount(cfg)
-    K, w, h = intrinsics(cfg)
+    mount, rig = lidar_mount(cfg), camera_rig(cfg)
+    _, w, h = intrinsics(cfg)
     beams = beam_directions(cfg.lidar)
     for i in range(cfg.num_scans):
         t = i / cfg.lidar.rate_hz
@@ -119,11 +133,12 @@ def frames(cfg: SimConfig, name: str, world: World | None = None) -> Iterator[Fr
         rng = np.random.default_rng(_seed(cfg, name, 1_000_000 + i))
         dynamic = world.dynamic(t, lidar[:3, 3], cfg.lidar.max_range + 20)
         scan = lidar_scan(caster, dynamic, lidar, cfg.lidar, rng, beams)
-        image = None
+        images = {}
         if cfg.camera.enabled and i % max(cfg.camera.every, 1) == 0:
-            image = render_camera(caster, dynamic, K, np.linalg.inv(vehicle @ cam_mount), w, h, rng, cfg.camera.noise,
-                                  world.sun, cfg.camera.appearance, cfg.camera.scale)
-        yield Frame(i, t, vehicle, lidar, scan, image)
+            images = {name: render_camera(caster, dynamic, K, np.linalg.inv(vehicle @ cam_mount), w, h, rng,
+                                          cfg.camera.noise, world.sun, cfg.camera.appearance, cfg.camera.scale)
+                      for name, (cam_mount, K) in rig.items()}
+        yield Frame(i, t, vehicle, lidar, scan, images)
 
 
 # names used to extend a config's sequence list: the real datasets' own (nuScenes: v1.0-mini, then trainval)
@@ -183,10 +198,11 @@ def _write_kitti_like(cfg: SimConfig, out: Path, progress: bool) -> None:
                 counts.add(labels, f.scan.instance)
                 sk.write_points(seq / "velodyne" / f"{stem}.bin", np.column_stack([f.scan.points, f.scan.intensity]))
                 sk.write_labels(seq / "labels" / f"{stem}.label", labels, f.scan.instance)
-                if f.image is not None:
-                    _write_png(seq / "image_2" / f"{stem}.png", f.image.rgb)
+                if f.images:
+                    image = f.images[KITTI_CAMERA]
+                    _write_png(seq / "image_2" / f"{stem}.png", image.rgb)
                     sk.write_image_labels(seq / "image_2_labels" / f"{stem}.png",
-                                          raw_ids(cfg.format, f.image.cls, f.image.moving))
+                                          raw_ids(cfg.format, image.cls, image.moving))
                 poses.append(f.lidar)
                 bar.update()
             poses = np.linalg.inv(poses[0]) @ np.stack(poses)
@@ -215,10 +231,11 @@ def _write_nuscenes(cfg: SimConfig, out: Path, progress: bool) -> None:
 
 
 def _nuscenes_scenes(cfg: SimConfig, out: Path, progress: bool):
-    from pc2d.sim.nuscenes_writer import NuCamera, NuScene, NuSweep
+    from pc2d.sim.nuscenes_writer import NuCamera, NuImage, NuScene, NuSweep
 
-    K, w, h = intrinsics(cfg)
-    camera = NuCamera(camera_to_ego=camera_mount(cfg), intrinsic=K, width=w, height=h) if cfg.camera.enabled else None
+    _, w, h = intrinsics(cfg)
+    cameras = [NuCamera(camera_to_ego=mount, intrinsic=K, width=w, height=h, channel=channel)
+               for channel, (mount, K) in camera_rig(cfg).items()] if cfg.camera.enabled else []
     for index, name in enumerate(cfg.sequences):
         base = NUSCENES_EPOCH_US + index * 100_000_000
         sweeps, counts = [], SequenceCounts()
@@ -229,12 +246,11 @@ def _nuscenes_scenes(cfg: SimConfig, out: Path, progress: bool):
                 labels = raw_ids("nuscenes", f.scan.cls).astype(np.uint8) if key else None
                 if key:
                     counts.add(labels.astype(np.int64), f.scan.instance)
-                image = mask = None
-                if f.image is not None:
-                    image, mask = f.image.rgb, raw_ids("nuscenes", f.image.cls).astype(np.uint8)
+                images = {channel: NuImage(image.rgb, raw_ids("nuscenes", image.cls).astype(np.uint8))
+                          for channel, image in f.images.items()}
                 sweeps.append(NuSweep(points=points, ego_to_world=f.vehicle,
                                       timestamp_us=base + int(round(f.time * 1e6)), is_key_frame=key, labels=labels,
-                                      image=image, image_mask=mask))
+                                      images=images))
                 bar.update()
         write_json(counts_path(out, name), counts.to_json())
-        yield NuScene(name=name, location=cfg.location, lidar_to_ego=lidar_mount(cfg), sweeps=sweeps, camera=camera)
+        yield NuScene(name=name, location=cfg.location, lidar_to_ego=lidar_mount(cfg), sweeps=sweeps, cameras=cameras)

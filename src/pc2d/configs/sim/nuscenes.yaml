@@ -1,4 +1,5 @@
-# nuScenes-like domain: HDL-32 LiDAR at 20 Hz (key frames every 10th sweep = 2 Hz), CAM_FRONT on key frames,
+# nuScenes-like domain: HDL-32 LiDAR at 20 Hz (key frames every 10th sweep = 2 Hz), CAM_FRONT on key frames
+# (camera.channels: up to all six, each at its nuScenes yaw, six times the camera time),
 # dense downtown streets (wide multi-lane roads, tall buildings close to the sidewalk, buses, trucks, crowds of
 # pedestrians, road works with barriers and cones), with the street trees, planted verges and small front
 # yards of Boston and Singapore (vegetation and terrain are among nuScenes' largest classes).
@@ -14,6 +15,7 @@ camera:
   every: 10
   mount_forward: 1.70
   mount_height: 1.51
+  channels: [CAM_FRONT]
   # a photo's look (pc2d.sim.photo): without it a colourised point renders as the photo looked, and the
   # rare-class experiment has no camera-to-render gap to bridge
   appearance: {texture: 0.35, texture_scale: 0.15, exposure: 0.35, white_balance: 0.06, vignetting: 0.3,
