@@ -3,7 +3,7 @@
 import numpy as np
 
 from pc2d.scenes.chunks import extended_frames, scene_ranges, sequence_scenes
-from pc2d.scenes.colour import CameraView, colourise
+from pc2d.scenes.colour import CameraView, colourise, colourise_by_priority
 from pc2d.scenes.geometry import crop_mask, relative_poses, transform, voxel_downsample
 from pc2d.scenes.intensity import equalise, equalise_scans
 from pc2d.scenes.normals import orient_toward, scene_normals
@@ -104,3 +104,16 @@ def test_colourise_takes_the_pixel_of_visible_points_only() -> None:
     assert rgb.tolist() == [img[2, 2].tolist(), [255] * 3, img[2, 2].tolist(), [51] * 3]
     far = colourise(pts[1:2], np.array([1.0]), [CameraView(img, np.eye(4), K)], max_depth=4.0)
     assert far.tolist() == [[255] * 3]
+
+
+def test_colourise_by_priority_keeps_the_first_camera_that_sees_a_point() -> None:
+    K = np.array([[2.0, 0, 2, 0], [0, 2.0, 2, 0], [0, 0, 1, 0]])  # 4x4 pixels: sees x / z in [-1, 1)
+    beside = np.eye(4)
+    beside[0, 3] = 1.5  # a second camera whose field is shifted: sees x in [-3.5, 0.5) at z = 2
+    front, left = (CameraView(np.full((4, 4, 3), c, np.uint8), m, K) for c, m in ((10, np.eye(4)), (200, beside)))
+    # both cameras see the first point, only the second the second, only the first the third, none the last
+    pts = np.array([[0, 0, 2.0], [-2.5, 0, 2.0], [1.5, 0, 2.0], [10, 0, 2.0]], np.float32)
+    grey = np.array([0.0, 0.0, 0.0, 0.2])
+    rgb = colourise_by_priority(pts, grey, [[front], [left]], point_size=1)
+    assert rgb[:, 0].tolist() == [10, 200, 10, 51]
+    assert colourise_by_priority(pts, grey, [[left], [front]], point_size=1)[:, 0].tolist() == [200, 200, 10, 51]

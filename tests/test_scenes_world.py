@@ -3,10 +3,12 @@
 from pathlib import Path
 
 import numpy as np
+import pytest
 from pykdtree.kdtree import KDTree
 
 from pc2d.config import load_config
 from pc2d.datasets.semantickitti import Sequence, read_image_labels
+from pc2d.errors import DataError
 from pc2d.scenes.colour import CameraView, project_visible
 from pc2d.scenes.config import PrepareConfig
 from pc2d.scenes.prepare import prepare_dataset
@@ -66,6 +68,29 @@ def test_nuscenes_world_scene(ns_tiny: Path, tmp_path: Path) -> None:
     # tiny preset: 32 beams, 1 deg azimuth steps, so points lie ~0.2 m apart at 10 m (vehicles 14-23 excluded)
     assert static_registration_error(s, list(range(14, 24))) < 0.3
     assert_normals_face_their_sensor(s)
+
+
+def test_nuscenes_world_colours_from_six_cameras_cam_front_first(ns_tiny: Path, ns_six: Path,
+                                                                 tmp_path: Path) -> None:
+    def colours(root: Path, name: str, *overrides: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """rgb, whether a camera coloured the point (else grey intensity), points in the scene frame."""
+        (path,) = prepare("nuscenes", root, tmp_path / name, "colourise=true", "normals=false", *overrides)
+        s = Scene.load(path)
+        rgb, grey = np.asarray(s.rgb), np.clip(np.asarray(s.intensity) * 255, 0, 255).astype(np.uint8)
+        return rgb, (rgb != grey[:, None]).any(axis=1), np.asarray(s.points)
+
+    six, seen_six, points = colours(ns_six, "six")
+    front, seen_front, _ = colours(ns_six, "front", "colour_cameras=[CAM_FRONT]")
+    behind = points[:, 1] < -3  # the scene frame is the first sweep's LIDAR_TOP (y forward); the ego drives on
+    beside = (np.abs(points[:, 0]) > 3) & (np.abs(points[:, 1]) < 1)
+    assert behind.sum() > 1000 and not seen_front[behind].any() and seen_six[behind].mean() > 0.6  # 0.78
+    assert beside.sum() > 1000 and seen_front[beside].mean() < 0.05 and seen_six[beside].mean() > 0.9  # 0, 0.99
+    # where CAM_FRONT sees a point it gives the colour, whatever the other cameras see
+    assert seen_six[seen_front].all() and np.array_equal(six[seen_front], front[seen_front])
+    # a dataset with CAM_FRONT alone colourises from it alone under the default six-camera setting, as before
+    assert np.array_equal(colours(ns_tiny, "tiny")[0], front)
+    with pytest.raises(DataError, match="no images of CAM_BACK"):
+        colours(ns_tiny, "none", "colour_cameras=[CAM_BACK]")
 
 
 def test_synlidar_world_scenes(sl_tiny: Path, tmp_path: Path) -> None:

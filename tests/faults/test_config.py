@@ -14,6 +14,7 @@ from faultkit import assert_refused, prepare_args, run_pc2d
     ("normals_knn=0", "normals_knn"),
     ("scans_per_scene=0", "scans_per_scene"),
     ("radius_close=-1", "radius_close"),
+    ("colour_cameras=[CAM_TOP]", "colour_cameras"),
     ("no_such_key=1", "no_such_key"),
 ])
 def test_prepare_config(sk_tiny: Path, tmp_path: Path, override: str, key: str) -> None:

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from itertools import chain
 
 import numpy as np
 
@@ -58,3 +59,10 @@ def colourise(points: np.ndarray, intensity: np.ndarray, views: Iterable[CameraV
         idx, u, v = project_visible(points, view, margin, max_depth, point_size)
         rgb[idx] = view.image[v, u, :3]
     return rgb
+
+
+def colourise_by_priority(points: np.ndarray, intensity: np.ndarray, cameras: Sequence[Iterable[CameraView]],
+                          margin: float = 0.5, max_depth: float = 50.0, point_size: int = 3) -> np.ndarray:
+    """``colourise`` over several cameras in priority order: a point keeps the colour of the first camera that
+    sees it (within one camera a later view overwrites an earlier one), so the last camera is painted first."""
+    return colourise(points, intensity, chain.from_iterable(reversed(cameras)), margin, max_depth, point_size)

@@ -7,6 +7,7 @@ from typing import Optional
 
 import numpy as np
 
+from pc2d.datasets.nuscenes import CAMERAS
 from pc2d.errors import ConfigError
 from pc2d.formats import FORMATS
 
@@ -52,7 +53,10 @@ class PrepareConfig:
     # Record the dataset's nominal sensor height (SENSOR_HEIGHTS) in meta.json, where the virtual cameras read
     # it (pc2d.views.placement.scene_placement); scan folders always record the height they measure
     record_sensor_height: bool = False
-    colourise: bool = False  # camera RGB per point (SemanticKITTI image_2, nuScenes CAM_FRONT), rare-class experiment
+    colourise: bool = False  # camera RGB per point (SemanticKITTI image_2, nuScenes colour_cameras), rare classes
+    # nuScenes: camera channels in priority order, a point keeps the colour of the first that sees it (channels a
+    # dataset lacks are skipped); the authors': the six, CAM_FRONT first
+    colour_cameras: list[str] = field(default_factory=lambda: list(CAMERAS))
     colour_frame_margin: int = 80  # camera frames start-margin .. end+margin (docs/paper-fidelity.md, "Rare classes")
     colour_frame_step: int = 1  # use every k-th camera frame
     colour_depth_margin: float = 0.5  # visible if depth <= depth map + margin
@@ -76,6 +80,9 @@ class PrepareConfig:
             (self.colour_depth_margin >= 0, "colour_depth_margin", "must be >= 0"),
             (self.colour_max_depth > 0, "colour_max_depth", "must be > 0"),
             (self.colour_point_size >= 1, "colour_point_size", "must be >= 1"),
+            (bool(self.colour_cameras) and len(set(self.colour_cameras)) == len(self.colour_cameras)
+             and set(self.colour_cameras) <= set(CAMERAS), "colour_cameras",
+             f"must be distinct nuScenes cameras ({', '.join(CAMERAS)}), at least one"),
         ]
         for ok, key, problem in checks:
             if not ok:

@@ -17,8 +17,10 @@ The recipe follows the authors' release (docs/paper-fidelity.md, "Data and scene
   nearest neighbour's label; ``label_source`` 2).
 - Normals: Open3D on one point per ``normals_voxel`` voxel, broadcast to the voxel's points, then each point's
   normal is flipped toward its own sensor origin.
-- Colour (optional): SemanticKITTI image_2 of frames start-80..end+80 through P2 and Tr, nuScenes CAM_FRONT;
-  z-buffer depth test with margin 0.5 m, a later image overwrites an earlier colour; unseen points are grey.
+- Colour (optional): SemanticKITTI image_2 of frames start-80..end+80 through P2 and Tr; nuScenes from the
+  ``colour_cameras`` in priority order (the six, CAM_FRONT first: a point keeps the first camera's colour that
+  sees it); z-buffer depth test with margin 0.5 m, within a camera a later image overwrites an earlier colour;
+  unseen points are grey.
 
 Everything of a scene is read and computed before anything is written, and ``write_scene`` is atomic, so a bad
 input raises one ``DataError`` and leaves no half-written scene folder; a re-run skips complete scenes.
@@ -305,16 +307,19 @@ def nuscenes_scene(cfg: PrepareConfig, reader: Any, name: str) -> tuple[dict[str
 
 def nuscenes_colours(cfg: PrepareConfig, reader: Any, name: str, ref_to_world: np.ndarray,
                      arrays: dict[str, np.ndarray]) -> np.ndarray:
-    """Colour from every CAM_FRONT image of the scene (docs/paper-fidelity.md, "Rare classes"; the other five cameras: not yet)."""
+    """Colour from every image of the ``colour_cameras`` in priority order, as the authors do (docs/paper-fidelity.md,
+    "Rare classes"); a channel the dataset lacks is skipped, so a CAM_FRONT-only dataset colourises from it alone."""
     from PIL import Image
 
-    from pc2d.scenes.colour import CameraView, colourise
+    from pc2d.scenes.colour import CameraView, colourise_by_priority
 
-    cams = reader.cameras(name, "CAM_FRONT")[:: cfg.colour_frame_step]
-    if not cams:
-        raise DataError(Path(cfg.root), f"scene {name} has no CAM_FRONT images (needed by colourise=true)")
+    channels = [reader.cameras(name, channel)[:: cfg.colour_frame_step] for channel in cfg.colour_cameras]
+    channels = [cams for cams in channels if cams]
+    if not channels:
+        raise DataError(Path(cfg.root), f"scene {name} has no images of {', '.join(cfg.colour_cameras)} "
+                                        "(needed by colourise=true)")
 
-    def views():
+    def views(cams):
         for c in cams:
             if not Path(c.path).exists():
                 raise DataError(c.path, "camera image missing (needed by colourise=true)")
@@ -322,8 +327,8 @@ def nuscenes_colours(cfg: PrepareConfig, reader: Any, name: str, ref_to_world: n
             yield CameraView(np.asarray(Image.open(c.path).convert("RGB")),
                              np.linalg.inv(c.camera_to_world) @ ref_to_world, projection)
 
-    return colourise(arrays["points"], arrays["intensity"], views(), cfg.colour_depth_margin,
-                     cfg.colour_max_depth, cfg.colour_point_size)
+    return colourise_by_priority(arrays["points"], arrays["intensity"], [views(cams) for cams in channels],
+                                 cfg.colour_depth_margin, cfg.colour_max_depth, cfg.colour_point_size)
 
 
 def nuscenes_jobs(cfg: PrepareConfig) -> list[Job]:

@@ -18,10 +18,10 @@ A scene is a set of consecutive scans registered into one frame (the first scan'
 All arrays are plain ``.npy`` so that ``np.load(..., mmap_mode='r')`` maps them without reading. The sensor
 origin of every point is ``poses[scan_index, :3, 3]`` (relative to the scene frame).
 
-``rgb`` is the camera colour of the point (SemanticKITTI image_2 / nuScenes CAM_FRONT, depth test margin 0.5 m);
-points no camera saw get grey = intensity x 255. ``label_source`` is 1 for every point of an annotated scan,
-0 for scans without labels (``labels`` then holds the raw "unlabelled" id), 2 for nuScenes sweep points that
-got the K-NN majority label of the key-frame points.
+``rgb`` is the camera colour of the point (SemanticKITTI image_2 / nuScenes: the first of the ``colour_cameras``
+that sees it, CAM_FRONT first; depth test margin 0.5 m); points no camera saw get grey = intensity x 255.
+``label_source`` is 1 for every point of an annotated scan, 0 for scans without labels (``labels`` then holds
+the raw "unlabelled" id), 2 for nuScenes sweep points that got the K-NN majority label of the key-frame points.
 
 ``meta.json`` written by ``pc2d prepare`` holds: ``dataset``, ``name`` (``<seq>_<start:06d>_<end:06d>`` or the
 nuScenes scene name), ``sequence``, ``scans`` (frame ids, or nuScenes sample_data tokens, in scan_index
