@@ -87,6 +87,18 @@ def test_evaluate_missing_prediction(tmp_path: Path) -> None:
     assert "prediction missing for a labelled scan" in str(result.exception)
 
 
+def test_evaluate_only_the_scans_asked_for(tmp_path: Path) -> None:
+    """``only`` scores a subset (the scans of some prepared scenes) and needs no prediction for the rest."""
+    from pc2d.datasets.evaluate import evaluate
+
+    _sk_dataset(tmp_path / "sk", tmp_path / "pred")
+    (tmp_path / "pred/sequences/08/predictions/000000.label").unlink()
+    ev = evaluate("semantickitti", tmp_path / "sk", tmp_path / "pred", "common10", progress=False,
+                  only=[("08", "000001")])
+    assert ev.num_scans == 1
+    assert ev.confusion.matrix.sum() == 3  # scan 000001's three labelled points, 000000 left out
+
+
 def _ns_dataset(root: Path) -> None:
     labels = [np.array([17, 24, 30, 0], dtype=np.uint8), None, np.array([17, 17, 26], dtype=np.uint8)]
     sweeps = [nw.NuSweep(points=np.zeros((4 if lab is None else len(lab), 5), dtype=np.float32),

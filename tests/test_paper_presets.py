@@ -290,3 +290,7 @@ def test_in_domain_sk_to_sk10_preset_pseudo_labels_sequence_08() -> None:
     assert table[cfg.source.train_split] == ["00", "01", "02", "03", "04", "05", "06", "07", "09"]
     assert table[cfg.target.train_split] == table[cfg.target.test_split] == ["08"]
     assert cfg.models2d.presets == ["paper"] and cfg.taxonomy == "common10"
+    from pc2d.scenes.config import PrepareConfig
+
+    scans = load_config(PrepareConfig, cfg.prepare.presets, group="scenes").scans_per_scene
+    assert cfg.ablation.max_scenes * scans == 1800  # the paper's ablation: the first 1800 scans of 08

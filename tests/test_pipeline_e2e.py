@@ -103,6 +103,36 @@ def test_ablation_table(tiny_run: Path) -> None:
     assert views["b"] > views["c"] > 0
 
 
+def test_ablation_on_the_first_scenes_with_a_given_camera_model(tiny_run: Path, tmp_path: Path) -> None:
+    """The paper's subset (the first N target scenes) and a camera-image model from elsewhere for stage (a)."""
+    import shutil
+
+    from pc2d.pipeline.ablation import run_ablation
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run, ignore=shutil.ignore_patterns("ablation", "evaluate", "report"))
+    camera = sorted((run / "train_2d").rglob("checkpoint.pt"))[0]  # any 2D checkpoint of the taxonomy
+    rows = run_ablation(tiny_config("ablation.stages=[a,b]", "ablation.max_scenes=1",
+                                    f"ablation.camera_model={camera}"), run)
+    scenes = sorted((run / "prepare" / "target").glob("*/meta.json"))
+    assert len(scenes) >= 2
+    first = json.loads(scenes[0].read_text())
+    for stage in ("a", "b"):
+        assert [p.name for p in (run / "ablation" / stage / "scenes").iterdir()] == [first["name"]]
+        assert rows[stage]["num_scans"] == len(first["scans"])
+    assert not (run / "ablation" / "a_camera_model").exists()  # the given model, none trained
+
+
+def test_a_missing_camera_model_is_a_clear_error(tiny_run: Path, tmp_path: Path) -> None:
+    from pc2d.errors import DataError
+    from pc2d.pipeline.ablation import camera_model
+    from pc2d.pipeline.runner import Context
+
+    ctx = Context(cfg=tiny_config(f"ablation.camera_model={tmp_path / 'none.pt'}"), out=tiny_run)
+    with pytest.raises(DataError, match="no such 2D checkpoint"):
+        camera_model(ctx)
+
+
 def test_gap_share_and_its_sentence_say_when_the_method_loses_to_source_only() -> None:
     from pc2d.report.experiment import gap_closed, gap_sentence
 

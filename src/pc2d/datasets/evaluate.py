@@ -7,7 +7,7 @@ or scenes must have a prediction with exactly its number of points (never silent
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -54,11 +54,15 @@ def _pct(v: float) -> float | None:
     return None if np.isnan(v) else round(100.0 * float(v), 4)
 
 
-def _pairs(fmt: NativeFormat, native: Native, pred: Path, groups: list[str]) -> Iterator[Pair]:
-    """Ground truth and prediction of every labelled scan of ``groups`` (nuScenes: the key frames)."""
+def _pairs(fmt: NativeFormat, native: Native, pred: Path, groups: list[str],
+           only: Collection[tuple[str, str]] | None = None) -> Iterator[Pair]:
+    """Ground truth and prediction of every labelled scan of ``groups`` (nuScenes: the key frames), or of the
+    (group, frame) scans of ``only`` among them."""
     find = fmt.find_prediction(pred)
     for group in groups:
         for scan in native.scans(group):
+            if only is not None and (scan.group, scan.frame) not in only:
+                continue
             gt = native.labels(scan)
             if gt is None:
                 continue
@@ -70,8 +74,9 @@ def _pairs(fmt: NativeFormat, native: Native, pred: Path, groups: list[str]) -> 
 
 def evaluate(dataset: str, root: str | Path, pred: str | Path, taxonomy: str = "common10",
              units: list[str] | None = None, version: str | None = None, unknown: str = "error",
-             progress: bool = True) -> Evaluation:
-    """Accumulate one confusion matrix over ``units`` (sequences or scenes; default: those predicted).
+             progress: bool = True, only: Collection[tuple[str, str]] | None = None) -> Evaluation:
+    """Accumulate one confusion matrix over ``units`` (sequences or scenes; default: those predicted), or over
+    the (group, frame) scans of ``only`` among them (e.g. the scans of a subset of prepared scenes).
 
     ``unknown="ignore"`` maps raw ids that the dataset's table does not know to class 0 instead of failing.
     """
@@ -86,7 +91,7 @@ def evaluate(dataset: str, root: str | Path, pred: str | Path, taxonomy: str = "
     fmt = get_format(dataset)
     native = fmt.open(root, version)
     units = fmt.tree_groups(native, pred, units)
-    pairs = _pairs(fmt, native, pred, units)
+    pairs = _pairs(fmt, native, pred, units, set(only) if only is not None else None)
     cm = ConfusionMatrix(system.num_classes)
     from tqdm import tqdm
 

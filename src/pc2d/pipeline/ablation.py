@@ -15,6 +15,7 @@ pseudo-labelling does with them. Results go to ``<out>/ablation/ablation.json`` 
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,7 @@ from rich.console import Console
 from rich.table import Table
 
 from pc2d.config import load_config
+from pc2d.errors import DataError
 from pc2d.io import write_json
 from pc2d.pipeline.config import ExperimentConfig
 from pc2d.pipeline.experiment import STAGES
@@ -45,8 +47,14 @@ def stage_fusion_overrides(ctx: Context, stage: str) -> list[str]:
 
 
 def camera_model(ctx: Context) -> Path:
-    """Stage (a)'s 2D model: trained on the source dataset's camera images and their 2D masks with the
-    experiment's 2D settings (the models2d trainer and its augmentation, as the PC2D models of (b)-(e))."""
+    """Stage (a)'s 2D model: ``ablation.camera_model`` when given (a camera-image model from elsewhere), else
+    trained on the source dataset's camera images and their 2D masks with the experiment's 2D settings (the
+    models2d trainer and its augmentation, as the PC2D models of (b)-(e))."""
+    if ctx.cfg.ablation.camera_model:
+        path = Path(ctx.cfg.ablation.camera_model)
+        if not path.is_file():
+            raise DataError(path, "ablation.camera_model: no such 2D checkpoint")
+        return path
     from pc2d.models2d.train import train_model
     from pc2d.rare.camera_data import camera_dataset
     from pc2d.rare.config import CameraDataConfig
@@ -80,6 +88,15 @@ def rgb_target_scenes(ctx: Context) -> Path:
     return out
 
 
+def scene_scans(scene_dirs: list[Path]) -> set[tuple[str, str]]:
+    """The (group, frame) scans that prepared scenes were made of (their ``meta.json``)."""
+    scans = set()
+    for d in scene_dirs:
+        meta = json.loads((d / "meta.json").read_text())
+        scans.update((meta["sequence"], frame) for frame in meta["scans"])
+    return scans
+
+
 def ablation_stage(ctx: Context) -> dict[str, Any]:
     """Pseudo-label the target training scenes once per ablation stage and score each."""
     from pc2d.datasets.evaluate import evaluate
@@ -91,6 +108,7 @@ def ablation_stage(ctx: Context) -> dict[str, Any]:
     single = [m for m in full.members if m.modality == ctx.cfg.ablation.modality] or full.members[:1]
     spec = ctx.cfg.target
     train_units, _ = units(spec, "train")
+    first = ctx.cfg.ablation.max_scenes or None
     rows: dict[str, Any] = {}
     for stage in ctx.cfg.ablation.stages:
         scenes = scenes_dir(ctx, "target")
@@ -100,12 +118,13 @@ def ablation_stage(ctx: Context) -> dict[str, Any]:
             scenes = rgb_target_scenes(ctx)
         else:
             ensemble = Ensemble(full.taxonomy, full.members if stage == "e" else single)
+        chosen = find_scenes(scenes)[:first]
         out = ctx.stage_dir("ablation") / stage
-        pseudo_label_scenes(find_scenes(scenes), ensemble, fusion_config(ctx, stage_fusion_overrides(ctx, stage)),
-                            out, device=ctx.device)
+        pseudo_label_scenes(chosen, ensemble, fusion_config(ctx, stage_fusion_overrides(ctx, stage)), out,
+                            device=ctx.device)
         rec = evaluate(spec.dataset, data_root(ctx, "target"), out, ctx.cfg.taxonomy, train_units or None,
-                       progress=False).report("semantickitti")
-        rows[stage] = {"title": TITLES[stage], "miou": rec["miou"], "iou": rec["iou"]}
+                       progress=False, only=scene_scans(chosen) if first else None).report("semantickitti")
+        rows[stage] = {"title": TITLES[stage], "miou": rec["miou"], "iou": rec["iou"], "num_scans": rec["num_scans"]}
     return {"stages": rows}
 
 

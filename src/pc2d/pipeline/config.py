@@ -53,6 +53,12 @@ class AblationSpec:
     stages: list[str] = field(default_factory=lambda: ["a", "b", "c", "d", "e"])
     modality: str = "intensity"  # the single modality of stages (b)-(d)
     camera_model_iterations: int = 0  # stage (a): iterations of the camera-image model (0: the 2D preset's)
+    # stage (a): a pc2d 2D checkpoint of a camera-image model in the experiment's taxonomy (e.g. one trained on
+    # Mapillary or Cityscapes images) instead of one trained on the source's camera images; "" = train one
+    camera_model: str = ""
+    # the first N prepared target training scenes in name order (0: all): the paper's ablation scores the first
+    # 1800 scans of SemanticKITTI 08, 30 scenes of 60 scans
+    max_scenes: int = 0
 
 
 @dataclass

@@ -20,3 +20,5 @@ models2d:
   modalities: [intensity, depth, normals]
 fusion: {presets: [paper]}
 models3d: {presets: [paper]}
+# the paper's ablation subset: the first 1800 scans of 08, 30 scenes of 60 (scenes:scans_per_scene)
+ablation: {max_scenes: 30}
