@@ -163,3 +163,22 @@ def test_a_checkpoint_without_recorded_views_gives_those_its_config_names(tmp_pa
     views = view_settings(to_dict(load_config(PC2DConfig, ["demo"], group="pc2d")))
     assert (views["placement"]["width"], views["placement"]["height"]) == (256, 128)  # the demo preset's views
     assert all(m.views == views for m in load_ensemble(path, "cpu").members)
+
+
+def test_only_the_chosen_modalities_vote(sk_scenes, tmp_path) -> None:
+    """fusion.modalities leaves a member out of the vote: with the noisy member left out the labels are the
+    oracle's alone, bit for bit; an unknown modality is a ConfigError that names the ensemble's members."""
+    from pc2d.errors import ConfigError
+
+    noisy = OracleMember("common10", noise=1.0, block=4, seed=3)
+    noisy.modality = "noisy"
+    both = SimpleNamespace(taxonomy="common10", members=[OracleMember("common10"), noisy])
+    scenes = sk_scenes[:1]
+    pseudo_label_scenes(scenes, oracle(), fusion_cfg(), tmp_path / "alone", progress=False)
+    pseudo_label_scenes(scenes, both, fusion_cfg(modalities="[oracle]"), tmp_path / "chosen", progress=False)
+    pseudo_label_scenes(scenes, both, fusion_cfg(), tmp_path / "all", progress=False)
+    name = Scene.load(scenes[0]).name
+    alone, chosen, every = (load_result(tmp_path / d, name).label for d in ("alone", "chosen", "all"))
+    assert np.array_equal(chosen, alone) and not np.array_equal(every, alone)
+    with pytest.raises(ConfigError, match=r"\['depth'\] not in the 2D ensemble .*'oracle', 'noisy'"):
+        pseudo_label_scenes(scenes, both, fusion_cfg(modalities="[depth]"), tmp_path / "bad", progress=False)

@@ -64,6 +64,9 @@ class FusionConfig:
     smooth_radius: float = 0.3  # smoothing: neighbours farther than this (m) are ignored
     smooth_self: float = 1.0  # smoothing: weight of the point itself relative to each neighbour
     taxonomy: Optional[str] = None  # None = the ensemble's taxonomy
+    # The ensemble members that vote, by modality (empty: all, the paper's MMods). Beyond the paper: the demo
+    # leaves out a member that drags the vote down on the validation sequence.
+    modalities: list[str] = field(default_factory=list)
     nuscenes_all_sweeps: bool = False  # nuScenes: write lidarseg files for every sweep, not only key frames
     nuscenes_split: str = "train"  # nuScenes: the <split> folder of lidarseg/<split>/<token>_lidarseg.bin
 

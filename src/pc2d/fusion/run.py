@@ -7,6 +7,7 @@ single-process run. A scene whose ``meta.json`` exists is skipped (resume); an i
 
 from __future__ import annotations
 
+import copy
 import time
 from pathlib import Path
 from typing import Any
@@ -15,7 +16,7 @@ import torch
 
 from pc2d import __version__
 from pc2d.config import to_dict
-from pc2d.errors import DataError
+from pc2d.errors import ConfigError, DataError
 from pc2d.fusion import outputs
 from pc2d.fusion.config import FusionConfig
 from pc2d.fusion.pseudo_label import pseudo_label_scene, with_trained_views
@@ -84,6 +85,19 @@ def claim_output(out: Path, fp: dict[str, Any], force: bool) -> None:
     barrier()
 
 
+def voting_members(ensemble: Any, cfg: FusionConfig) -> Any:
+    """The ensemble with only the members of ``cfg.modalities`` (all of them when it is empty)."""
+    if not cfg.modalities:
+        return ensemble
+    have = [m.modality for m in ensemble.members]
+    missing = sorted(set(cfg.modalities) - set(have))
+    if missing:
+        raise ConfigError(f"fusion.modalities: {missing} not in the 2D ensemble (its members: {have})")
+    chosen = copy.copy(ensemble)
+    chosen.members = [m for m in ensemble.members if m.modality in cfg.modalities]
+    return chosen
+
+
 def pseudo_label_scenes(scene_dirs: list[Path], ensemble: Any, cfg: FusionConfig, out: str | Path,
                         device: str = "cpu", progress: bool = True, force: bool = False) -> list[str]:
     """Pseudo-label this rank's share of ``scene_dirs`` into ``out``; returns the names of scenes it labelled.
@@ -92,6 +106,7 @@ def pseudo_label_scenes(scene_dirs: list[Path], ensemble: Any, cfg: FusionConfig
     """
     from pc2d.rerun import output_lock
 
+    ensemble = voting_members(ensemble, cfg)
     with_trained_views(cfg, ensemble)  # views the ensemble was not trained on: refused before anything is written
     out = Path(out)
     with output_lock(out):

@@ -42,8 +42,9 @@ def _total_views(ctx: Context) -> int:
 def stage_fusion_overrides(ctx: Context, stage: str) -> list[str]:
     """Fusion overrides that switch the ingredients of one ablation stage."""
     car_only = [f"counts={{car: {_total_views(ctx)}, conic: 0, top: 0, bottom: 0}}"]
-    return {"a": car_only + ["occlusion=none"], "b": car_only + ["occlusion=none"], "c": car_only,
-            "d": [], "e": []}[stage]
+    own = ["modalities=[]"]  # each stage chooses its own members (e: every modality)
+    return own + {"a": car_only + ["occlusion=none"], "b": car_only + ["occlusion=none"], "c": car_only,
+                  "d": [], "e": []}[stage]
 
 
 def camera_model(ctx: Context) -> Path:
