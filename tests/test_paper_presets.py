@@ -210,6 +210,19 @@ def test_rare_class_preset_starts_swin_t_from_imagenet() -> None:
         ("mask2former-swin-tiny", None, "microsoft/swin-tiny-patch4-window7-224")
 
 
+def test_rare_class_pc2d_pretraining_uses_the_2d_training_augmentations() -> None:
+    from pc2d.rare.config import RareConfig
+    from pc2d.rare.experiment import train2d_config
+
+    rare = load_config(RareConfig, ["paper"], group="rare")
+    pre = train2d_config(rare, rare.pretrain, rare.pretrain_taxonomy).augment
+    paper = load_config(Train2DConfig, ["paper"], group="models2d").augment
+    for key in ("resize_scale", "scale_min", "scale_max", "cat_max_ratio", "flip", "photometric",
+                "crop_height", "crop_width"):
+        assert getattr(pre, key) == getattr(paper, key), key
+    assert pre.photometric_modalities == ["rgb"]  # the pre-training renders are RGB (camera colours)
+
+
 def test_nuscenes_sensor_height_reaches_training_and_inference_views(tmp_path) -> None:
     """The paper's scene preset records nuScenes' 1.84 m; PC2D training views and inference views read it."""
     import json

@@ -25,8 +25,11 @@ pc2d_preset: paper
 pc2d:
   length: 400000  # paper §4.2: 400k samples per modality
 # Train2DConfig keys (models2d) of the three 2D runs, on top of rare.config.train_2d_defaults
+# PC2D pre-training with the 2D training augmentations of models2d/paper (mmseg's resize, crop, flip, photometric)
 pretrain: {iterations: 90000, batch_size: 8, optim: {lr: 1.0e-4, backbone_lr_mult: 0.1},
-           freeze_first_stage: false, data: {num_workers: 8}}
+           freeze_first_stage: false, data: {num_workers: 8},
+           augment: {resize_scale: [2048, 1024], scale_min: 0.5, scale_max: 2.0, cat_max_ratio: 0.75, flip: 0.5,
+                     photometric: mmseg, photometric_modalities: [rgb]}}
 baseline_train: {iterations: 90000, batch_size: 8, optim: {lr: 1.0e-4, backbone_lr_mult: 0.1},
                  freeze_first_stage: false, data: {num_workers: 8}}
 finetune: {iterations: 10000, batch_size: 8, optim: {lr: 1.0e-4, backbone_lr_mult: 0.1},
