@@ -7,3 +7,8 @@ occlusion: mesh
 # 18 % to 48 % vegetation (the rest: target buildings). Fine-tuned mIoU over fine-tuning seeds 0-3:
 # 20.4 / 22.1 / 24.1 / 23.0 (mean 22.4) -> 25.5 / 22.1 / 24.4 / 24.1 (mean 24.0).
 confidence: background_lead
+# Beyond the paper (MMods votes with every modality): the depth member is left out of the vote. Chosen on the
+# validation sequence 10 of world seeds 0-2 (pseudo-labels of 10 scored against its labels): the depth member
+# alone scores 13.7 / 13.1 / - mIoU there and calls most cars truck and most sidewalk road; the vote of all
+# three 22.5 / 14.6 / 14.8, of intensity and normals 26.8 / 16.2 / 18.1.
+modalities: [intensity, normals]
