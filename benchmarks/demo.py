@@ -5,7 +5,8 @@
 Runs (or resumes) ``pc2d demo --seeds ...`` into ``--work`` (default ``demo_seeds/``) and records in
 ``benchmarks/results/demo.json`` the aggregate of ``seeds_summary.json`` (every figure the README quotes about
 the demo) with one case per stage: median, min and max wall seconds over the seeds, CPU seconds and the peak
-memory of the run. ``--quick`` runs the tiny experiment on one seed instead (a smoke run of the harness).
+memory of the run; beside it ``demo_seeds_report.md`` (the per-class tables) and ``demo_class_histograms.json``
+(the worlds' class histograms and floor violations). ``--quick`` runs the tiny experiment on one seed instead (a smoke run of the harness).
 Seeds 0-2 are the development seeds: settings are chosen on them and on the validation sequence only.
 """
 
@@ -51,7 +52,25 @@ def main() -> None:
     record["quality"] = {k: agg[k] for k in ("seeds", "classes", "methods", "val", "train_labels",
                                              "gap_closed_percent", "source_val_miou_2d", "claims")}
     path.write_text(json.dumps(record, indent=2) + "\n")
+    if not args.quick and args.out is None:
+        (path.parent / "demo_seeds_report.md").write_text((args.work / "seeds_report.md").read_text())
+        (path.parent / "demo_class_histograms.json").write_text(json.dumps(class_histograms(args.work, seeds)) + "\n")
     print((args.work / "seeds_report.md").read_text())
+
+
+def class_histograms(work: Path, seeds: list[int]) -> dict:
+    """The worlds' class histograms per seed and role, with the common10 floor violations per sequence and split."""
+    from pc2d.sim.histogram import floor_violations
+
+    out: dict = {"command": "pc2d demo --seeds 0,1,2 (python benchmarks/demo.py): "
+                            "<seed-K>/simulate/{source,target}/pc2d_class_histogram.json", "seeds": {}}
+    for k in seeds:
+        for role in ("source", "target"):
+            hist = json.loads((work / f"seed-{k}" / "simulate" / role / "pc2d_class_histogram.json").read_text())
+            out["seeds"].setdefault(str(k), {})[role] = {
+                "histogram": hist, **{f"common10_violations_per_{level}": floor_violations(hist, "common10", level=f"{level}s")
+                                      for level in ("sequence", "split")}}
+    return out
 
 
 if __name__ == "__main__":

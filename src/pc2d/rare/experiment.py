@@ -204,7 +204,7 @@ def pseudo_labels(ctx: Context, arm: str) -> dict[str, Any]:
     cfg = ctx.cfg
     model, _ = load_segmenter(ctx.results[ARM_MODELS[arm]]["checkpoint"])
     ensemble = Ensemble(cfg.taxonomy, [Member("rgb", model.to(ctx.device), 1.0)])
-    fixed = {"placement": view_size(cfg), "taxonomy": cfg.taxonomy}
+    fixed = {"placement": view_size(cfg), "taxonomy": cfg.taxonomy, "modalities": []}  # the arm's one RGB member
     fcfg = load_config(FusionConfig, [*_preset(cfg.fusion_preset), fixed, getattr(cfg, arm).fusion], group="fusion")
     out = ctx.stage_dir(f"{arm}/pseudo_labels")
     return {"root": str(out), "scenes": pseudo_label_scenes(target_scenes(ctx), ensemble, fcfg, out, ctx.device,
