@@ -5,7 +5,8 @@
 Runs (or resumes) ``pc2d rare rare_demo --seeds ...`` into ``--work`` (default ``rare_seeds/``) and records in
 ``benchmarks/results/rare.json`` the aggregate of ``rare_seeds.json`` (the figures the README quotes about the
 rare-class experiment) with one case per stage: median, min and max wall seconds over the seeds, mean CPU
-seconds and the peak memory of the run, and beside it ``rare_seeds.md``. ``--quick`` runs ``rare_tiny`` on one seed (a smoke run of the harness).
+seconds and the peak memory of the run, and beside it ``rare_seeds.md``. ``--quick`` runs ``rare_tiny`` on one
+seed (a smoke run of the harness).
 """
 
 from __future__ import annotations
