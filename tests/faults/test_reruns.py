@@ -337,26 +337,19 @@ def test_prepare_interrupted_with_ctrl_c_then_resumed(sk_tiny: Path, tmp_path: P
     import sys
     import time
 
-    clean = tmp_path / "clean"
+    out, clean = tmp_path / "out", tmp_path / "clean"
+    args = [str(a) for a in prepare_args(sk_tiny, out, "scans_per_scene=1")]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-
-    def interrupted_run(out: Path) -> tuple[subprocess.Popen, str]:
-        """Start prepare, Ctrl-C it once its first scene is written."""
-        args = [str(a) for a in prepare_args(sk_tiny, out, "scans_per_scene=1")]
-        proc = subprocess.Popen([sys.executable, "-m", "pc2d.cli", *args], env=env, stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True)
-        deadline = time.monotonic() + 60
-        while not (out / "00_000000_000000" / "meta.json").exists() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        proc.send_signal(signal.SIGINT)
-        return proc, proc.communicate()[0]
-
-    # on a loaded machine this process may wake after the child wrote all 12 scenes: then try again
-    for attempt in range(5):
-        out = tmp_path / f"out{attempt}"
-        proc, output = interrupted_run(out)
-        if proc.returncode != 0:
-            break
+    # Ctrl-C as a terminal sends it: the child gets SIGINT's default action even where this test runs with SIGINT
+    # ignored (a background job of a non-interactive shell), which would make Python ignore it too
+    proc = subprocess.Popen([sys.executable, "-m", "pc2d.cli", *args], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 60
+    while not (out / "00_000000_000000" / "meta.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    output, _ = proc.communicate()
     assert proc.returncode == 130 and "interrupted; run the same command again to resume" in output, output
     assert "Traceback" not in output
     assert len([p for p in out.iterdir() if p.name.startswith("00_")]) < 12, "finished before the interrupt"
