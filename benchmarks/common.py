@@ -120,6 +120,17 @@ def report(name: str, params: dict[str, Any], cases: list[dict[str, Any]], out: 
     return path
 
 
+def stage_cases(agg: dict[str, Any]) -> list[dict[str, Any]]:
+    """One case per stage (and the total) of a multi-seed aggregate (``pc2d.pipeline.seeds.timing_stats``): median,
+    min and max wall seconds over the seeds, mean CPU seconds, and this process's peak memory with its children's."""
+    peak_mb = max(resource.getrusage(who).ru_maxrss for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+    walls = {**agg["timings_s"], "total": agg["total_wall_s"]}
+    cpus = {**agg["cpu_s"], "total": agg["total_cpu_s"]}
+    return [{"case": stage, "median_s": st["median"], "min_s": st["min"], "max_s": st["max"],
+             "cpu_mean_s": cpus.get(stage, {}).get("mean"), "peak_rss_mb": peak_mb / 1024.0}
+            for stage, st in walls.items()]
+
+
 def _fmt(v: Any) -> str:
     if isinstance(v, float):
         return f"{v:.4g}"

@@ -6,7 +6,8 @@ Runs (or resumes) ``pc2d demo --seeds ...`` into ``--work`` (default ``demo_seed
 ``benchmarks/results/demo.json`` the aggregate of ``seeds_summary.json`` (every figure the README quotes about
 the demo) with one case per stage: median, min and max wall seconds over the seeds, CPU seconds and the peak
 memory of the run; beside it ``demo_seeds_report.md`` (the per-class tables) and ``demo_class_histograms.json``
-(the worlds' class histograms and floor violations). ``--quick`` runs the tiny experiment on one seed instead (a smoke run of the harness).
+(the worlds' class histograms and floor violations). ``--quick`` runs the tiny experiment on one seed instead (a
+smoke run of the harness).
 Seeds 0-2 are the development seeds: settings are chosen on them and on the validation sequence only.
 """
 
@@ -14,10 +15,9 @@ from __future__ import annotations
 
 import json
 import os
-import resource
 from pathlib import Path
 
-from common import parser, report
+from common import parser, report, stage_cases
 
 
 def main() -> None:
@@ -37,12 +37,7 @@ def main() -> None:
         return load_config(ExperimentConfig, [preset], [f"seed={seed}"], group="experiments")
 
     agg = run_seeds(config, seeds, args.work, device=args.device)
-    peak_mb = max(resource.getrusage(who).ru_maxrss for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
-    walls = {**agg["timings_s"], "total": agg["total_wall_s"]}
-    cpus = {**agg["cpu_s"], "total": agg["total_cpu_s"]}
-    cases = [{"case": stage, "median_s": st["median"], "min_s": st["min"], "max_s": st["max"],
-              "cpu_mean_s": cpus.get(stage, {}).get("mean"), "peak_rss_mb": peak_mb / 1024.0}
-             for stage, st in walls.items()]
+    cases = stage_cases(agg)
     load = os.getloadavg()
     params = {"preset": preset, "seeds": seeds, "work": str(args.work), "device": args.device,
               "load_average_at_end": [round(x, 2) for x in load],
@@ -67,9 +62,9 @@ def class_histograms(work: Path, seeds: list[int]) -> dict:
     for k in seeds:
         for role in ("source", "target"):
             hist = json.loads((work / f"seed-{k}" / "simulate" / role / "pc2d_class_histogram.json").read_text())
-            out["seeds"].setdefault(str(k), {})[role] = {
-                "histogram": hist, **{f"common10_violations_per_{level}": floor_violations(hist, "common10", level=f"{level}s")
-                                      for level in ("sequence", "split")}}
+            violations = {f"common10_violations_per_{level}": floor_violations(hist, "common10", level=f"{level}s")
+                          for level in ("sequence", "split")}
+            out["seeds"].setdefault(str(k), {})[role] = {"histogram": hist, **violations}
     return out
 
 

@@ -4,20 +4,18 @@
 
 Runs (or resumes) ``pc2d rare rare_demo --seeds ...`` into ``--work`` (default ``rare_seeds/``) and records in
 ``benchmarks/results/rare.json`` the aggregate of ``rare_seeds.json`` (the figures the README quotes about the
-rare-class experiment) with one case per stage: median, min and max wall seconds over the seeds, mean CPU
-seconds and the peak memory of the run, and beside it ``rare_seeds.md``. ``--quick`` runs ``rare_tiny`` on one
-seed (a smoke run of the harness).
+rare-class experiment) with one case per stage and the total: median, min and max wall seconds over the seeds,
+mean CPU seconds and the peak memory of the run, and beside it ``rare_seeds.md``. ``--quick`` runs ``rare_tiny``
+on one seed (a smoke run of the harness).
 """
 
 from __future__ import annotations
 
 import json
 import os
-import resource
-import statistics
 from pathlib import Path
 
-from common import parser, report
+from common import parser, report, stage_cases
 
 
 def main() -> None:
@@ -31,15 +29,7 @@ def main() -> None:
     preset = "rare_tiny" if args.quick else "rare_demo"
     seeds = [0] if args.quick else [int(k) for k in args.seeds.split(",")]
     agg = run_rare_seeds(preset, seeds, args.work, [f"device={args.device}"])
-    runs = [json.loads((args.work / f"seed-{k}" / "rare.json").read_text()) for k in seeds]
-    peak_mb = max(resource.getrusage(who).ru_maxrss for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
-    cases = []
-    for stage in runs[0]["timings_s"]:
-        walls = [r["timings_s"][stage] for r in runs]
-        cpus = [r.get("cpu_s", {}).get(stage) for r in runs]
-        cases.append({"case": stage, "median_s": statistics.median(walls), "min_s": min(walls), "max_s": max(walls),
-                      "cpu_mean_s": statistics.fmean(cpus) if None not in cpus else None,
-                      "peak_rss_mb": peak_mb / 1024.0})
+    cases = stage_cases(agg)
     params = {"preset": preset, "seeds": seeds, "work": str(args.work), "device": args.device,
               "load_average_at_end": [round(x, 2) for x in os.getloadavg()],
               "note": "wall time grows with other jobs' load on a shared machine; CPU seconds barely move"}

@@ -15,7 +15,6 @@ pseudo-labelling does with them. Results go to ``<out>/ablation/ablation.json`` 
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -90,12 +89,11 @@ def rgb_target_scenes(ctx: Context) -> Path:
 
 
 def scene_scans(scene_dirs: list[Path]) -> set[tuple[str, str]]:
-    """The (group, frame) scans that prepared scenes were made of (their ``meta.json``)."""
-    scans = set()
-    for d in scene_dirs:
-        meta = json.loads((d / "meta.json").read_text())
-        scans.update((meta["sequence"], frame) for frame in meta["scans"])
-    return scans
+    """The (group, frame) scans that prepared scenes were made of."""
+    from pc2d.scenes.scene import Scene
+
+    scenes = [Scene.load(d) for d in scene_dirs]
+    return {(scene.meta["sequence"], frame) for scene in scenes for frame in scene.scans}
 
 
 def ablation_stage(ctx: Context) -> dict[str, Any]:

@@ -48,11 +48,18 @@ def aggregate(summaries: list[dict[str, Any]]) -> dict[str, Any]:
     out["gap_closed_percent"] = stats([s.get("gap_closed_percent") for s in summaries])
     out["source_val_miou_2d"] = {k: stats([s["source_val_miou_2d"].get(k) for s in summaries])
                                  for k in first.get("source_val_miou_2d", {})}
-    for key in ("timings_s", "cpu_s"):
-        out[key] = {k: stats([s.get(key, {}).get(k) for s in summaries]) for k in first.get(key, {})}
-    out["total_wall_s"] = stats([sum(s["timings_s"].values()) for s in summaries])
-    out["total_cpu_s"] = stats([sum(s.get("cpu_s", {}).values()) for s in summaries])
+    out.update(timing_stats(summaries))
     out["claims"] = claims(summaries)
+    return out
+
+
+def timing_stats(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per stage and in total, the statistics of the runs' wall and CPU seconds (``timings_s``, ``cpu_s``)."""
+    first = runs[0]
+    out: dict[str, Any] = {key: {k: stats([r.get(key, {}).get(k) for r in runs]) for k in first.get(key, {})}
+                           for key in ("timings_s", "cpu_s")}
+    out["total_wall_s"] = stats([sum(r["timings_s"].values()) for r in runs])
+    out["total_cpu_s"] = stats([sum(r.get("cpu_s", {}).values()) for r in runs])
     return out
 
 

@@ -5,7 +5,8 @@ label in a target taxonomy (the same items as the PC2D datasets, so the same tra
 
 - a SemanticKITTI- or nuScenes-format dataset with the pc2d camera masks, e.g. the synthetic world
   (``pc2d.formats``: ``NativeFormat.camera_frames``);
-- Mapillary Vistas v1.2 (``pc2d.datasets.mapillary``), mapped through the authors' table (docs/paper-fidelity.md, "Rare classes").
+- Mapillary Vistas v1.2 (``pc2d.datasets.mapillary``), mapped through the authors' table
+  (docs/paper-fidelity.md, "Rare classes").
 
 Training items are resized so that the crop fits (times a random scale), randomly cropped to ``height x width``
 and randomly flipped; evaluation items are resized to cover the crop and centre-cropped. The randomness of item

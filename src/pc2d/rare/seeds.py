@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from pc2d.io import write_json, write_text
-from pc2d.pipeline.seeds import per_seed, pm, stats
+from pc2d.pipeline.seeds import per_seed, pm, stats, timing_stats
 from pc2d.rare.config import RareConfig
 from pc2d.rare.experiment import ARMS, load_rare_config, run_rare
 
@@ -27,12 +27,12 @@ def seed_config(cfg: RareConfig, k: int) -> RareConfig:
 
 
 def aggregate(results: list[dict[str, Any]], seeds: Sequence[int]) -> dict[str, Any]:
-    """Per arm, the rare class's IoU and the mIoU over the runs; the gain of the method over the baseline."""
+    """Per arm, the rare class's IoU and the mIoU over the runs; the gain of the method over the baseline; the
+    wall and CPU seconds per stage."""
     first = results[0]
     return {"class": first["class"], "taxonomy": first["taxonomy"], "seeds": list(seeds),
             "arms": {arm: {m: stats([r[arm][m] for r in results]) for m in ("iou", "miou")} for arm in ARMS},
-            "gain": stats([r["method"]["iou"] - r["baseline"]["iou"] for r in results]),
-            "total_wall_s": stats([sum(r["timings_s"].values()) for r in results])}
+            "gain": stats([r["method"]["iou"] - r["baseline"]["iou"] for r in results]), **timing_stats(results)}
 
 
 def markdown(agg: dict[str, Any]) -> str:
