@@ -284,8 +284,9 @@ class NuScenesFormat(NativeFormat):
         return camera_masks(root, version or find_version(root))
 
 
-FORMATS: dict[str, NativeFormat] = {f.name: f for f in (SequenceFormat("semantickitti", cameras=True), SequenceFormat("synlidar"),
-                                                        NuScenesFormat(), SequenceFormat("folder", labelled=False))}
+FORMATS: dict[str, NativeFormat] = {f.name: f for f in (
+    SequenceFormat("semantickitti", cameras=True), SequenceFormat("synlidar"), NuScenesFormat(),
+    SequenceFormat("folder", labelled=False))}
 
 
 def get_format(name: str) -> NativeFormat:
