@@ -27,10 +27,11 @@ def test_camera_masks_of_the_synthetic_world(sk_tiny, ns_tiny) -> None:
 
 
 @pytest.fixture(scope="module")
-def tiny_rare(tmp_path_factory, sk_tiny, ns_tiny) -> tuple[Path, dict, list[str], list[str]]:
-    """One tiny run in ``<base>/seed-0`` (the folder of world seed 0 of a multi-seed run)."""
+def tiny_rare(tmp_path_factory, ns_tiny) -> tuple[Path, dict, list[str], list[str]]:
+    """One tiny run in ``<base>/seed-0`` (the folder of world seed 0 of a multi-seed run); its target (simulated:
+    sequences 10 and 00) has a validation part, 10."""
     out = tmp_path_factory.mktemp("rare") / "seed-0"
-    overrides = [f"source.root={ns_tiny}", f"target.root={sk_tiny}"]
+    overrides = [f"source.root={ns_tiny}"]
     lines: list[str] = []
     return out, run_rare("rare_tiny", out, overrides, echo=lines.append), lines, overrides
 
@@ -46,6 +47,11 @@ def test_tiny_run_prints_both_arms(tiny_rare) -> None:
         assert saved[arm]["gt_points"] > 0  # the target's 3D ground truth has traffic signs (evaluation only)
         assert saved[arm]["iterations"] == 12
         assert json.loads((out / arm / "scores.json").read_text()) == saved[arm]
+        assert 0.0 <= saved[arm]["val"]["iou"] <= 100.0 and saved[arm]["val"]["gt_points"] > 0
+        assert saved[arm]["val"]["gt_points"] != saved[arm]["gt_points"]  # two parts, scored apart
+    assert saved["val_scenes"] and all(n.startswith("10_") for n in saved["val_scenes"])
+    assert saved["target_scenes"] and all(n.startswith("00_") for n in saved["target_scenes"])
+    assert "val IoU" in table
     assert saved["class"] == "traffic_sign"
     assert set(saved["timings_s"]) == set(saved["cpu_s"]) == {s.name for s in STAGES}
 
@@ -99,7 +105,9 @@ def test_seeds_give_mean_and_spread_per_arm(tiny_rare) -> None:
     assert agg["seeds"] == [0, 1]
     for arm in ("baseline", "method"):
         assert agg["arms"][arm]["iou"]["values"] == [r[arm]["iou"] for r in runs]
+        assert agg["val"]["arms"][arm]["iou"]["values"] == [r[arm]["val"]["iou"] for r in runs]
     cameras = [json.loads((base / f"seed-{k}" / "worlds" / "camera" / RECORD).read_text()) for k in (0, 1)]
     assert [c["config"]["seed"] for c in cameras] == [3, 4]  # the camera world's seed shifted by the world seed
     report = (base / "rare_seeds.md").read_text()
     assert "world seeds [0, 1]" in report and "±" in report and "gain (method - baseline)" in report
+    assert "## validation part" in report

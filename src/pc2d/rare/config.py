@@ -91,7 +91,10 @@ class RareConfig:
     fusion_preset: Optional[str] = None  # configs/fusion/<name>.yaml (None: FusionConfig defaults)
     baseline: ArmConfig = field(default_factory=ArmConfig)
     method: ArmConfig = field(default_factory=ArmConfig)
-    max_target_scenes: Optional[int] = None  # evaluate on the first N prepared target scenes (None: all)
+    # Target sequences (SemanticKITTI) or scenes (nuScenes) scored as the validation part, where the rare settings
+    # are chosen; the other prepared target scenes are the test part, scored once per run (empty: no validation)
+    val: list[str] = field(default_factory=list)
+    max_target_scenes: Optional[int] = None  # score the test part on its first N prepared scenes (None: all)
 
     def __post_init__(self) -> None:
         from pc2d.config import load_config

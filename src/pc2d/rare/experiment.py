@@ -19,7 +19,10 @@ Output folder::
     <out>/method/{pretrain,finetune}/checkpoint.pt, <out>/baseline/train/checkpoint.pt
     <out>/{baseline,method}/pseudo_labels/     fusion outputs (per scene, and native per-scan label files)
     <out>/{baseline,method}/scores.json        per-arm scores (stage ``score``: <out>/score/stage.json)
-    <out>/rare.json                            {"baseline": {"iou": %}, "method": {"iou": %}, ...}
+    <out>/rare.json                            {"baseline": {"iou": %, "val": {"iou": %}}, "method": ..., ...}
+
+The target's test part gives the reported figures; its validation part (``val``: sequences or scenes of the
+target) is where the rare settings are chosen, pseudo-labelled and scored alike.
 """
 
 from __future__ import annotations
@@ -195,7 +198,8 @@ def train_2d(ctx: Context, stage: str, run: dict[str, Any], data: Dataset, taxon
 
 
 def pseudo_labels(ctx: Context, arm: str) -> dict[str, Any]:
-    """Pseudo-label the target scenes with one arm's RGB model into ``<out>/<arm>/pseudo_labels``."""
+    """Pseudo-label the target's validation and test scenes with one arm's RGB model into
+    ``<out>/<arm>/pseudo_labels``."""
     from pc2d.fusion.config import FusionConfig
     from pc2d.fusion.run import pseudo_label_scenes
     from pc2d.models2d.checkpoint import load_segmenter
@@ -207,13 +211,29 @@ def pseudo_labels(ctx: Context, arm: str) -> dict[str, Any]:
     fixed = {"placement": view_size(cfg), "taxonomy": cfg.taxonomy, "modalities": []}  # the arm's one RGB member
     fcfg = load_config(FusionConfig, [*_preset(cfg.fusion_preset), fixed, getattr(cfg, arm).fusion], group="fusion")
     out = ctx.stage_dir(f"{arm}/pseudo_labels")
-    return {"root": str(out), "scenes": pseudo_label_scenes(target_scenes(ctx), ensemble, fcfg, out, ctx.device,
-                                                            progress=False)}
+    scenes = val_scenes(ctx) + target_scenes(ctx)
+    return {"root": str(out), "scenes": pseudo_label_scenes(scenes, ensemble, fcfg, out, ctx.device, progress=False)}
+
+
+def _target_parts(ctx: Context) -> tuple[list[Path], list[Path]]:
+    """The prepared target scenes of the validation part (sequences or scenes named in ``cfg.val``) and of the
+    test part (the others)."""
+    from pc2d.scenes.scene import Scene
+
+    scenes = [Path(d) for d in ctx.results["scenes"]["target"]]
+    val = set(ctx.cfg.val)
+    in_val = [Scene.load(d).meta.get("sequence") in val for d in scenes]
+    return [d for d, v in zip(scenes, in_val) if v], [d for d, v in zip(scenes, in_val) if not v]
+
+
+def val_scenes(ctx: Context) -> list[Path]:
+    """The target scenes where the rare settings are chosen (empty without ``cfg.val``)."""
+    return _target_parts(ctx)[0]
 
 
 def target_scenes(ctx: Context) -> list[Path]:
-    """The prepared target scenes that are pseudo-labelled and scored (the first ``max_target_scenes``)."""
-    return [Path(d) for d in ctx.results["scenes"]["target"]][:ctx.cfg.max_target_scenes or None]
+    """The target scenes of the test part, the reported figures (the first ``max_target_scenes``)."""
+    return _target_parts(ctx)[1][:ctx.cfg.max_target_scenes or None]
 
 
 def score(cfg: RareConfig, scenes: list[Path], pseudo_root: Path) -> dict[str, Any]:
@@ -242,13 +262,17 @@ def _pct(v: float) -> float:
 
 
 def table(result: dict[str, Any], rare_class: str) -> str:
-    """The paper-style table: one row per arm, the rare class's IoU on the target's pseudo-labels."""
+    """The paper-style table: one row per arm, the rare class's IoU on the target's pseudo-labels (test part,
+    and the validation part where there is one)."""
     labels = {name: f"{name}: {what}" for name, what in ARMS.items()}
     width = max(len(v) for v in labels.values())
-    gain = result["method"]["iou"] - result["baseline"]["iou"]
-    rows = [f"{rare_class} IoU (%) of the target's pseudo-labels", f"{'arm':<{width}}  {'IoU':>6}"]
-    rows += [f"{labels[name]:<{width}}  {result[name]['iou']:>6.1f}" for name in ARMS]
-    return "\n".join([*rows, f"{'gain':<{width}}  {gain:>+6.1f}"])
+    parts = [("IoU", lambda r: r)] + ([("val IoU", lambda r: r["val"])] if result["method"].get("val") else [])
+    rows = [f"{rare_class} IoU (%) of the target's pseudo-labels",
+            f"{'arm':<{width}}" + "".join(f"  {head:>7}" for head, _ in parts)]
+    rows += [f"{labels[name]:<{width}}" + "".join(f"  {get(result[name])['iou']:>7.1f}" for _, get in parts)
+             for name in ARMS]
+    gains = "".join(f"  {get(result['method'])['iou'] - get(result['baseline'])['iou']:>+7.1f}" for _, get in parts)
+    return "\n".join([*rows, f"{'gain':<{width}}{gains}"])
 
 
 # ---------------------------------------------------------------- the stages
@@ -307,10 +331,13 @@ def baseline_stage(ctx: Context) -> dict[str, Any]:
 
 
 def score_stage(ctx: Context) -> dict[str, Any]:
-    """Each arm's pseudo-labels scored against the target's 3D ground truth; writes ``<out>/<arm>/scores.json``."""
+    """Each arm's pseudo-labels scored against the target's 3D ground truth, the test part and (under ``val``) the
+    validation part apart; writes ``<out>/<arm>/scores.json``."""
     result = {}
+    val = val_scenes(ctx)
     for arm in ARMS:
-        result[arm] = {**score(ctx.cfg, target_scenes(ctx), Path(ctx.results[f"{arm}/pseudo_labels"]["root"])),
+        root = Path(ctx.results[f"{arm}/pseudo_labels"]["root"])
+        result[arm] = {**score(ctx.cfg, target_scenes(ctx), root), "val": score(ctx.cfg, val, root) if val else None,
                        "iterations": ctx.results[ARM_MODELS[arm]]["iterations"]}
         write_json(ctx.out / arm / "scores.json", result[arm])
     return result
@@ -340,7 +367,7 @@ def run_rare(config: RareConfig | str | Path, out: str | Path, overrides: Iterab
     out = Path(out)
     ctx = run_stages(STAGES, Context(cfg=cfg, out=out, device=cfg.device))
     result = {**ctx.results["score"], "class": cfg.rare_class, "taxonomy": cfg.taxonomy,
-              "target_scenes": [d.name for d in target_scenes(ctx)],
+              "target_scenes": [d.name for d in target_scenes(ctx)], "val_scenes": [d.name for d in val_scenes(ctx)],
               "timings_s": {k: round(v, 2) for k, v in ctx.timings.items()},
               "cpu_s": {k: round(v, 2) for k, v in ctx.cpu_timings.items()}}
     write_json(out / "rare.json", result)

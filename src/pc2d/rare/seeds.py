@@ -27,12 +27,20 @@ def seed_config(cfg: RareConfig, k: int) -> RareConfig:
 
 
 def aggregate(results: list[dict[str, Any]], seeds: Sequence[int]) -> dict[str, Any]:
-    """Per arm, the rare class's IoU and the mIoU over the runs; the gain of the method over the baseline; the
-    wall and CPU seconds per stage."""
+    """Per arm, the rare class's IoU and the mIoU over the runs (the test part, and under ``val`` the validation
+    part where the runs have one); the gain of the method over the baseline; the wall and CPU seconds per stage."""
     first = results[0]
+    val = {"val": part_stats([{arm: r[arm]["val"] for arm in ARMS} for r in results])} if first["method"].get("val") \
+        else {}
     return {"class": first["class"], "taxonomy": first["taxonomy"], "seeds": list(seeds),
-            "arms": {arm: {m: stats([r[arm][m] for r in results]) for m in ("iou", "miou")} for arm in ARMS},
-            "gain": stats([r["method"]["iou"] - r["baseline"]["iou"] for r in results]), **timing_stats(results)}
+            **part_stats(results), **val, **timing_stats(results)}
+
+
+def part_stats(scores: list[dict[str, Any]]) -> dict[str, Any]:
+    """Mean ± std of each arm's rare-class IoU and mIoU, and of the method's gain, over the runs' scores of one
+    part of the target."""
+    return {"arms": {arm: {m: stats([s[arm][m] for s in scores]) for m in ("iou", "miou")} for arm in ARMS},
+            "gain": stats([s["method"]["iou"] - s["baseline"]["iou"] for s in scores])}
 
 
 def markdown(agg: dict[str, Any]) -> str:
@@ -41,14 +49,16 @@ def markdown(agg: dict[str, Any]) -> str:
         return ", ".join("-" if v is None else f"{v:.1f}" for v in st["values"])
 
     lines = [f"# Rare classes: {agg['class']} IoU (%) of the target's pseudo-labels, world seeds {agg['seeds']}", "",
-             f"Mean ± standard deviation over the seeds; mIoU over the classes of `{agg['taxonomy']}`.", "",
-             "| arm | IoU | per seed | mIoU |", "|---|---|---|---|"]
-    for arm, what in ARMS.items():
-        r = agg["arms"][arm]
-        lines.append(f"| {arm}: {what} | **{pm(r['iou'])}** | {values(r['iou'])} | {pm(r['miou'])} |")
-    gain = agg["gain"]
-    lines += [f"| gain (method - baseline) | {pm(gain)} | {values(gain)} | |", "",
-              f"Wall time per run: {pm(agg['total_wall_s'])} s."]
+             f"Mean ± standard deviation over the seeds; mIoU over the classes of `{agg['taxonomy']}`."]
+    parts = [("test part (the reported figures)", agg)] + ([("validation part (where settings are chosen)",
+                                                              agg["val"])] if "val" in agg else [])
+    for title, part in parts:
+        lines += ["", f"## {title}", "", "| arm | IoU | per seed | mIoU |", "|---|---|---|---|"]
+        for arm, what in ARMS.items():
+            r = part["arms"][arm]
+            lines.append(f"| {arm}: {what} | **{pm(r['iou'])}** | {values(r['iou'])} | {pm(r['miou'])} |")
+        lines.append(f"| gain (method - baseline) | {pm(part['gain'])} | {values(part['gain'])} | |")
+    lines += ["", f"Wall time per run: {pm(agg['total_wall_s'])} s."]
     return "\n".join(lines) + "\n"
 
 

@@ -1,8 +1,9 @@
 # Rare classes, the CPU demo, sized for 15 minutes on 2 free cores (measured: 9 min 17 s wall, 549 s user+sys CPU).
 # A nuScenes-format source (2 scenes) for PC2D pre-training, a SemanticKITTI-format camera world (160 images +
-# masks, the stand-in for Mapillary Vistas) and three 60-scan SemanticKITTI-format target scenes (sequence 08,
-# 180 scans, ~12.7k traffic-sign points: one scene, 2.8k points, made the IoU swing by 10 points between equal
-# settings) scored on traffic signs. 256x128 views; a half-width SegFormer-b0 (0.9M parameters).
+# masks, the stand-in for Mapillary Vistas) and a SemanticKITTI-format target scored on traffic signs: the test
+# part, three 60-scan scenes of sequence 08 (180 scans, ~12.7k traffic-sign points: one scene, 2.8k points, made
+# the IoU swing by 10 points between equal settings), and the validation part, sequence 10 alike, where the
+# settings are chosen. 256x128 views; a half-width SegFormer-b0 (0.9M parameters).
 # Why the settings (measured on this world; see the rare-class report):
 # - class_balance: with plain CE a 300-step model never predicts a sign (0.5 % of the crop pixels): 0 % sign IoU
 #   even on held-out camera images; 1/sqrt-weighted CE gives 45 % there after 150 steps.
@@ -26,7 +27,8 @@ target:
   format: semantickitti
   preset: demo
   seed: 2
-  overrides: ["sequences=['08']", "num_scans=180", "camera.every=1"]  # colourisation reads every frame's image
+  overrides: ["sequences=['10','08']", "num_scans=180", "camera.every=1"]  # colourisation reads every image
+val: ['10']  # the validation part; 08 is the test part
 camera_world:
   format: semantickitti
   preset: demo

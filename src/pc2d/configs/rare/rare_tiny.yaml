@@ -6,7 +6,8 @@ model:
   arch: {hidden_sizes: [16, 32, 64, 64], depths: [1, 1, 1, 1], num_attention_heads: [1, 1, 2, 2],
          decoder_hidden_size: 32}
 source: {format: nuscenes, preset: tiny, seed: 1}
-target: {format: semantickitti, preset: tiny, seed: 2}
+target: {format: semantickitti, preset: tiny, seed: 2, overrides: ['sequences=["10","00"]']}
+val: ['10']  # scored apart from the test part, sequence 00
 camera_world: {format: semantickitti, preset: tiny, seed: 3}
 camera: {scale_min: 1.0, scale_max: 1.5, repeats: 100}
 scenes_preset: tiny

@@ -1,0 +1,151 @@
+"""The demo's beyond-the-paper settings, one at a time set back to the paper's value: fine-tuned mIoU on the
+demo target's validation sequence 10 (the only target labels that may choose a setting), world seeds 0-2.
+
+    python benchmarks/demo_settings.py [--quick] [--seeds 0,1,2] [--demo DIR] [--work DIR]
+
+Reads a finished ``python benchmarks/demo.py`` run (``--demo``, default ``demo_seeds/``): its simulated worlds,
+prepared scenes, 2D ensemble and source-only model are shared (linked into each variant's folder under
+``--work``); each variant re-runs what its setting changes (the pseudo-labels for a fusion or ensemble setting,
+then the fine-tuning) and predicts and scores sequence 10 only; the test sequence is never read. The demo as
+shipped is the run's own validation score. Writes ``benchmarks/results/demo_settings.json``: per seed and variant
+the validation mIoU, IoU per class, CPU seconds, and per variant the mean ± std over the seeds and its difference
+from the shipped demo. ``--quick``: two variants of the tiny experiment of seed 0 (``--demo`` then names a
+``python benchmarks/demo.py --quick`` run), a smoke run of the harness.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+from common import parser, report
+
+SHARED = ("simulate", "prepare", "train_2d", "source_only")
+# name -> (what the paper does instead, experiment-config patch, whether the pseudo-labels change)
+VARIANTS: dict[str, tuple[str, dict[str, Any], bool]] = {
+    "vote with depth": ("every modality votes (MMods)",
+                        {"fusion": {"overrides": ["modalities=[intensity,depth,normals]"]}}, True),
+    "no member class weights": ("one weight per member", {"ensemble_class_weights": False}, True),
+    "confidence share": ("(no selection) vote share as the confidence",
+                         {"fusion": {"overrides": ["confidence=share"]}}, True),
+    "every pseudo-label": ("fine-tuning on every pseudo-label", {"models3d": {"overrides": ["data.pseudo_top_p=0"]}},
+                           False),
+    "no class balance in fine-tuning": ("plain cross-entropy",
+                                        {"models3d": {"overrides": ["class_balance=false"]}}, False),
+    "no source mix": ("target batches only", {"models3d": {"overrides": ["mix.share=0"]}}, False),
+}
+
+
+def variant_config(preset: str, seed: int, patch: dict[str, Any]) -> Any:
+    """The experiment ``preset`` of world ``seed`` with a variant's stage overrides added to the shipped ones."""
+    from pc2d.config import load_config
+    from pc2d.pipeline.config import ExperimentConfig
+
+    cfg = load_config(ExperimentConfig, [preset], [f"seed={seed}"], group="experiments")
+    changes = {}
+    for stage in ("fusion", "models3d"):
+        if stage in patch:
+            spec = getattr(cfg, stage)
+            changes[stage] = {"presets": spec.presets, "overrides": [*spec.overrides, *patch[stage]["overrides"]]}
+    return load_config(ExperimentConfig, [preset, {"seed": seed, **changes}], group="experiments")
+
+
+def link_shared(run: Path, folder: Path, names: tuple[str, ...]) -> None:
+    """Link the demo run's finished stages into a variant's folder (the runner then skips them)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        if not (folder / name).exists():
+            (folder / name).symlink_to((run / name).resolve(), target_is_directory=True)
+
+
+def unweighted_ensemble(run: Path, folder: Path) -> None:
+    """A ``train_2d`` stage for the variant whose ensemble file has the same members without class weights."""
+    from dataclasses import replace
+
+    from pc2d.io import write_json
+    from pc2d.models2d.ensemble import read_ensemble_file, write_ensemble_file
+
+    stage = folder / "train_2d"
+    if (stage / "stage.json").exists():
+        return
+    source = run / "train_2d" / "ensemble.yaml"
+    taxonomy, members = read_ensemble_file(source)
+    members = [replace(m, checkpoint=str((source.parent / m.checkpoint).resolve()), class_weights=None)
+               for m in members]
+    stage.mkdir(parents=True, exist_ok=True)
+    write_ensemble_file(stage / "ensemble.yaml", taxonomy, members)
+    record = json.loads((run / "train_2d" / "stage.json").read_text())
+    record["result"]["ensemble"] = str(stage / "ensemble.yaml")
+    write_json(stage / "stage.json", record)
+
+
+def run_variant(run: Path, folder: Path, preset: str, seed: int, patch: dict[str, Any], relabel: bool,
+                device: str) -> dict:
+    """Pseudo-label (if the variant changes them) and fine-tune into ``folder``; score sequence 10."""
+    from pc2d.pipeline.experiment import STAGES, _predict, _score
+    from pc2d.pipeline.runner import Context, cpu_seconds, run_stages
+
+    weights = patch.get("ensemble_class_weights", True)
+    link_shared(run, folder, tuple(n for n in SHARED if weights or n != "train_2d")
+                + (() if relabel else ("pseudo_label",)))
+    if not weights:
+        unweighted_ensemble(run, folder)
+    cfg = variant_config(preset, seed, patch)
+    ctx = Context(cfg=cfg, out=folder, device=device)
+    c0 = cpu_seconds()
+    run_stages([s for s in STAGES if s.name in (*SHARED, "pseudo_label", "finetuned")], ctx)
+    score = _score(ctx, _predict(ctx, "finetuned", "val"), "val")
+    return {"miou": score["miou"], "iou": score["iou"], "cpu_s": cpu_seconds() - c0}
+
+
+def mean_std(values: list[float]) -> dict[str, float]:
+    return {"mean": statistics.fmean(values), "std": statistics.stdev(values) if len(values) > 1 else 0.0}
+
+
+def main() -> None:
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--seeds", default="0,1,2", help="comma-separated world seeds of the demo run")
+    p.add_argument("--demo", type=Path, default=Path("demo_seeds"), help="the finished demo run")
+    p.add_argument("--work", type=Path, default=Path("demo_settings"), help="variant runs (resumed)")
+    args = p.parse_args()
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    preset = "tiny" if args.quick else "demo"
+    seeds = [0] if args.quick else [int(k) for k in args.seeds.split(",")]
+    names = list(VARIANTS)[:2] if args.quick else list(VARIANTS)
+    cases, per_variant = [], {}
+    for seed in seeds:
+        run = args.demo / f"seed-{seed}"
+        shipped = json.loads((run / "evaluate" / "stage.json").read_text())["result"]["val"]["finetuned"]
+        cases.append({"case": f"seed {seed}: demo as shipped", "seed": seed, "variant": "demo as shipped",
+                      "miou": shipped["miou"], "iou": shipped["iou"]})
+        per_variant.setdefault("demo as shipped", []).append(shipped["miou"])
+        for name in names:
+            what, patch, relabel = VARIANTS[name]
+            t0 = time.perf_counter()
+            rec = run_variant(run, args.work / f"seed-{seed}" / name.replace(" ", "_"), preset, seed, patch,
+                              relabel, args.device)
+            cases.append({"case": f"seed {seed}: {name}", "seed": seed, "variant": name, "paper": what,
+                          "miou": rec["miou"], "seconds": time.perf_counter() - t0, "cpu_s": rec["cpu_s"],
+                          "iou": rec["iou"]})
+            per_variant.setdefault(name, []).append(rec["miou"])
+    base = per_variant["demo as shipped"]
+    summary = {name: {**mean_std(v), "values": v,
+                      "minus_shipped": [round(x - b, 2) for x, b in zip(v, base)]} for name, v in per_variant.items()}
+    path = report("demo_settings" if not args.quick else "demo_settings_quick",
+                  {"seeds": seeds, "demo": str(args.demo), "work": str(args.work), "device": args.device,
+                   "metric": "fine-tuned mIoU (common10) on validation sequence 10",
+                   "note": "seconds: the variant's pseudo-labelling, fine-tuning and validation scoring (0 when "
+                           "resumed)"}, cases, args.out)
+    record = json.loads(path.read_text())
+    record["summary"] = summary
+    path.write_text(json.dumps(record, indent=2) + "\n")
+    for name, s in summary.items():
+        print(f"{name:<34} {s['mean']:5.1f} ± {s['std']:4.1f}   vs shipped {s['minus_shipped']}")
+
+
+if __name__ == "__main__":
+    main()
