@@ -5,8 +5,10 @@ demo target's validation sequence 10 (the only target labels that may choose a s
 
 Reads a finished ``python benchmarks/demo.py`` run (``--demo``, default ``demo_seeds/``): its simulated worlds,
 prepared scenes, 2D ensemble and source-only model are shared (linked into each variant's folder under
-``--work``); each variant re-runs what its setting changes (the pseudo-labels for a fusion or ensemble setting,
-then the fine-tuning) and predicts and scores sequence 10 only; the test sequence is never read. The demo as
+``--work``); each variant re-runs what its setting changes (the 2D models for a 2D setting, the pseudo-labels for
+a fusion or ensemble setting, then the fine-tuning) and predicts and scores sequence 10 only; the test sequence is
+never read. One variant is a lever rather than a paper setting: the 2D training time of the member that does
+not vote goes to the two that do. The demo as
 shipped is the run's own validation score. Writes ``benchmarks/results/demo_settings.json``: per seed and variant
 the validation mIoU, IoU per class, CPU seconds, and per variant the mean ± std over the seeds and its difference
 from the shipped demo. ``--quick``: two variants of the tiny experiment of seed 0 (``--demo`` then names a
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import statistics
 import time
 from pathlib import Path
@@ -24,19 +27,24 @@ from typing import Any
 
 from common import parser, report
 
-SHARED = ("simulate", "prepare", "train_2d", "source_only")
-# name -> (what the paper does instead, experiment-config patch, whether the pseudo-labels change)
-VARIANTS: dict[str, tuple[str, dict[str, Any], bool]] = {
+CHAIN = ("simulate", "prepare", "source_only", "train_2d", "pseudo_label", "finetuned")  # stages run here
+# name -> (what the paper does instead, experiment-config patch, the first stage the variant runs again: the
+# stages before it in CHAIN are the demo run's, linked)
+VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     "vote with depth": ("every modality votes (MMods)",
-                        {"fusion": {"overrides": ["modalities=[intensity,depth,normals]"]}}, True),
-    "no member class weights": ("one weight per member", {"ensemble_class_weights": False}, True),
+                        {"fusion": {"overrides": ["modalities=[intensity,depth,normals]"]}}, "pseudo_label"),
+    "no member class weights": ("one weight per member", {"ensemble_class_weights": False}, "pseudo_label"),
     "confidence share": ("(no selection) vote share as the confidence",
-                         {"fusion": {"overrides": ["confidence=share"]}}, True),
+                         {"fusion": {"overrides": ["confidence=share"]}}, "pseudo_label"),
     "every pseudo-label": ("fine-tuning on every pseudo-label", {"models3d": {"overrides": ["data.pseudo_top_p=0"]}},
-                           False),
+                           "finetuned"),
     "no class balance in fine-tuning": ("plain cross-entropy",
-                                        {"models3d": {"overrides": ["class_balance=false"]}}, False),
-    "no source mix": ("target batches only", {"models3d": {"overrides": ["mix.share=0"]}}, False),
+                                        {"models3d": {"overrides": ["class_balance=false"]}}, "finetuned"),
+    "no source mix": ("target batches only", {"models3d": {"overrides": ["mix.share=0"]}}, "finetuned"),
+    # not a paper setting: the depth member does not vote (fusion/demo), so its 2D training time goes to the two
+    # members that do (375 iterations each instead of 250: the same 2D training time)
+    "2D: voting members only, 1.5x iterations": ("", {"models2d": {"modalities": ["intensity", "normals"],
+                                                                   "overrides": ["iterations=375"]}}, "train_2d"),
 }
 
 
@@ -47,10 +55,11 @@ def variant_config(preset: str, seed: int, patch: dict[str, Any]) -> Any:
 
     cfg = load_config(ExperimentConfig, [preset], [f"seed={seed}"], group="experiments")
     changes = {}
-    for stage in ("fusion", "models3d"):
+    for stage in ("models2d", "fusion", "models3d"):
         if stage in patch:
             spec = getattr(cfg, stage)
-            changes[stage] = {"presets": spec.presets, "overrides": [*spec.overrides, *patch[stage]["overrides"]]}
+            changes[stage] = {**patch[stage], "presets": spec.presets,
+                              "overrides": [*spec.overrides, *patch[stage]["overrides"]]}
     return load_config(ExperimentConfig, [preset, {"seed": seed, **changes}], group="experiments")
 
 
@@ -83,23 +92,29 @@ def unweighted_ensemble(run: Path, folder: Path) -> None:
     write_json(stage / "stage.json", record)
 
 
-def run_variant(run: Path, folder: Path, preset: str, seed: int, patch: dict[str, Any], relabel: bool,
+def run_variant(run: Path, folder: Path, preset: str, seed: int, patch: dict[str, Any], rerun: str,
                 device: str) -> dict:
-    """Pseudo-label (if the variant changes them) and fine-tune into ``folder``; score sequence 10."""
+    """Run the variant's stages from ``rerun`` on (the earlier ones linked from the demo run) into ``folder``;
+    score sequence 10."""
     from pc2d.pipeline.experiment import STAGES, _predict, _score
     from pc2d.pipeline.runner import Context, cpu_seconds, run_stages
 
     weights = patch.get("ensemble_class_weights", True)
-    link_shared(run, folder, tuple(n for n in SHARED if weights or n != "train_2d")
-                + (() if relabel else ("pseudo_label",)))
+    shared = CHAIN[:CHAIN.index(rerun)]
+    link_shared(run, folder, tuple(n for n in shared if weights or n != "train_2d"))
     if not weights:
         unweighted_ensemble(run, folder)
-    cfg = variant_config(preset, seed, patch)
+    cfg = variant_config(preset, seed, {k: v for k, v in patch.items() if k != "ensemble_class_weights"})
     ctx = Context(cfg=cfg, out=folder, device=device)
     c0 = cpu_seconds()
-    run_stages([s for s in STAGES if s.name in (*SHARED, "pseudo_label", "finetuned")], ctx)
+    run_stages([s for s in STAGES if s.name in CHAIN], ctx)
     score = _score(ctx, _predict(ctx, "finetuned", "val"), "val")
     return {"miou": score["miou"], "iou": score["iou"], "cpu_s": cpu_seconds() - c0}
+
+
+def slug(name: str) -> str:
+    """A variant's folder name."""
+    return re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
 
 
 def mean_std(values: list[float]) -> dict[str, float]:
@@ -115,7 +130,7 @@ def main() -> None:
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     preset = "tiny" if args.quick else "demo"
     seeds = [0] if args.quick else [int(k) for k in args.seeds.split(",")]
-    names = list(VARIANTS)[:2] if args.quick else list(VARIANTS)
+    names = [*VARIANTS][1::5] if args.quick else list(VARIANTS)
     cases, per_variant = [], {}
     for seed in seeds:
         run = args.demo / f"seed-{seed}"
@@ -124,10 +139,10 @@ def main() -> None:
                       "miou": shipped["miou"], "iou": shipped["iou"]})
         per_variant.setdefault("demo as shipped", []).append(shipped["miou"])
         for name in names:
-            what, patch, relabel = VARIANTS[name]
+            what, patch, rerun = VARIANTS[name]
             t0 = time.perf_counter()
-            rec = run_variant(run, args.work / f"seed-{seed}" / name.replace(" ", "_"), preset, seed, patch,
-                              relabel, args.device)
+            rec = run_variant(run, args.work / f"seed-{seed}" / slug(name), preset, seed, patch,
+                              rerun, args.device)
             cases.append({"case": f"seed {seed}: {name}", "seed": seed, "variant": name, "paper": what,
                           "miou": rec["miou"], "seconds": time.perf_counter() - t0, "cpu_s": rec["cpu_s"],
                           "iou": rec["iou"]})
