@@ -1,4 +1,4 @@
-# Rare classes, the CPU demo, sized for 15 minutes on 2 free cores (measured: 9 min 17 s wall, 549 s user+sys CPU).
+# Rare classes, the CPU demo (wall and CPU time per stage over world seeds 0-2: benchmarks/results/rare.json).
 # A nuScenes-format source (2 scenes) for PC2D pre-training, a SemanticKITTI-format camera world (160 images +
 # masks, the stand-in for Mapillary Vistas) and a SemanticKITTI-format target scored on traffic signs: the test
 # part, three 60-scan scenes of sequence 08 (180 scans, ~12.7k traffic-sign points: one scene, 2.8k points, made
