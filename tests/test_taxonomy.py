@@ -122,3 +122,20 @@ def test_palettes() -> None:
     assert get_system("common10").palette[1].tolist() == [100, 150, 245]
     assert get_raw_system("synlidar").palette[2] == tuple(get_system("sk19").palette[4])  # pick-up as truck
     assert sk.colors(np.array([10, 5, 999])).tolist() == [[100, 150, 245], [0, 0, 0], [0, 0, 0]]
+
+
+def test_cityscapes_classes_map_as_the_semantickitti_classes_they_match() -> None:
+    cs, sk = get_raw_system("cityscapes"), get_raw_system("semantickitti")
+    assert cs.ids.tolist() == list(range(19)) and cs.names[6] == "traffic-light" and cs.names[18] == "bicycle"
+    c10 = get_mapping("cityscapes", "common10")
+    # road, sidewalk, building, wall, sky, person, rider, truck, train, motorcycle
+    ids = np.array([0, 1, 2, 3, 10, 11, 12, 14, 16, 17])
+    assert c10(ids).tolist() == [7, 8, 0, 0, 0, 6, 0, 4, 5, 3]
+    assert get_mapping("cityscapes", "sk19")(ids).tolist() == [9, 11, 13, 0, 0, 6, 7, 4, 5, 3]
+    assert get_mapping("cityscapes", "uda")(ids).tolist() == [7, 8, 11, 11, 0, 6, 2, 4, 5, 3]
+    match = {"wall": "other-structure", "traffic-light": "other-object", "rider": "bicyclist", "train": "on-rails"}
+    sk_ids = {name: i for i, name in sk.names.items()}
+    for target in cs.targets:
+        ours, theirs = get_mapping("cityscapes", target).lut, get_mapping("semantickitti", target).lut
+        for i, name in cs.names.items():
+            assert ours[i] == (0 if name == "sky" else theirs[sk_ids[match.get(name, name)]]), (name, target)

@@ -1,9 +1,10 @@
 """Class systems and mapping tables (tables T1-T6 of the paper's released converter), as lookup arrays.
 
 Raw systems are the ids a dataset stores on disk (SemanticKITTI 0..259, nuScenes lidarseg 0..31, SynLiDAR
-0..32). Target systems are what models learn and metrics report: ids 0..K-1 with 0 = ignore/background (never
-reported). Each raw system is one table below: a row per raw id with its name, its colour and its target id in
-every target system it maps to. The tables are data; ``get_mapping`` turns a column into a lookup array.
+0..32) or a 2D model predicts (Cityscapes' 19 train ids, not one of the paper's tables). Target systems are
+what models learn and metrics report: ids 0..K-1 with 0 = ignore/background (never reported). Each raw system
+is one table below: a row per raw id with its name, its colour and its target id in every target system it
+maps to. The tables are data; ``get_mapping`` turns a column into a lookup array.
 
 ``common10`` (alias ``dglss``, the name in the authors' code) is the paper's 10-class NS<->SK space; ``uda`` is
 the authors' 12-class variant with manmade; ``sk19`` the SemanticKITTI learning map; ``ns16`` the nuScenes
@@ -135,6 +136,35 @@ id   name              common10 sk19
 32   other-object      0        0
 """
 
+# Cityscapes' 19 train ids in their order (cityscapesScripts' labels.py, outside this repo): the classes of
+# Cityscapes-trained 2D models (stage (a) of the ablation). Not the authors' table: each class maps as the
+# SemanticKITTI class above that it matches, wall (Cityscapes: free-standing walls, a building's walls being
+# building) as other-structure, traffic light as other-object, rider (Cityscapes: on a bicycle or a motorcycle)
+# as bicyclist, train as on-rails; sky (no lidar point) to 0. No official colours here: each id takes the
+# colour of the sk19 class it maps to.
+_CITYSCAPES = """
+id   name            common10 uda sk19
+0    road            7        7   9
+1    sidewalk        8        8   11
+2    building        0        11  13
+3    wall            0        11  0
+4    fence           0        11  14
+5    pole            0        11  18
+6    traffic-light   0        11  0
+7    traffic-sign    0        0   19
+8    vegetation      10       10  15
+9    terrain         9        9   17
+10   sky             0        0   0
+11   person          6        6   6
+12   rider           0        2   7
+13   car             1        1   1
+14   truck           4        4   4
+15   bus             5        5   5
+16   train           5        5   5
+17   motorcycle      3        3   3
+18   bicycle         2        2   2
+"""
+
 TARGETS: dict[str, tuple[str, ...]] = {
     "common10": ("background", "car", "bicycle", "motorcycle", "truck", "other-vehicle", "pedestrian",
                  "drivable-surface", "sidewalk", "terrain", "vegetation"),
@@ -155,7 +185,7 @@ _PALETTE_SOURCE = {"common10": "semantickitti", "uda": "semantickitti", "sk19": 
                    "ns16": "nuscenes", "rare": "semantickitti"}
 # table, colour columns ("bgr", "rgb", or a target system whose palette colours the raw ids)
 _RAW_TABLES = {"semantickitti": (_SEMANTICKITTI, "bgr"), "nuscenes": (_NUSCENES, "rgb"),
-               "synlidar": (_SYNLIDAR, "sk19")}
+               "synlidar": (_SYNLIDAR, "sk19"), "cityscapes": (_CITYSCAPES, "sk19")}
 
 
 @dataclass(frozen=True)
@@ -266,7 +296,8 @@ def _folder_system() -> RawSystem:
 
 @cache
 def get_raw_system(name: str) -> RawSystem:
-    """The raw label system of a dataset: ``semantickitti``, ``nuscenes``, ``synlidar`` or ``folder``."""
+    """The raw label system of a dataset or 2D model: ``semantickitti``, ``nuscenes``, ``synlidar``, ``cityscapes``
+    or ``folder``."""
     if name == FOLDER:
         return _folder_system()
     if name not in _RAW_TABLES:
@@ -284,7 +315,8 @@ def get_raw_system(name: str) -> RawSystem:
     )
 
 
-def _norm(name: str) -> str:
+def name_key(name: str) -> str:
+    """A class name without case, digits and punctuation: ``traffic light`` and ``traffic-light`` are one class."""
     return re.sub(r"[^a-z]", "", name.lower())
 
 
@@ -298,7 +330,7 @@ def _representatives(raw: RawSystem, target: str) -> np.ndarray:
     for k in range(1, len(classes)):
         members = raw.ids[column == k]
         if len(members):
-            named = [i for i in members if _norm(raw.names[int(i)].split(".")[-1]) == _norm(classes[k])]
+            named = [i for i in members if name_key(raw.names[int(i)].split(".")[-1]) == name_key(classes[k])]
             inverse[k] = named[0] if named else members[0]
     return inverse
 
