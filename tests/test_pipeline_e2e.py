@@ -3,6 +3,10 @@ call skips finished stages; the ablation switches change what they claim to."""
 
 from __future__ import annotations
 
+import os
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
 import json
 from pathlib import Path
 
@@ -121,6 +125,27 @@ def test_ablation_on_the_first_scenes_with_a_given_camera_model(tiny_run: Path, 
         assert [p.name for p in (run / "ablation" / stage / "scenes").iterdir()] == [first["name"]]
         assert rows[stage]["num_scans"] == len(first["scans"])
     assert not (run / "ablation" / "a_camera_model").exists()  # the given model, none trained
+
+
+@pytest.mark.parametrize("render", ["rgb", "intensity"])
+def test_ablation_base_from_a_cityscapes_transformers_model(tiny_run: Path, tmp_path: Path, render: str) -> None:
+    """Stage (a) from an off-the-shelf Cityscapes model (a save_pretrained folder) mapped to the taxonomy, shown
+    camera colours or intensity renders."""
+    import shutil
+
+    from pc2d.pipeline.ablation import run_ablation
+    from test_models2d_mapped import save_cityscapes_segformer
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run, ignore=shutil.ignore_patterns("ablation", "evaluate", "report"))
+    model = save_cityscapes_segformer(tmp_path / "cityscapes")
+    rows = run_ablation(tiny_config("ablation.stages=[a]", "ablation.max_scenes=1", f"ablation.camera_model={model}",
+                                    "ablation.camera_classes=cityscapes", f"ablation.camera_render={render}"), run)
+    assert list(rows) == ["a"] and rows["a"]["num_scans"] > 0
+    assert rows["a"]["miou"] is None or 0 <= rows["a"]["miou"] <= 100
+    assert len(list((run / "ablation" / "a").glob("sequences/*/predictions/*.label"))) == rows["a"]["num_scans"]
+    assert (run / "ablation" / "scenes_rgb").exists() == (render == "rgb")  # intensity: the target's own scenes
+    assert not (run / "ablation" / "a_camera_model").exists()
 
 
 def test_a_missing_camera_model_is_a_clear_error(tiny_run: Path, tmp_path: Path) -> None:

@@ -1,8 +1,9 @@
 """The paper's ablation (Table "ablation"): pseudo-label mIoU on the target training scans, adding one ingredient
 of the method at a time.
 
-(a) base, the earlier method [Caunes IV24]: a 2D model trained on the source's camera images, applied to car
-    views of the target rendered in camera colours (the target scenes are colourised from their own cameras);
+(a) base, the earlier method [Caunes IV24]: a 2D model trained on the source's camera images (or a given one: a
+    pc2d checkpoint, or a transformers Cityscapes model mapped to the taxonomy), applied to car views of the
+    target rendered in camera colours (the target scenes colourised from their own cameras) or in intensity;
 (b) + PC2D: a 2D model trained on PC2D views (one modality), still car views only, no occlusion test;
 (c) + OCL: the occlusion test of the experiment's fusion config (mesh depth maps by default);
 (d) + VCP: the four pose families (car, conic, top, bottom) instead of car views only;
@@ -17,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rich.console import Console
 from rich.table import Table
@@ -29,6 +30,9 @@ from pc2d.pipeline.config import ExperimentConfig
 from pc2d.pipeline.experiment import STAGES
 from pc2d.pipeline.layout import data_root, fusion_config, scenes_dir, train2d_config, units
 from pc2d.pipeline.runner import Context, Stage, run_stages
+
+if TYPE_CHECKING:
+    from torch import nn
 
 TITLES = {"a": "(a) base: camera-image model, car views", "b": "(b) + PC2D", "c": "(c) + OCL",
           "d": "(d) + VCP", "e": "(e) + MMods"}
@@ -47,13 +51,14 @@ def stage_fusion_overrides(ctx: Context, stage: str) -> list[str]:
 
 
 def camera_model(ctx: Context) -> Path:
-    """Stage (a)'s 2D model: ``ablation.camera_model`` when given (a camera-image model from elsewhere), else
+    """Stage (a)'s pc2d checkpoint: ``ablation.camera_model`` when given (a camera-image model from elsewhere), else
     trained on the source dataset's camera images and their 2D masks with the experiment's 2D settings (the
     models2d trainer and its augmentation, as the PC2D models of (b)-(e))."""
     if ctx.cfg.ablation.camera_model:
         path = Path(ctx.cfg.ablation.camera_model)
         if not path.is_file():
-            raise DataError(path, "ablation.camera_model: no such 2D checkpoint")
+            raise DataError(path, "ablation.camera_model: no such 2D checkpoint (a transformers model, hub id or "
+                                  "save_pretrained folder, needs ablation.camera_classes, e.g. cityscapes)")
         return path
     from pc2d.models2d.train import train_model
     from pc2d.rare.camera_data import camera_dataset
@@ -73,8 +78,21 @@ def camera_model(ctx: Context) -> Path:
                        force=ctx.forced("ablation")).checkpoint
 
 
+def camera_segmenter(ctx: Context) -> nn.Module:
+    """Stage (a)'s 2D model in the taxonomy: a transformers model in ``ablation.camera_classes`` whose
+    probabilities are summed into the taxonomy's classes, else the pc2d checkpoint of ``camera_model``."""
+    spec = ctx.cfg.ablation
+    if spec.camera_classes:
+        from pc2d.models2d.mapped import load_mapped_segmenter
+
+        return load_mapped_segmenter(spec.camera_model, spec.camera_classes, ctx.cfg.taxonomy)
+    from pc2d.models2d.checkpoint import load_segmenter
+
+    return load_segmenter(camera_model(ctx))[0]
+
+
 def rgb_target_scenes(ctx: Context) -> Path:
-    """Target training scenes with camera colours (stage (a) renders them in RGB)."""
+    """Target training scenes with camera colours (stage (a) with ``camera_render=rgb`` renders them)."""
     from pc2d.scenes.config import PrepareConfig
     from pc2d.scenes.prepare import prepare_dataset
 
@@ -100,7 +118,6 @@ def ablation_stage(ctx: Context) -> dict[str, Any]:
     """Pseudo-label the target training scenes once per ablation stage and score each."""
     from pc2d.datasets.evaluate import evaluate
     from pc2d.fusion.run import find_scenes, pseudo_label_scenes
-    from pc2d.models2d.checkpoint import load_segmenter
     from pc2d.models2d.ensemble import Ensemble, Member, load_ensemble
 
     full = load_ensemble(ctx.results["train_2d"]["ensemble"], ctx.device)
@@ -111,10 +128,10 @@ def ablation_stage(ctx: Context) -> dict[str, Any]:
     rows: dict[str, Any] = {}
     for stage in ctx.cfg.ablation.stages:
         scenes = scenes_dir(ctx, "target")
-        if stage == "a":
-            model, _ = load_segmenter(camera_model(ctx))
-            ensemble = Ensemble(full.taxonomy, [Member("rgb", model.to(ctx.device), 1.0)])
-            scenes = rgb_target_scenes(ctx)
+        if stage == "a":  # the member's modality is what fusion renders: camera colours or grey intensity
+            render = ctx.cfg.ablation.camera_render
+            ensemble = Ensemble(full.taxonomy, [Member(render, camera_segmenter(ctx).to(ctx.device), 1.0)])
+            scenes = rgb_target_scenes(ctx) if render == "rgb" else scenes
         else:
             ensemble = Ensemble(full.taxonomy, full.members if stage == "e" else single)
         chosen = find_scenes(scenes)[:first]

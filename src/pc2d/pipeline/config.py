@@ -13,6 +13,7 @@ from pc2d.errors import ConfigError
 
 METHODS = ("source_only", "self_training", "pseudo_labels", "finetuned", "oracle", "oracle_scratch")
 DEFAULT_METHODS = ("source_only", "self_training", "pseudo_labels", "finetuned", "oracle")
+CAMERA_RENDERS = ("rgb", "intensity")  # the modalities stage (a) of the ablation may render
 
 
 @dataclass
@@ -54,11 +55,26 @@ class AblationSpec:
     modality: str = "intensity"  # the single modality of stages (b)-(d)
     camera_model_iterations: int = 0  # stage (a): iterations of the camera-image model (0: the 2D preset's)
     # stage (a): a pc2d 2D checkpoint of a camera-image model in the experiment's taxonomy (e.g. one trained on
-    # Mapillary or Cityscapes images) instead of one trained on the source's camera images; "" = train one
+    # Mapillary images) or, with camera_classes, a transformers one, instead of one trained on the source's camera
+    # images; "" = train one
     camera_model: str = ""
+    # the classes of a transformers camera_model (hub id or save_pretrained folder; SegFormer or Mask2Former): a
+    # raw system of pc2d.taxonomy, e.g. cityscapes, whose probabilities are summed into the taxonomy's classes;
+    # "" = camera_model is a pc2d checkpoint
+    camera_classes: str = ""
+    # what stage (a)'s camera model sees: rgb (the target scenes colourised from the target's cameras) or
+    # intensity (grey in three channels: targets without camera images; the paper's, docs/paper-fidelity.md)
+    camera_render: str = "rgb"
     # the first N prepared target training scenes in name order (0: all): the paper's ablation scores the first
     # 1800 scans of SemanticKITTI 08, 30 scenes of 60 scans
     max_scenes: int = 0
+
+    def __post_init__(self) -> None:
+        if self.camera_render not in CAMERA_RENDERS:
+            raise ConfigError(f"ablation.camera_render must be one of {', '.join(CAMERA_RENDERS)}, "
+                              f"not {self.camera_render!r}")
+        if self.camera_classes and not self.camera_model:
+            raise ConfigError("ablation.camera_classes names the classes of a given model: set ablation.camera_model")
 
 
 @dataclass
@@ -81,3 +97,7 @@ class ExperimentConfig:
         unknown = sorted(set(self.methods) - set(METHODS))
         if unknown:
             raise ConfigError(f"unknown methods {unknown}; known: {', '.join(METHODS)}")
+        if self.ablation.camera_classes:  # refused now, not once the 2D models are trained
+            from pc2d.taxonomy import get_mapping
+
+            get_mapping(self.ablation.camera_classes, self.taxonomy)
