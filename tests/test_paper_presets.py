@@ -307,3 +307,5 @@ def test_in_domain_sk_to_sk10_preset_pseudo_labels_sequence_08() -> None:
 
     scans = load_config(PrepareConfig, cfg.prepare.presets, group="scenes").scans_per_scene
     assert cfg.ablation.max_scenes * scans == 1800  # the paper's ablation: the first 1800 scans of 08
+    for name in ("sk2sk10", "ns2sk10"):  # stage (a): IV24's camera model on intensity renders
+        assert load_config(ExperimentConfig, [name], group="experiments").ablation.camera_render == "intensity"

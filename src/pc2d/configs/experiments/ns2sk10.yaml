@@ -19,3 +19,4 @@ models2d:
   modalities: [intensity, depth, normals]
 fusion: {presets: [paper]}
 models3d: {presets: [paper]}
+ablation: {camera_render: intensity}  # stage (a) of `pc2d ablate`: IV24 ran its camera model on intensity renders

@@ -21,4 +21,4 @@ models2d:
 fusion: {presets: [paper]}
 models3d: {presets: [paper]}
 # the paper's ablation subset: the first 1800 scans of 08, 30 scenes of 60 (scenes:scans_per_scene)
-ablation: {max_scenes: 30}
+ablation: {max_scenes: 30, camera_render: intensity}  # stage (a): IV24 ran its camera model on intensity renders
