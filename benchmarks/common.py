@@ -11,6 +11,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import resource
 import statistics
 import sys
@@ -129,6 +130,11 @@ def stage_cases(agg: dict[str, Any]) -> list[dict[str, Any]]:
     return [{"case": stage, "median_s": st["median"], "min_s": st["min"], "max_s": st["max"],
              "cpu_mean_s": cpus.get(stage, {}).get("mean"), "peak_rss_mb": peak_mb / 1024.0}
             for stage, st in walls.items()]
+
+
+def slug(name: str) -> str:
+    """A case's folder name: lower-case letters and digits, runs of anything else as one underscore."""
+    return re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
 
 
 def _fmt(v: Any) -> str:

@@ -19,13 +19,11 @@ from __future__ import annotations
 
 import json
 import os
-import re
-import statistics
 import time
 from pathlib import Path
 from typing import Any
 
-from common import parser, report
+from common import parser, report, slug
 
 CHAIN = ("simulate", "prepare", "source_only", "train_2d", "pseudo_label", "finetuned")  # stages run here
 # name -> (what the paper does instead, experiment-config patch, the first stage the variant runs again: the
@@ -112,13 +110,6 @@ def run_variant(run: Path, folder: Path, preset: str, seed: int, patch: dict[str
     return {"miou": score["miou"], "iou": score["iou"], "cpu_s": cpu_seconds() - c0}
 
 
-def slug(name: str) -> str:
-    """A variant's folder name."""
-    return re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
-
-
-def mean_std(values: list[float]) -> dict[str, float]:
-    return {"mean": statistics.fmean(values), "std": statistics.stdev(values) if len(values) > 1 else 0.0}
 
 
 def main() -> None:
@@ -128,6 +119,8 @@ def main() -> None:
     p.add_argument("--work", type=Path, default=Path("demo_settings"), help="variant runs (resumed)")
     args = p.parse_args()
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    from pc2d.pipeline.seeds import stats
+
     preset = "tiny" if args.quick else "demo"
     seeds = [0] if args.quick else [int(k) for k in args.seeds.split(",")]
     names = [*VARIANTS][1::5] if args.quick else list(VARIANTS)
@@ -148,8 +141,8 @@ def main() -> None:
                           "iou": rec["iou"]})
             per_variant.setdefault(name, []).append(rec["miou"])
     base = per_variant["demo as shipped"]
-    summary = {name: {**mean_std(v), "values": v,
-                      "minus_shipped": [round(x - b, 2) for x, b in zip(v, base)]} for name, v in per_variant.items()}
+    summary = {name: {**stats(v), "minus_shipped": stats([round(x - b, 2) for x, b in zip(v, base)])}
+               for name, v in per_variant.items()}
     path = report("demo_settings" if not args.quick else "demo_settings_quick",
                   {"seeds": seeds, "demo": str(args.demo), "work": str(args.work), "device": args.device,
                    "metric": "fine-tuned mIoU (common10) on validation sequence 10",
@@ -159,7 +152,9 @@ def main() -> None:
     record["summary"] = summary
     path.write_text(json.dumps(record, indent=2) + "\n")
     for name, s in summary.items():
-        print(f"{name:<34} {s['mean']:5.1f} ± {s['std']:4.1f}   vs shipped {s['minus_shipped']}")
+        d = s["minus_shipped"]
+        print(f"{name:<42} {s['mean']:5.1f} ± {s['std']:4.1f}   minus shipped {d['mean']:+5.1f} ± {d['std']:4.1f} "
+              f"{d['values']}")
 
 
 if __name__ == "__main__":

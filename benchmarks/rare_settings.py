@@ -15,12 +15,10 @@ from __future__ import annotations
 
 import json
 import os
-import re
-import statistics
 from pathlib import Path
 from typing import Any
 
-from common import parser, report
+from common import parser, report, slug
 
 SHARED = ("worlds", "scenes", "method/pretrain", "method/finetune", "baseline/train")  # linked from the run
 # name -> (what it sets, rare-config patch)
@@ -57,14 +55,6 @@ def run_variant(run: Path, folder: Path, preset: str, seed: int, patch: dict[str
     return {arm: score(cfg, scenes, Path(ctx.results[f"{arm}/pseudo_labels"]["root"])) for arm in ARMS}
 
 
-def slug(name: str) -> str:
-    """A variant's folder name."""
-    return re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
-
-
-def mean_std(values: list[float]) -> dict[str, Any]:
-    return {"mean": statistics.fmean(values), "std": statistics.stdev(values) if len(values) > 1 else 0.0,
-            "values": values}
 
 
 def main() -> None:
@@ -74,6 +64,8 @@ def main() -> None:
     p.add_argument("--work", type=Path, default=Path("rare_settings"), help="variant runs (resumed)")
     args = p.parse_args()
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    from pc2d.pipeline.seeds import stats
+
     preset = "rare_tiny" if args.quick else "rare_demo"
     seeds = [0] if args.quick else [int(k) for k in args.seeds.split(",")]
     names = list(VARIANTS)[:1] if args.quick else list(VARIANTS)
@@ -91,7 +83,7 @@ def main() -> None:
             cases.append({"case": f"seed {seed}: {name}", "seed": seed, "variant": name, **row})
             for key, value in row.items():
                 per_variant.setdefault(name, {}).setdefault(key, []).append(value)
-    summary = {name: {key: mean_std(v) for key, v in rows.items()} for name, rows in per_variant.items()}
+    summary = {name: {key: stats(v) for key, v in rows.items()} for name, rows in per_variant.items()}
     path = report("rare_settings" if not args.quick else "rare_settings_quick",
                   {"seeds": seeds, "rare": str(args.rare), "work": str(args.work), "device": args.device,
                    "metric": "traffic-sign IoU (%) of the pseudo-labels of the validation part (sequence 10)",
