@@ -117,13 +117,15 @@ def main() -> None:
     p.add_argument("--seeds", default="0,1,2", help="comma-separated world seeds of the demo run")
     p.add_argument("--demo", type=Path, default=Path("demo_seeds"), help="the finished demo run")
     p.add_argument("--work", type=Path, default=Path("demo_settings"), help="variant runs (resumed)")
+    p.add_argument("--variants", default="", help="comma-separated folder names of the variants to run (default: all)")
     args = p.parse_args()
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     from pc2d.pipeline.seeds import stats
 
     preset = "tiny" if args.quick else "demo"
     seeds = [0] if args.quick else [int(k) for k in args.seeds.split(",")]
-    names = [*VARIANTS][1::5] if args.quick else list(VARIANTS)
+    names = [*VARIANTS][1::5] if args.quick else [n for n in VARIANTS if not args.variants
+                                                  or slug(n) in args.variants.split(",")]
     cases, per_variant = [], {}
     for seed in seeds:
         run = args.demo / f"seed-{seed}"
