@@ -45,13 +45,13 @@ def run_variant(run: Path, folder: Path, preset: str, seed: int, patch: dict[str
     from pc2d.config import load_config
     from pc2d.pipeline.runner import Context, run_stages
     from pc2d.rare.config import RareConfig
-    from pc2d.rare.experiment import ARMS, STAGES, score, val_scenes
+    from pc2d.rare.experiment import ARMS, STAGES, score, target_parts
     from pc2d.rare.seeds import seed_config
 
     link_shared(run, folder)
     cfg = seed_config(load_config(RareConfig, [preset, patch, {"device": device}], group="rare"), seed)
     ctx = run_stages([s for s in STAGES if s.name != "score"], Context(cfg=cfg, out=folder, device=device))
-    scenes = val_scenes(ctx)
+    scenes = target_parts(ctx)[0]
     return {arm: score(cfg, scenes, Path(ctx.results[f"{arm}/pseudo_labels"]["root"])) for arm in ARMS}
 
 

@@ -211,29 +211,19 @@ def pseudo_labels(ctx: Context, arm: str) -> dict[str, Any]:
     fixed = {"placement": view_size(cfg), "taxonomy": cfg.taxonomy, "modalities": []}  # the arm's one RGB member
     fcfg = load_config(FusionConfig, [*_preset(cfg.fusion_preset), fixed, getattr(cfg, arm).fusion], group="fusion")
     out = ctx.stage_dir(f"{arm}/pseudo_labels")
-    scenes = val_scenes(ctx) + target_scenes(ctx)
-    return {"root": str(out), "scenes": pseudo_label_scenes(scenes, ensemble, fcfg, out, ctx.device, progress=False)}
+    val, test = target_parts(ctx)
+    return {"root": str(out), "scenes": pseudo_label_scenes(val + test, ensemble, fcfg, out, ctx.device, progress=False)}
 
 
-def _target_parts(ctx: Context) -> tuple[list[Path], list[Path]]:
-    """The prepared target scenes of the validation part (sequences or scenes named in ``cfg.val``) and of the
-    test part (the others)."""
+def target_parts(ctx: Context) -> tuple[list[Path], list[Path]]:
+    """The prepared target scenes of the validation part (sequences or scenes named in ``cfg.val``: where the rare
+    settings are chosen) and of the test part (the others, the reported figures: the first ``max_target_scenes``)."""
     from pc2d.scenes.scene import Scene
 
     scenes = [Path(d) for d in ctx.results["scenes"]["target"]]
-    val = set(ctx.cfg.val)
-    in_val = [Scene.load(d).meta.get("sequence") in val for d in scenes]
-    return [d for d, v in zip(scenes, in_val) if v], [d for d, v in zip(scenes, in_val) if not v]
-
-
-def val_scenes(ctx: Context) -> list[Path]:
-    """The target scenes where the rare settings are chosen (empty without ``cfg.val``)."""
-    return _target_parts(ctx)[0]
-
-
-def target_scenes(ctx: Context) -> list[Path]:
-    """The target scenes of the test part, the reported figures (the first ``max_target_scenes``)."""
-    return _target_parts(ctx)[1][:ctx.cfg.max_target_scenes or None]
+    in_val = [Scene.load(d).meta.get("sequence") in set(ctx.cfg.val) for d in scenes]
+    test = [d for d, v in zip(scenes, in_val) if not v]
+    return [d for d, v in zip(scenes, in_val) if v], test[:ctx.cfg.max_target_scenes or None]
 
 
 def score(cfg: RareConfig, scenes: list[Path], pseudo_root: Path) -> dict[str, Any]:
@@ -334,10 +324,10 @@ def score_stage(ctx: Context) -> dict[str, Any]:
     """Each arm's pseudo-labels scored against the target's 3D ground truth, the test part and (under ``val``) the
     validation part apart; writes ``<out>/<arm>/scores.json``."""
     result = {}
-    val = val_scenes(ctx)
+    val, test = target_parts(ctx)
     for arm in ARMS:
         root = Path(ctx.results[f"{arm}/pseudo_labels"]["root"])
-        result[arm] = {**score(ctx.cfg, target_scenes(ctx), root), "val": score(ctx.cfg, val, root) if val else None,
+        result[arm] = {**score(ctx.cfg, test, root), "val": score(ctx.cfg, val, root) if val else None,
                        "iterations": ctx.results[ARM_MODELS[arm]]["iterations"]}
         write_json(ctx.out / arm / "scores.json", result[arm])
     return result
@@ -366,8 +356,9 @@ def run_rare(config: RareConfig | str | Path, out: str | Path, overrides: Iterab
     cfg = load_rare_config(config, overrides)
     out = Path(out)
     ctx = run_stages(STAGES, Context(cfg=cfg, out=out, device=cfg.device))
+    val, test = target_parts(ctx)
     result = {**ctx.results["score"], "class": cfg.rare_class, "taxonomy": cfg.taxonomy,
-              "target_scenes": [d.name for d in target_scenes(ctx)], "val_scenes": [d.name for d in val_scenes(ctx)],
+              "target_scenes": [d.name for d in test], "val_scenes": [d.name for d in val],
               "timings_s": {k: round(v, 2) for k, v in ctx.timings.items()},
               "cpu_s": {k: round(v, 2) for k, v in ctx.cpu_timings.items()}}
     write_json(out / "rare.json", result)
