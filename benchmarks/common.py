@@ -132,6 +132,16 @@ def stage_cases(agg: dict[str, Any]) -> list[dict[str, Any]]:
             for stage, st in walls.items()]
 
 
+def link_stages(run: Path, folder: Path, names: tuple[str, ...]) -> None:
+    """Link a finished run's stage folders (names may be nested, ``method/pretrain``) into a variant's folder:
+    the stage runner then skips them as finished."""
+    for name in names:
+        target = folder / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if not target.exists():
+            target.symlink_to((run / name).resolve(), target_is_directory=True)
+
+
 def slug(name: str) -> str:
     """A case's folder name: lower-case letters and digits, runs of anything else as one underscore."""
     return re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")

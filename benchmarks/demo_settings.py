@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from common import parser, report, slug
+from common import link_stages, parser, report, slug
 
 CHAIN = ("simulate", "prepare", "source_only", "train_2d", "pseudo_label", "finetuned")  # stages run here
 # name -> (what the paper does instead, experiment-config patch, the first stage the variant runs again: the
@@ -61,14 +61,6 @@ def variant_config(preset: str, seed: int, patch: dict[str, Any]) -> Any:
     return load_config(ExperimentConfig, [preset, {"seed": seed, **changes}], group="experiments")
 
 
-def link_shared(run: Path, folder: Path, names: tuple[str, ...]) -> None:
-    """Link the demo run's finished stages into a variant's folder (the runner then skips them)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    for name in names:
-        if not (folder / name).exists():
-            (folder / name).symlink_to((run / name).resolve(), target_is_directory=True)
-
-
 def unweighted_ensemble(run: Path, folder: Path) -> None:
     """A ``train_2d`` stage for the variant whose ensemble file has the same members without class weights."""
     from dataclasses import replace
@@ -99,7 +91,7 @@ def run_variant(run: Path, folder: Path, preset: str, seed: int, patch: dict[str
 
     weights = patch.get("ensemble_class_weights", True)
     shared = CHAIN[:CHAIN.index(rerun)]
-    link_shared(run, folder, tuple(n for n in shared if weights or n != "train_2d"))
+    link_stages(run, folder, tuple(n for n in shared if weights or n != "train_2d"))
     if not weights:
         unweighted_ensemble(run, folder)
     cfg = variant_config(preset, seed, {k: v for k, v in patch.items() if k != "ensemble_class_weights"})

@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from common import parser, report, slug
+from common import link_stages, parser, report, slug
 
 SHARED = ("worlds", "scenes", "method/pretrain", "method/finetune", "baseline/train")  # linked from the run
 # name -> (what it sets, rare-config patch)
@@ -31,15 +31,6 @@ VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
 }
 
 
-def link_shared(run: Path, folder: Path) -> None:
-    """Link the run's finished data and training stages into a variant's folder (the runner then skips them)."""
-    for name in SHARED:
-        target = folder / name
-        target.parent.mkdir(parents=True, exist_ok=True)
-        if not target.exists():
-            target.symlink_to((run / name).resolve(), target_is_directory=True)
-
-
 def run_variant(run: Path, folder: Path, preset: str, seed: int, patch: dict[str, Any], device: str) -> dict:
     """Both arms' pseudo-labels with the variant's settings, scored on the validation part."""
     from pc2d.config import load_config
@@ -48,7 +39,7 @@ def run_variant(run: Path, folder: Path, preset: str, seed: int, patch: dict[str
     from pc2d.rare.experiment import ARMS, STAGES, score, target_parts
     from pc2d.rare.seeds import seed_config
 
-    link_shared(run, folder)
+    link_stages(run, folder, SHARED)
     cfg = seed_config(load_config(RareConfig, [preset, patch, {"device": device}], group="rare"), seed)
     ctx = run_stages([s for s in STAGES if s.name != "score"], Context(cfg=cfg, out=folder, device=device))
     scenes = target_parts(ctx)[0]
