@@ -43,6 +43,12 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # members that do (375 iterations each instead of 250: the same 2D training time)
     "2D: voting members only, 1.5x iterations": ("", {"models2d": {"modalities": ["intensity", "normals"],
                                                                    "overrides": ["iterations=375"]}}, "train_2d"),
+    # not paper settings but the paper's direction (it infers 1000 views per scene, fed at 2x): more views and a
+    # larger inference scale than the demo's 60 views at 1x (benchmarks/fusion_settings.py)
+    "pseudo-labels: 120 views at 2x": ("", {"fusion": {"overrides": [
+        "counts={car: 48, conic: 48, top: 12, bottom: 12}", "infer_scale=2.0"]}}, "pseudo_label"),
+    "pseudo-labels: 240 views at 2x": ("", {"fusion": {"overrides": [
+        "counts={car: 96, conic: 96, top: 24, bottom: 24}", "infer_scale=2.0"]}}, "pseudo_label"),
 }
 
 
