@@ -6,45 +6,72 @@ a setting), scored against its labels, world seeds 0-2.
 
 Reads the 2D ensembles of a finished ``python benchmarks/demo.py`` run (``--demo``, default ``demo_seeds/``),
 prepares sequence 10 of each seed's target world into ``--work`` and pseudo-labels it with the demo fusion preset
-plus each variant's overrides (``demo as shipped``: none). Writes ``benchmarks/results/fusion_settings.json``: per
-seed and variant the pseudo-label mIoU, IoU per class and time, and per variant the mean ± std over the seeds and
-its difference from the shipped preset. ``--quick``: seed 0, the shipped preset and one member.
+plus each variant's overrides. Writes ``benchmarks/results/fusion_settings.json``: per seed and variant the
+pseudo-label mIoU, IoU per class and time, and per variant the mean ± std over the seeds and its difference from
+the reference, the demo's 60 views at 1x before they became 240 views at 2x. ``--quick``: seed 0, the reference
+and one member.
 """
 
 from __future__ import annotations
 
+import json
 import os
+import shutil
 import time
 from pathlib import Path
 from typing import Any
 
 from common import parser, report, slug
 
-VIEWS = {"car": 24, "conic": 24, "top": 6, "bottom": 6}  # fusion/demo: 60 views per scene
+VIEWS = {"car": 24, "conic": 24, "top": 6, "bottom": 6}  # 60 views per scene: the demo's before 240 at 2x
 
 
-def views(factor: int) -> dict[str, int]:
-    """The demo's view counts times ``factor`` (the same family proportions)."""
-    return {family: n * factor for family, n in VIEWS.items()}
+def views(factor: int, scale: float = 1.0, **more: Any) -> dict[str, Any]:
+    """Fusion overrides: the 60 views' counts times ``factor`` (the same family proportions), inference at
+    ``scale``, and ``more``."""
+    return {"counts": {family: n * factor for family, n in VIEWS.items()}, "infer_scale": scale, **more}
 
 
-# name -> fusion overrides on top of the demo preset
+REFERENCE = "60 views at 1x"
+# name -> fusion overrides on top of the demo preset; each names its views and inference scale, so that the
+# variants stay what they say whatever the preset ships
 VARIANTS: dict[str, dict[str, Any]] = {
-    "demo as shipped": {},
-    "depth": {"modalities": ["depth"]},
-    "intensity": {"modalities": ["intensity"]},
-    "normals": {"modalities": ["normals"]},
-    "intensity+depth+normals": {"modalities": ["intensity", "depth", "normals"]},
-    "z-buffer occlusion": {"occlusion": "zbuffer"},
-    "kNN smoothing, 16 neighbours": {"smooth_k": 16},
-    "hard votes": {"label_from": "votes"},
-    "60 views, inference at 1.5x": {"infer_scale": 1.5},
-    "60 views, inference at 2x": {"infer_scale": 2.0},
-    "120 views": {"counts": views(2), "infer_scale": 1.0},
-    "240 views": {"counts": views(4), "infer_scale": 1.0},
-    "120 views, inference at 2x": {"counts": views(2), "infer_scale": 2.0},
-    "240 views, inference at 2x": {"counts": views(4), "infer_scale": 2.0},
+    REFERENCE: views(1),
+    "60 views at 1x, depth only": views(1, modalities=["depth"]),
+    "60 views at 1x, intensity only": views(1, modalities=["intensity"]),
+    "60 views at 1x, normals only": views(1, modalities=["normals"]),
+    "60 views at 1x, intensity+depth+normals": views(1, modalities=["intensity", "depth", "normals"]),
+    "60 views at 1x, z-buffer occlusion": views(1, occlusion="zbuffer"),
+    "60 views at 1x, kNN smoothing 16": views(1, smooth_k=16),
+    "60 views at 1x, hard votes": views(1, label_from="votes"),
+    "60 views at 1.5x": views(1, 1.5),
+    "60 views at 2x": views(1, 2.0),
+    "120 views at 1x": views(2),
+    "240 views at 1x": views(4),
+    "120 views at 2x": views(2, 2.0),
+    "240 views at 2x": views(4, 2.0),
 }
+
+
+def score_variant(out: Path, cfg: Any, scenes: Path, ensemble: Any, root: Path, device: str) -> dict[str, Any]:
+    """Pseudo-label the prepared ``scenes`` of sequence 10 into ``out`` and score them against ``root``'s labels.
+    Only the score stays on disk (``out/score.json``: one variant's votes take half a gigabyte per seed), and a
+    re-run skips the scored variants."""
+    from pc2d.datasets.evaluate import evaluate
+    from pc2d.fusion.run import find_scenes, pseudo_label_scenes
+    from pc2d.io import write_json
+
+    done = out / "score.json"
+    if done.exists():
+        return json.loads(done.read_text())
+    t0 = time.perf_counter()
+    pseudo_label_scenes(find_scenes(scenes), ensemble, cfg, out, device=device, progress=False)
+    rep = evaluate("semantickitti", root, out, "common10", ["10"], progress=False).report("semantickitti")
+    rec = {"miou": rep["miou"], "seconds": time.perf_counter() - t0, "iou": rep["iou"]}
+    shutil.rmtree(out)
+    out.mkdir(parents=True)
+    write_json(done, rec)
+    return rec
 
 
 def main() -> None:
@@ -56,17 +83,15 @@ def main() -> None:
     args = p.parse_args()
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     from pc2d.config import load_config
-    from pc2d.datasets.evaluate import evaluate
     from pc2d.fusion.config import FusionConfig
-    from pc2d.fusion.run import find_scenes, pseudo_label_scenes
     from pc2d.models2d.ensemble import load_ensemble
     from pc2d.pipeline.seeds import stats
     from pc2d.scenes.config import PrepareConfig
     from pc2d.scenes.prepare import prepare_dataset
 
     seeds = [0] if args.quick else [int(k) for k in args.seeds.split(",")]
-    names = ["demo as shipped", "intensity"] if args.quick else [
-        n for n in VARIANTS if n == "demo as shipped" or not args.variants or slug(n) in args.variants.split(",")]
+    names = [REFERENCE, "60 views at 1x, intensity only"] if args.quick else [
+        n for n in VARIANTS if n == REFERENCE or not args.variants or slug(n) in args.variants.split(",")]
     cases, per_variant = [], {}
     for seed in seeds:
         run, work = args.demo / f"seed-{seed}", args.work / f"seed-{seed}"
@@ -76,31 +101,26 @@ def main() -> None:
                                                              "out": str(scenes), "split": "val",
                                                              "sequences": ["10"]}], group="scenes"))
         ensemble = load_ensemble(run / "train_2d" / "ensemble.yaml", args.device)
+
         for name in names:
             cfg = load_config(FusionConfig, ["demo", {"seed": seed, **VARIANTS[name]}], group="fusion")
-            t0 = time.perf_counter()
-            out = work / slug(name)
-            pseudo_label_scenes(find_scenes(scenes), ensemble, cfg, out, device=args.device, progress=False)
-            rec = evaluate("semantickitti", root, out, "common10", ["10"], progress=False).report("semantickitti")
-            cases.append({"case": f"seed {seed}: {name}", "seed": seed, "variant": name, "miou": rec["miou"],
-                          "seconds": time.perf_counter() - t0, "iou": rec["iou"]})
+            rec = score_variant(work / slug(name), cfg, scenes, ensemble, root, args.device)
+            cases.append({"case": f"seed {seed}: {name}", "seed": seed, "variant": name, **rec})
             per_variant.setdefault(name, []).append(rec["miou"])
-    base = per_variant["demo as shipped"]
-    summary = {name: {**stats(v), "minus_shipped": stats([round(x - b, 2) for x, b in zip(v, base)])}
+    base = per_variant[REFERENCE]
+    summary = {name: {**stats(v), "minus_reference": stats([round(x - b, 2) for x, b in zip(v, base)])}
                for name, v in per_variant.items()}
     path = report("fusion_settings" if not args.quick else "fusion_settings_quick",
                   {"seeds": seeds, "demo": str(args.demo), "work": str(args.work), "device": args.device,
                    "metric": "pseudo-label mIoU (common10) of validation sequence 10",
                    "note": "time: pseudo-labelling of sequence 10 (0 when resumed) and its scoring"},
                   cases, args.out)
-    import json
-
     record = json.loads(path.read_text())
     record["summary"] = summary
     path.write_text(json.dumps(record, indent=2) + "\n")
     for name, s in summary.items():
-        d = s["minus_shipped"]
-        print(f"{name:<30} {s['mean']:5.1f} ± {s['std']:4.1f}   minus shipped {d['mean']:+5.1f} ± {d['std']:4.1f} "
+        d = s["minus_reference"]
+        print(f"{name:<42} {s['mean']:5.1f} ± {s['std']:4.1f}   minus reference {d['mean']:+5.1f} ± {d['std']:4.1f} "
               f"{d['values']}")
 
 
