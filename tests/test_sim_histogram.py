@@ -13,14 +13,16 @@ from pc2d.sim.histogram import FILE, MIN_INSTANCE_POINTS, SequenceCounts, floor_
 
 def test_counts_give_exact_points_shares_and_instances() -> None:
     c = SequenceCounts()
-    # SemanticKITTI raw ids: 10 car (two instances, one too small to count), 40 road, 0 unlabelled
-    raw = np.array([10] * 30 + [10] * 5 + [40] * 65 + [0] * 10)
-    inst = np.array([1] * 30 + [2] * 5 + [0] * 75)
+    # SemanticKITTI raw ids: 10 car (two instances, one too small to count), 252 moving-car (a third one),
+    # 40 road, 0 unlabelled
+    raw = np.array([10] * 30 + [10] * 5 + [252] * 25 + [40] * 40 + [0] * 10)
+    inst = np.array([1] * 30 + [2] * 5 + [3] * 25 + [0] * 50)
     c.add(raw, inst)
     table = per_class(c, "semantickitti", "common10")
-    assert table["car"] == {"points": 35, "share": 0.35, "instances": 1}  # 5 points < MIN_INSTANCE_POINTS
-    assert table["drivable-surface"]["points"] == 65 and table["drivable-surface"]["instances"] == 0
-    assert table["bicycle"] == {"points": 0, "share": 0.0, "instances": 0}
+    # 5 points < MIN_INSTANCE_POINTS; 25 of the 60 car points are a moving car's
+    assert table["car"] == {"points": 60, "share": 0.6, "instances": 2, "moving_share": 25 / 60}
+    assert table["drivable-surface"]["points"] == 40 and table["drivable-surface"]["moving_share"] == 0.0
+    assert table["bicycle"] == {"points": 0, "share": 0.0, "instances": 0, "moving_share": 0.0}
     assert MIN_INSTANCE_POINTS == 20
     again = SequenceCounts.from_json(json.loads(json.dumps(c.to_json())))
     assert again == c

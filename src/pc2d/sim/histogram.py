@@ -52,13 +52,20 @@ class SequenceCounts:
 
 
 def per_class(counts: SequenceCounts, fmt: str, system: str) -> dict[str, dict[str, float]]:
-    """points, share of the labelled (class > 0) points and instance count of every class of ``system``."""
-    from pc2d.taxonomy import get_mapping, get_system
+    """points, share of the labelled (class > 0) points, instance count, and the share of the class's points
+    that moving objects left (raw classes named ``moving-*``: in a registered scene, their trails) of every
+    class of ``system``."""
+    from pc2d.taxonomy import get_mapping, get_raw_system, get_system
 
     mapping, classes = get_mapping(fmt, system), get_system(system).classes
+    names = get_raw_system(fmt).names
     points = np.zeros(len(classes), dtype=np.int64)
+    moving = np.zeros(len(classes), dtype=np.int64)
     raws = np.array(list(counts.points), dtype=np.int64)
-    np.add.at(points, mapping(raws, unknown="ignore"), np.array(list(counts.points.values()), dtype=np.int64))
+    n_raw = np.array(list(counts.points.values()), dtype=np.int64)
+    cls = mapping(raws, unknown="ignore")
+    np.add.at(points, cls, n_raw)
+    np.add.at(moving, cls, n_raw * np.array([names.get(int(r), "").startswith("moving-") for r in raws]))
     pairs = list(counts.instances.items())
     cls_of = mapping(np.array([raw for (raw, _), _ in pairs], dtype=np.int64), unknown="ignore")
     instances: dict[int, set[int]] = {}
@@ -67,7 +74,8 @@ def per_class(counts: SequenceCounts, fmt: str, system: str) -> dict[str, dict[s
             instances.setdefault(cls, set()).add(inst)
     labelled = max(int(points[1:].sum()), 1)
     return {name: {"points": int(points[c]), "share": float(points[c] / labelled),
-                   "instances": len(instances.get(c, ()))} for c, name in enumerate(classes) if c > 0}
+                   "instances": len(instances.get(c, ())), "moving_share": float(moving[c] / max(points[c], 1))}
+            for c, name in enumerate(classes) if c > 0}
 
 
 def systems_of(fmt: str) -> list[str]:
