@@ -49,6 +49,12 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
         "counts={car: 48, conic: 48, top: 12, bottom: 12}", "infer_scale=2.0"]}}, "pseudo_label"),
     "pseudo-labels: 240 views at 2x": ("", {"fusion": {"overrides": [
         "counts={car: 96, conic: 96, top: 24, bottom: 24}", "infer_scale=2.0"]}}, "pseudo_label"),
+    # not a paper setting: the demo fine-tunes for 100 iterations of 2 scans, half of them from the source, so
+    # it sees fewer target scans than the 160 it pseudo-labels
+    "fine-tuning: 3x iterations": ("", {"models3d": {"overrides": ["finetune_iterations=300"]}}, "finetuned"),
+    "pseudo-labels: 240 views at 2x, fine-tuning: 3x iterations": ("", {
+        "fusion": {"overrides": ["counts={car: 96, conic: 96, top: 24, bottom: 24}", "infer_scale=2.0"]},
+        "models3d": {"overrides": ["finetune_iterations=300"]}}, "pseudo_label"),
 }
 
 
