@@ -1,5 +1,9 @@
-# CPU demo: 60 views per scene (at 256x128: the size the demo's 2D models are trained at, pc2d/demo).
-counts: {car: 24, conic: 24, top: 6, bottom: 6}
+# CPU demo: 240 views per scene (at 256x128: the size the demo's 2D models are trained at, pc2d/demo), fed to the
+# 2D models at 2x as the authors' mmseg test pipeline does (the paper: 1000 views per scene). Chosen on validation
+# 10 over world seeds 0-2, with the 300 fine-tuning iterations of models3d/demo (benchmarks/fusion_settings.py:
+# pseudo-labels of 10 +4.8 +- 6.5 over 60 views at 1x; benchmarks/demo_settings.py: fine-tuned +2.9 +- 0.2).
+counts: {car: 96, conic: 96, top: 24, bottom: 24}
+infer_scale: 2.0
 batch_size: 6
 occlusion: mesh
 # Beyond the paper: fine-tuning keeps the pseudo-labels that lead class 0 (buildings, poles) by the most, not
