@@ -121,6 +121,25 @@ def report(name: str, params: dict[str, Any], cases: list[dict[str, Any]], out: 
     return path
 
 
+def report_variants(name: str, params: dict[str, Any], cases: list[dict[str, Any]],
+                    per_variant: dict[str, list[float]], reference: str, key: str, out: Path | None = None) -> Path:
+    """``report`` the cases of a settings benchmark, then add and print per variant the mean ± std of its scores
+    over the seeds and, under ``key``, its per-seed difference from the ``reference`` variant."""
+    from pc2d.pipeline.seeds import stats
+
+    base = per_variant[reference]
+    summary = {v: {**stats(x), key: stats([round(a - b, 2) for a, b in zip(x, base)])} for v, x in per_variant.items()}
+    path = report(name, params, cases, out)
+    record = json.loads(path.read_text())
+    record["summary"] = summary
+    path.write_text(json.dumps(record, indent=2) + "\n")
+    for v, s in summary.items():
+        d = s[key]
+        print(f"{v:<42} {s['mean']:5.1f} ± {s['std']:4.1f}   {key.replace('_', ' ')} {d['mean']:+5.1f} ± "
+              f"{d['std']:4.1f} {d['values']}")
+    return path
+
+
 def stage_cases(agg: dict[str, Any]) -> list[dict[str, Any]]:
     """One case per stage (and the total) of a multi-seed aggregate (``pc2d.pipeline.seeds.timing_stats``): median,
     min and max wall seconds over the seeds, mean CPU seconds, and this process's peak memory with its children's."""

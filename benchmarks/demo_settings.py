@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from common import link_stages, parser, report, slug
+from common import link_stages, parser, report_variants, slug
 
 CHAIN = ("simulate", "prepare", "source_only", "train_2d", "pseudo_label", "finetuned")  # stages run here
 # name -> (what the paper does instead, experiment-config patch, the first stage the variant runs again: the
@@ -124,7 +124,6 @@ def main() -> None:
     p.add_argument("--variants", default="", help="comma-separated folder names of the variants to run (default: all)")
     args = p.parse_args()
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-    from pc2d.pipeline.seeds import stats
 
     preset = "tiny" if args.quick else "demo"
     seeds = [0] if args.quick else [int(k) for k in args.seeds.split(",")]
@@ -146,21 +145,12 @@ def main() -> None:
                           "miou": rec["miou"], "seconds": time.perf_counter() - t0, "cpu_s": rec["cpu_s"],
                           "iou": rec["iou"]})
             per_variant.setdefault(name, []).append(rec["miou"])
-    base = per_variant["demo as shipped"]
-    summary = {name: {**stats(v), "minus_shipped": stats([round(x - b, 2) for x, b in zip(v, base)])}
-               for name, v in per_variant.items()}
-    path = report("demo_settings" if not args.quick else "demo_settings_quick",
-                  {"seeds": seeds, "demo": str(args.demo), "work": str(args.work), "device": args.device,
-                   "metric": "fine-tuned mIoU (common10) on validation sequence 10",
-                   "note": "seconds: the variant's pseudo-labelling, fine-tuning and validation scoring (0 when "
-                           "resumed)"}, cases, args.out)
-    record = json.loads(path.read_text())
-    record["summary"] = summary
-    path.write_text(json.dumps(record, indent=2) + "\n")
-    for name, s in summary.items():
-        d = s["minus_shipped"]
-        print(f"{name:<42} {s['mean']:5.1f} ± {s['std']:4.1f}   minus shipped {d['mean']:+5.1f} ± {d['std']:4.1f} "
-              f"{d['values']}")
+    report_variants("demo_settings" if not args.quick else "demo_settings_quick",
+                    {"seeds": seeds, "demo": str(args.demo), "work": str(args.work), "device": args.device,
+                     "metric": "fine-tuned mIoU (common10) on validation sequence 10",
+                     "note": "seconds: the variant's pseudo-labelling, fine-tuning and validation scoring (0 when "
+                             "resumed)"},
+                    cases, per_variant, "demo as shipped", "minus_shipped", args.out)
 
 
 if __name__ == "__main__":

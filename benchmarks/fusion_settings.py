@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from common import parser, report, slug
+from common import parser, report_variants, slug
 
 VIEWS = {"car": 24, "conic": 24, "top": 6, "bottom": 6}  # 60 views per scene: the demo's before 240 at 2x
 
@@ -85,7 +85,6 @@ def main() -> None:
     from pc2d.config import load_config
     from pc2d.fusion.config import FusionConfig
     from pc2d.models2d.ensemble import load_ensemble
-    from pc2d.pipeline.seeds import stats
     from pc2d.scenes.config import PrepareConfig
     from pc2d.scenes.prepare import prepare_dataset
 
@@ -107,21 +106,11 @@ def main() -> None:
             rec = score_variant(work / slug(name), cfg, scenes, ensemble, root, args.device)
             cases.append({"case": f"seed {seed}: {name}", "seed": seed, "variant": name, **rec})
             per_variant.setdefault(name, []).append(rec["miou"])
-    base = per_variant[REFERENCE]
-    summary = {name: {**stats(v), "minus_reference": stats([round(x - b, 2) for x, b in zip(v, base)])}
-               for name, v in per_variant.items()}
-    path = report("fusion_settings" if not args.quick else "fusion_settings_quick",
-                  {"seeds": seeds, "demo": str(args.demo), "work": str(args.work), "device": args.device,
-                   "metric": "pseudo-label mIoU (common10) of validation sequence 10",
-                   "note": "time: pseudo-labelling of sequence 10 (0 when resumed) and its scoring"},
-                  cases, args.out)
-    record = json.loads(path.read_text())
-    record["summary"] = summary
-    path.write_text(json.dumps(record, indent=2) + "\n")
-    for name, s in summary.items():
-        d = s["minus_reference"]
-        print(f"{name:<42} {s['mean']:5.1f} ± {s['std']:4.1f}   minus reference {d['mean']:+5.1f} ± {d['std']:4.1f} "
-              f"{d['values']}")
+    report_variants("fusion_settings" if not args.quick else "fusion_settings_quick",
+                    {"seeds": seeds, "demo": str(args.demo), "work": str(args.work), "device": args.device,
+                     "metric": "pseudo-label mIoU (common10) of validation sequence 10",
+                     "note": "time: pseudo-labelling of sequence 10 (0 when resumed) and its scoring"},
+                    cases, per_variant, REFERENCE, "minus_reference", args.out)
 
 
 if __name__ == "__main__":
