@@ -69,3 +69,21 @@ def test_each_sequence_name_has_its_own_world() -> None:
     other = sequence_world(cfg, "00").static
     assert np.array_equal(alone.vertices, again.vertices) and np.array_equal(alone.cls, again.cls)
     assert alone.vertices.shape != other.vertices.shape or not np.array_equal(alone.vertices, other.vertices)
+
+
+VEHICLES = {ID[k] for k in ("car", "truck", "bus", "other_vehicle")}
+
+
+def test_floor_vehicles_park_before_the_random_ones_and_no_mover_keeps_pace_beside_the_ego() -> None:
+    """With every 9 m parking slot drawn for random vehicles, the ten floor trucks still all park in the one parking lane (before, those
+    that found no slot drove past in the oncoming lane); vehicles in the ego's direction in another lane
+    overtake it or fall behind (>= 4 m/s apart) instead of keeping pace close to the sensor in every scan."""
+    style = StyleConfig(parked_per_100m=12.0, parking_lane_prob=0.0, lanes=[4, 4], floor_parked={"truck": 10},
+                        parked_mix={"car": 1.0}, moving_per_100m=10.0, moving_mix={"car": 1.0})
+    for seed in range(3):
+        w = build_world(style, np.random.default_rng(seed), duration=8.0)
+        assert not any(ID["truck"] in m.mesh.cls for m in w.movers)
+        assert np.unique(w.static.instance[w.static.cls == ID["truck"]]).size == 10
+        beside = [m for m in w.movers if set(np.unique(m.mesh.cls).tolist()) & VEHICLES and m.speed > 0
+                  and m.d != w.ego_d]
+        assert beside and all(abs(m.speed - w.ego_speed) >= 4.0 or m.speed == 2.0 for m in beside)

@@ -207,6 +207,10 @@ class _Builder:
         self.phases = rng.uniform(0, 2 * np.pi, 2)  # of the terrain bumps
         self.parked: dict[int, list[tuple[float, float]]] = {-1: [], 1: []}  # taken parking slots per side
 
+    def free(self, side: int, a: float, c: float) -> bool:
+        """Whether the stretch ``[a, c]`` of the ``side`` parking lane holds no parked vehicle yet."""
+        return all(c <= a0 or a >= c0 for a0, c0 in self.parked[side])
+
     def instance(self) -> int:
         self.next_instance += 1
         return self.next_instance - 1
@@ -409,14 +413,17 @@ def _furniture(b: _Builder, cross: list[float], blocked: list[tuple[float, float
         park = st.parking[0 if side < 0 else 1]
         for s in along(sty.barriers_per_100m / 2):  # road works: in the parking lane, else at the curb
             d, z = (side * (st.half + park / 2), 0.0) if park > 0 else (side * (e + 0.4), st.curb)
-            for k in range(rng.integers(2, 6)):
+            n = int(rng.integers(2, 6))
+            if park > 0 and not b.free(side, s - 0.5, s + 2.2 * n):  # a floor vehicle parks there
+                continue
+            for k in range(n):
                 b.put(objects.barrier(rng) if rng.random() < 0.5 else objects.traffic_cone(rng), s + 2.2 * k, d, z=z)
         spots = along(sty.parked_per_100m)
         for s in spots[np.diff(spots, prepend=-np.inf) > 9.0]:  # one vehicle per 9 m slot
             kind = _weighted(rng, sty.parked_mix)
             if kind == "bicycle":
                 b.put(b.road_user(kind, b.instance()), s, side * (e + st.sidewalk - 0.4), yaw=np.pi / 2, z=st.curb)
-            elif park > 0:
+            elif park > 0 and b.free(side, s - 4.5, s + 4.5):  # the floors' vehicles parked first
                 b.put(b.road_user(kind, b.instance()), s, side * (st.half + park / 2), yaw=rng.normal(0, 0.03))
                 b.parked[side].append((s - 4.5, s + 4.5))
 
@@ -434,9 +441,11 @@ def _traffic(b: _Builder, ego_s0: float, ego_speed: float, ego_lane: float) -> N
         else:
             speed = rng.uniform(5, 13)
         s0 = rng.uniform(0, L)
-        if d == ego_lane:  # same lane as the ego: keep a gap by matching its speed
-            speed = ego_speed
-            s0 = ego_s0 + rng.choice([-1, 1]) * rng.uniform(12, 40)
+        if forward and kind != "bicyclist" and d != ego_lane:  # beside the ego: overtake it or fall behind, not
+            speed = max(ego_speed + rng.choice([-1, 1]) * rng.uniform(4, 7), 2.0)  # keep pace close in every scan
+        if d == ego_lane:  # same lane as the ego: keep a gap by matching its speed (a far one: a vehicle that
+            speed = ego_speed  # stays close in every scan leaves most of the world's car points as a trail)
+            s0 = ego_s0 + rng.choice([-1, 1]) * rng.uniform(25, 60)
         b.movers.append(Mover(b.road_user(kind, b.instance()), s0, float(d), speed if forward else -speed))
     for _ in range(rng.poisson(sty.pedestrians_per_100m * L / 100)):
         side = rng.choice([-1, 1])
@@ -463,12 +472,12 @@ def build_world(style: StyleConfig, rng: np.random.Generator, duration: float, m
     cross_w = 2 * street.half
     blocked = [(c - cross_w / 2 - street.sidewalk - 1, c + cross_w / 2 + street.sidewalk + 1) for c in cross]
     _ground(b, cross, cross_w)
+    _floors(b, margin, ego_speed, duration)  # first: the floors' vehicles take their parking slots before the rest
     for side in (-1, 1):
         _lots(b, side, blocked)
     _furniture(b, cross, blocked)
     ego_lane = float(street.lane_centres()[0])
     _traffic(b, margin, ego_speed, ego_lane)
-    _floors(b, margin, ego_speed, duration)
     azimuth, elevation = rng.uniform(0, 2 * np.pi), rng.uniform(np.deg2rad(20), np.deg2rad(70))
     sun = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)])
     return World(path, street, concat(b.parts), b.movers, margin, ego_speed, ego_lane, cross, sun)
@@ -498,8 +507,11 @@ VIEW_MARGIN = {"vehicle": 60.0, "sidewalk": 15.0}
 def _floors(b: _Builder, ego_s0: float, ego_speed: float, duration: float) -> None:
     """The class floors: ``style.floor_parked`` road users parked (or standing) along the stretch the ego drives,
     and ``style.floor_passing`` ones timed to pass the ego during the sequence, so that every class is seen in
-    every sequence however the random draws above fell. Sidewalk objects are spread evenly along the stretch
-    and passing times evenly over the sequence (kinds shuffled), so that floors do not hide one another."""
+    every sequence however the random draws fall. Built before the random street furniture and parked vehicles,
+    so that the floors' vehicles find free parking slots (largest first) instead of driving past in the
+    oncoming lane, which made most target truck points moving trails. Sidewalk objects are spread evenly along
+    the stretch and passing times evenly over the sequence (kinds shuffled), so that floors do not hide one
+    another."""
     rng = b.rng
     parked = [k for k, n in b.style.floor_parked.items() for _ in range(int(n))]
     passing = [k for k, n in b.style.floor_passing.items() for _ in range(int(n))]
@@ -508,7 +520,8 @@ def _floors(b: _Builder, ego_s0: float, ego_speed: float, duration: float) -> No
     for i, kind in enumerate(walk):
         _on_sidewalk(b, kind, lo + (i + rng.uniform(0.1, 0.9)) * (hi - lo) / len(walk), 1 if i % 2 else -1)
     view = (ego_s0 - VIEW_MARGIN["vehicle"], ego_s0 + ego_speed * duration + VIEW_MARGIN["vehicle"])
-    passing += [k for k in parked if k in SLOT_LENGTH and not _park(b, k, view)]  # no free slot: it passes by
+    vehicles = sorted((k for k in parked if k in SLOT_LENGTH), key=lambda k: -SLOT_LENGTH[k])
+    passing += [k for k in vehicles if not _park(b, k, view)]  # no free slot: it passes by
     for i, kind in enumerate(rng.permutation(passing)):
         _pass(b, str(kind), ego_s0, ego_speed, duration * (0.1 + 0.8 * (i + rng.uniform()) / len(passing)))
 
@@ -536,7 +549,7 @@ def _park(b: _Builder, kind: str, view: tuple[float, float]) -> bool:
     for _ in range(30):
         for x in sides:
             s = rng.uniform(*view)
-            if all(s + half <= a or s - half >= c for a, c in b.parked[x]):
+            if b.free(x, s - half, s + half):
                 b.parked[x].append((s - half, s + half))
                 park = st.parking[0 if x < 0 else 1]
                 b.put(b.road_user(kind, b.instance()), s, x * (st.half + park / 2), yaw=rng.normal(0, 0.03))

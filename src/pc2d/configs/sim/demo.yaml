@@ -7,8 +7,12 @@ semantickitti:
   lidar: {azimuth_steps: 1024}
   camera: {scale: 0.5, every: 2}
   style:
-    floor_parked: {car: 6, truck: 6, other_vehicle: 6, motorcycle: 16, bicycle: 16, pedestrian: 10}
-    floor_passing: {car: 4, truck: 4, other_vehicle: 4, bicyclist: 18, motorcyclist: 16, pedestrian: 6}
+    # Large vehicles mostly parked: a vehicle that passes close to the sensor leaves a long trail of moving-*
+    # points in the registered scene (with 4 of 10 floor trucks passing, 70-92 % of the target truck points
+    # were trails; real SemanticKITTI has few moving points).
+    floor_parked: {car: 8, truck: 11, other_vehicle: 11, motorcycle: 16, bicycle: 16, pedestrian: 10}
+    floor_passing: {car: 2, truck: 1, other_vehicle: 1, bicyclist: 18, motorcyclist: 16, pedestrian: 6}
+    parking_lane_prob: 1.0  # both sides: room for the parked floors (a vehicle that finds no slot passes by)
 nuscenes:
   sequences: ["scene-0061", "scene-0553", "scene-0655", "scene-0757", "scene-0103"]
   num_scans: 81
