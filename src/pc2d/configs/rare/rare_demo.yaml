@@ -1,10 +1,11 @@
 # Rare classes, the CPU demo (wall and CPU time per stage over world seeds 0-2: benchmarks/results/rare.json).
 # A nuScenes-format source (2 scenes) for PC2D pre-training, a SemanticKITTI-format camera world (160 images +
 # masks, the stand-in for Mapillary Vistas) and a SemanticKITTI-format target scored on traffic signs: the test
-# part, three 60-scan scenes of sequence 08 (180 scans, ~12.7k traffic-sign points: one scene, 2.8k points, made
-# the IoU swing by 10 points between equal settings), and the validation part, sequence 10 alike, where the
-# settings are chosen. 256x128 views; a half-width SegFormer-b0 (0.9M parameters).
-# Why the settings (measured on this world; see the rare-class report):
+# part, three 60-scan scenes of sequence 08 (180 scans, ~12.7k traffic-sign points on the world before commit
+# 8ccb33d: one scene, 2.8k points, made the IoU swing by 10 points between equal settings), and the validation
+# part, sequence 10 alike, where the settings are chosen. 256x128 views; a half-width SegFormer-b0 (0.9M
+# parameters).
+# Why the settings (measured on the world before commit 8ccb33d; see the rare-class report):
 # - class_balance: with plain CE a 300-step model never predicts a sign (0.5 % of the crop pixels): 0 % sign IoU
 #   even on held-out camera images; 1/sqrt-weighted CE gives 45 % there after 150 steps.
 # - occlusion zbuffer, car views for both arms: the accumulated target holds the smear of the moving car that
