@@ -7,8 +7,9 @@ far: 30.0
 delta: 0.5
 occlusion: mesh
 # Surfels on 5 cm voxels (the presets' default 10 cm): against ray-cast truth on the demo's target world
-# (benchmarks/occlusion.py), recall of visible points 79.9 against 76.7 % (59.9 / 54.7 with the movers' trails),
-# precision 70.1 against 70.8 %, the same time per view; the paper's NKSR mesh is not available (CUDA only).
+# (benchmarks/occlusion.py), recall of visible points 97.3 against 96.7 % (64.0 / 56.1 with the movers' trails),
+# precision 83.0 against 83.5 % (78.2 / 77.5), about the same time per view; the paper's NKSR mesh is not
+# available (CUDA only).
 mesh_voxel: 0.05
 label_from: scores
 # The authors' mmseg inference: renders upscaled 2x (1024x512 -> 2048x1024) and the scores resized back;
