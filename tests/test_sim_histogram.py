@@ -72,6 +72,7 @@ def test_demo_source_world_meets_the_class_floors_per_split(tmp_path: Path) -> N
 
     root = simulate(load_sim_config("nuscenes", "demo", ["seed=0"]), tmp_path, progress=False)
     hist = json.loads((root / FILE).read_text())
+
     def train(problems: list[str]) -> list[str]:
         return [p for p in problems if p.startswith("train ")]
 

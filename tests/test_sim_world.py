@@ -75,8 +75,8 @@ VEHICLES = {ID[k] for k in ("car", "truck", "bus", "other_vehicle")}
 
 
 def test_floor_vehicles_park_before_the_random_ones_and_no_mover_keeps_pace_beside_the_ego() -> None:
-    """With every 9 m parking slot drawn for random vehicles, the ten floor trucks still all park in the one parking lane (before, those
-    that found no slot drove past in the oncoming lane); vehicles in the ego's direction in another lane
+    """With one parking lane and random parked cars drawn along it, the ten floor trucks still all park (before,
+    those that found no slot drove past in the oncoming lane); vehicles in the ego's direction in another lane
     overtake it or fall behind (>= 4 m/s apart) instead of keeping pace close to the sensor in every scan."""
     style = StyleConfig(parked_per_100m=12.0, parking_lane_prob=0.0, lanes=[4, 4], floor_parked={"truck": 10},
                         parked_mix={"car": 1.0}, moving_per_100m=10.0, moving_mix={"car": 1.0})

@@ -211,6 +211,13 @@ class _Builder:
         """Whether the stretch ``[a, c]`` of the ``side`` parking lane holds no parked vehicle yet."""
         return all(c <= a0 or a >= c0 for a0, c0 in self.parked[side])
 
+    def take(self, side: int, a: float, c: float) -> bool:
+        """Reserve the stretch ``[a, c]`` of the ``side`` parking lane for a vehicle; False if it is taken."""
+        if not self.free(side, a, c):
+            return False
+        self.parked[side].append((a, c))
+        return True
+
     def instance(self) -> int:
         self.next_instance += 1
         return self.next_instance - 1
@@ -423,9 +430,8 @@ def _furniture(b: _Builder, cross: list[float], blocked: list[tuple[float, float
             kind = _weighted(rng, sty.parked_mix)
             if kind == "bicycle":
                 b.put(b.road_user(kind, b.instance()), s, side * (e + st.sidewalk - 0.4), yaw=np.pi / 2, z=st.curb)
-            elif park > 0 and b.free(side, s - 4.5, s + 4.5):  # the floors' vehicles parked first
+            elif park > 0 and b.take(side, s - 4.5, s + 4.5):  # the floors' vehicles parked first
                 b.put(b.road_user(kind, b.instance()), s, side * (st.half + park / 2), yaw=rng.normal(0, 0.03))
-                b.parked[side].append((s - 4.5, s + 4.5))
 
 
 def _traffic(b: _Builder, ego_s0: float, ego_speed: float, ego_lane: float) -> None:
@@ -441,10 +447,12 @@ def _traffic(b: _Builder, ego_s0: float, ego_speed: float, ego_lane: float) -> N
         else:
             speed = rng.uniform(5, 13)
         s0 = rng.uniform(0, L)
-        if forward and kind != "bicyclist" and d != ego_lane:  # beside the ego: overtake it or fall behind, not
-            speed = max(ego_speed + rng.choice([-1, 1]) * rng.uniform(4, 7), 2.0)  # keep pace close in every scan
-        if d == ego_lane:  # same lane as the ego: keep a gap by matching its speed (a far one: a vehicle that
-            speed = ego_speed  # stays close in every scan leaves most of the world's car points as a trail)
+        # A vehicle that stays close to the sensor in every scan leaves most of the world's car points as a trail:
+        # one beside the ego overtakes it or falls behind; one in the ego's lane keeps a far gap at its speed.
+        if forward and kind != "bicyclist" and d != ego_lane:
+            speed = max(ego_speed + rng.choice([-1, 1]) * rng.uniform(4, 7), 2.0)
+        if d == ego_lane:
+            speed = ego_speed
             s0 = ego_s0 + rng.choice([-1, 1]) * rng.uniform(25, 60)
         b.movers.append(Mover(b.road_user(kind, b.instance()), s0, float(d), speed if forward else -speed))
     for _ in range(rng.poisson(sty.pedestrians_per_100m * L / 100)):
@@ -549,8 +557,7 @@ def _park(b: _Builder, kind: str, view: tuple[float, float]) -> bool:
     for _ in range(30):
         for x in sides:
             s = rng.uniform(*view)
-            if b.free(x, s - half, s + half):
-                b.parked[x].append((s - half, s + half))
+            if b.take(x, s - half, s + half):
                 park = st.parking[0 if x < 0 else 1]
                 b.put(b.road_user(kind, b.instance()), s, x * (st.half + park / 2), yaw=rng.normal(0, 0.03))
                 return True
