@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from pc2d.config import load_config
 from pc2d.fusion import FusionConfig, OracleMember
 from pc2d.fusion.outputs import load_result
-from pc2d.fusion.run import pseudo_label_scenes
+from pc2d.fusion.run import pseudo_label_scenes, voting_members
 from pc2d.scenes.config import PrepareConfig
 from pc2d.scenes.prepare import prepare_dataset
 from pc2d.scenes.scene import Scene
@@ -182,3 +182,20 @@ def test_only_the_chosen_modalities_vote(sk_scenes, tmp_path) -> None:
     assert np.array_equal(chosen, alone) and not np.array_equal(every, alone)
     with pytest.raises(ConfigError, match=r"\['depth'\] not in the 2D ensemble .*'oracle', 'noisy'"):
         pseudo_label_scenes(scenes, both, fusion_cfg(modalities="[depth]"), tmp_path / "bad", progress=False)
+
+
+def test_left_out_members_give_their_class_weights_back_to_the_voters() -> None:
+    """With depth left out of the vote, each class's weights sum to the two voters again, in the voters' ratio:
+    the weights that ``class_weights_from_val`` gives the voters' validation IoUs alone (the ensemble file is
+    not changed)."""
+    from pc2d.models2d.ensemble import class_weights_from_val
+
+    ious = {"intensity": [None, 0.2, 0.0, 0.6], "depth": [None, 0.6, 0.0, 0.0], "normals": [None, 0.2, 0.3, 0.0]}
+    weights = class_weights_from_val(list(ious.values()))  # [1, .6, 0, 3], [1, 1.8, 0, 0], [1, .6, 3, 0]
+    members = [SimpleNamespace(modality=m, weight=1.0, class_weights=w) for m, w in zip(ious, weights)]
+    ensemble = SimpleNamespace(taxonomy="common10", members=members)
+    chosen = voting_members(ensemble, fusion_cfg(modalities="[intensity,normals]"))
+    assert [m.class_weights for m in chosen.members] == [[1.0, 1.0, 0.0, 2.0], [1.0, 1.0, 2.0, 0.0]]
+    assert [m.class_weights for m in chosen.members] == class_weights_from_val([ious["intensity"], ious["normals"]])
+    assert [m.class_weights for m in ensemble.members] == weights
+    assert voting_members(ensemble, fusion_cfg()).members == members  # everyone votes: the weights as trained

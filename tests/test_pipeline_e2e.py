@@ -275,3 +275,18 @@ def test_the_experiment_device_reaches_every_stage_config(tmp_path: Path) -> Non
     ctx = Context(cfg=tiny_config(), out=tmp_path, device="cuda:1")  # configs only: nothing runs on it
     assert train2d_config(ctx).device == "cuda:1"
     assert train3d_config(ctx, "target", tmp_path / "x").device == "cuda:1"
+
+
+def test_only_the_members_that_vote_are_trained(tmp_path: Path) -> None:
+    """The demo's vote leaves depth out (fusion/demo), so its depth member is not trained; where the fusion
+    names no voters (tiny) every modality of ``models2d`` is."""
+    from pc2d.pipeline.experiment import trained_modalities
+    from pc2d.pipeline.runner import Context
+
+    demo = load_config(ExperimentConfig, ["demo"], group="experiments")
+    assert demo.models2d.modalities == ["intensity", "depth", "normals"]
+    assert trained_modalities(Context(cfg=demo, out=tmp_path)) == ["intensity", "normals"]
+    assert trained_modalities(Context(cfg=tiny_config(), out=tmp_path)) == ["intensity", "depth", "normals"]
+    voters = load_config(ExperimentConfig, ["tiny", FAST, {"fusion": {"overrides": ["modalities=[normals,intensity]"]}}],
+                         group="experiments")
+    assert trained_modalities(Context(cfg=voters, out=tmp_path)) == ["intensity", "normals"]

@@ -95,7 +95,28 @@ def voting_members(ensemble: Any, cfg: FusionConfig) -> Any:
         raise ConfigError(f"fusion.modalities: {missing} not in the 2D ensemble (its members: {have})")
     chosen = copy.copy(ensemble)
     chosen.members = [m for m in ensemble.members if m.modality in cfg.modalities]
+    rows = [getattr(m, "class_weights", None) for m in chosen.members]
+    if len(chosen.members) < len(ensemble.members) and all(r is not None for r in rows):
+        chosen.members = voters_class_weights(chosen.members, rows)
     return chosen
+
+
+def voters_class_weights(voters: list[Any], rows: list[list[float]]) -> list[Any]:
+    """Copies of the voting members whose class weights again sum to their number in each class.
+
+    Member class weights share each class among all trained members; among fewer voters, a class that the
+    left-out members recognised would lose weight against the others (a class prior nobody chose). They are
+    proportional to the members' validation IoUs, so ``class_weights_from_val`` over them is the same as over the
+    voters' IoUs: the weights the ensemble would have had with the voters alone.
+    """
+    from pc2d.models2d.ensemble import class_weights_from_val
+
+    out = []
+    for member, weights in zip(voters, class_weights_from_val(rows)):
+        member = copy.copy(member)
+        member.class_weights = weights
+        out.append(member)
+    return out
 
 
 def pseudo_label_scenes(scene_dirs: list[Path], ensemble: Any, cfg: FusionConfig, out: str | Path,

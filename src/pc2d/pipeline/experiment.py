@@ -51,15 +51,22 @@ def prepare_stage(ctx: Context) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------------------- method stages
+def trained_modalities(ctx: Context) -> list[str]:
+    """The 2D members to train: ``models2d.modalities``, less those the fusion leaves out of the vote where it
+    names the voters (``fusion.modalities``): a member that does not vote would cost its training for nothing."""
+    voting = fusion_config(ctx).modalities
+    return [m for m in ctx.cfg.models2d.modalities if not voting or m in voting]
+
+
 def train_2d_stage(ctx: Context) -> dict[str, Any]:
-    """One 2D model per modality on PC2D views of the source scenes; writes the ensemble file."""
+    """One 2D model per trained modality on PC2D views of the source scenes; writes the ensemble file."""
     from pc2d.models2d.checkpoint import read_checkpoint
     from pc2d.models2d.ensemble import MemberSpec, read_ensemble_file
     from pc2d.models2d.train import train_ensemble
 
     spec = ctx.cfg.models2d
     cfg = train2d_config(ctx)
-    members = [MemberSpec(modality=m, model=spec.model or cfg.model.name) for m in spec.modalities]
+    members = [MemberSpec(modality=m, model=spec.model or cfg.model.name) for m in trained_modalities(ctx)]
     path = train_ensemble(cfg, members, scenes_dir(ctx, "source"), ctx.stage_dir("train_2d"),
                           force=ctx.forced("train_2d"))
     vals = {m.modality: read_checkpoint(Path(path).parent / m.checkpoint)["meta"].get("val")
