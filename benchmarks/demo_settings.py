@@ -8,7 +8,7 @@ prepared scenes, 2D ensemble and source-only model are shared (linked into each 
 ``--work``); each variant re-runs what its setting changes (the 2D models for a 2D setting, the pseudo-labels for
 a fusion or ensemble setting, then the fine-tuning) and predicts and scores sequence 10 only; the test sequence is
 never read. One variant is a lever rather than a paper setting: the 2D training time of the member that does
-not vote goes to the two that do. The demo as
+not vote (and is not trained) goes to the two that do. The demo as
 shipped is the run's own validation score. Writes ``benchmarks/results/demo_settings.json``: per seed and variant
 the validation mIoU, IoU per class, CPU seconds, and per variant the mean ± std over the seeds and its difference
 from the shipped demo. ``--quick``: two variants of the tiny experiment of seed 0 (``--demo`` then names a
@@ -29,8 +29,9 @@ CHAIN = ("simulate", "prepare", "source_only", "train_2d", "pseudo_label", "fine
 # name -> (what the paper does instead, experiment-config patch, the first stage the variant runs again: the
 # stages before it in CHAIN are the demo run's, linked)
 VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
+    # the demo trains only the members that vote, so this variant trains the depth member too
     "vote with depth": ("every modality votes (MMods)",
-                        {"fusion": {"overrides": ["modalities=[intensity,depth,normals]"]}}, "pseudo_label"),
+                        {"fusion": {"overrides": ["modalities=[intensity,depth,normals]"]}}, "train_2d"),
     "no member class weights": ("one weight per member", {"ensemble_class_weights": False}, "pseudo_label"),
     "confidence share": ("(no selection) vote share as the confidence",
                          {"fusion": {"overrides": ["confidence=share"]}}, "pseudo_label"),
@@ -39,10 +40,9 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     "no class balance in fine-tuning": ("plain cross-entropy",
                                         {"models3d": {"overrides": ["class_balance=false"]}}, "finetuned"),
     "no source mix": ("target batches only", {"models3d": {"overrides": ["mix.share=0"]}}, "finetuned"),
-    # not a paper setting: the depth member does not vote (fusion/demo), so its 2D training time goes to the two
-    # members that do (375 iterations each instead of 250: the same 2D training time)
-    "2D: voting members only, 1.5x iterations": ("", {"models2d": {"modalities": ["intensity", "normals"],
-                                                                   "overrides": ["iterations=375"]}}, "train_2d"),
+    # not a paper setting: the depth member neither votes nor trains (fusion/demo), so its 2D training time goes
+    # to the two members that do (375 iterations each instead of 250: the 2D training time of three members)
+    "2D: 1.5x iterations": ("", {"models2d": {"overrides": ["iterations=375"]}}, "train_2d"),
     # not paper settings but the paper's direction (it infers 1000 views per scene, fed at 2x): more views and a
     # larger inference scale than the demo's 60 views at 1x (benchmarks/fusion_settings.py)
     "pseudo-labels: 120 views at 2x": ("", {"fusion": {"overrides": [

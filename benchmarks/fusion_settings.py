@@ -6,9 +6,10 @@ a setting), scored against its labels, world seeds 0-2.
 
 Reads the 2D ensembles of a finished ``python benchmarks/demo.py`` run (``--demo``, default ``demo_seeds/``),
 prepares sequence 10 of each seed's target world into ``--work`` and pseudo-labels it with the demo fusion preset
-plus each variant's overrides. Writes ``benchmarks/results/fusion_settings.json``: per seed and variant the
-pseudo-label mIoU, IoU per class and time, and per variant the mean ± std over the seeds and its difference from
-the reference, the demo's 60 views at 1x before they became 240 views at 2x. ``--quick``: seed 0, the reference
+plus each variant's overrides (a variant that names a member the run did not train is skipped: the demo trains
+only the members that vote, so a demo run has no depth member). Writes ``benchmarks/results/fusion_settings.json``:
+per seed and variant the pseudo-label mIoU, IoU per class and time, and per variant the mean ± std over the seeds
+and its difference from the reference, the demo's 60 views at 1x before they became 240 views at 2x. ``--quick``: seed 0, the reference
 and one member.
 """
 
@@ -100,8 +101,13 @@ def main() -> None:
                                                              "out": str(scenes), "split": "val",
                                                              "sequences": ["10"]}], group="scenes"))
         ensemble = load_ensemble(run / "train_2d" / "ensemble.yaml", args.device)
+        trained = {m.modality for m in ensemble.members}
 
         for name in names:
+            missing = sorted(set(VARIANTS[name].get("modalities", ())) - trained)
+            if missing:  # the demo trains only the members that vote
+                print(f"seed {seed}: {name}: skipped, the run's ensemble has no {', '.join(missing)} member")
+                continue
             cfg = load_config(FusionConfig, ["demo", {"seed": seed, **VARIANTS[name]}], group="fusion")
             rec = score_variant(work / slug(name), cfg, scenes, ensemble, root, args.device)
             cases.append({"case": f"seed {seed}: {name}", "seed": seed, "variant": name, **rec})

@@ -15,4 +15,5 @@ confidence: background_lead
 # validation sequence 10 of world seeds 0-2 (pseudo-labels of 10 scored against its labels): the depth member
 # alone scores 13.7 / 13.1 / 11.3 mIoU there and calls most cars truck and most sidewalk road; the vote of all
 # three 22.5 / 14.6 / 14.8, of intensity and normals 26.8 / 16.2 / 18.1 (benchmarks/fusion_settings.py).
+# An experiment trains only the members that vote (pipeline.experiment.trained_modalities): no depth member.
 modalities: [intensity, normals]
