@@ -132,10 +132,6 @@ def main() -> None:
     cases, per_variant = [], {}
     for seed in seeds:
         run = args.demo / f"seed-{seed}"
-        shipped = json.loads((run / "evaluate" / "stage.json").read_text())["result"]["val"]["finetuned"]
-        cases.append({"case": f"seed {seed}: demo as shipped", "seed": seed, "variant": "demo as shipped",
-                      "miou": shipped["miou"], "iou": shipped["iou"]})
-        per_variant.setdefault("demo as shipped", []).append(shipped["miou"])
         for name in names:
             what, patch, rerun = VARIANTS[name]
             t0 = time.perf_counter()
@@ -145,6 +141,11 @@ def main() -> None:
                           "miou": rec["miou"], "seconds": time.perf_counter() - t0, "cpu_s": rec["cpu_s"],
                           "iou": rec["iou"]})
             per_variant.setdefault(name, []).append(rec["miou"])
+        # read last: the variants need the demo run's stages up to theirs, not its evaluation
+        shipped = json.loads((run / "evaluate" / "stage.json").read_text())["result"]["val"]["finetuned"]
+        cases.append({"case": f"seed {seed}: demo as shipped", "seed": seed, "variant": "demo as shipped",
+                      "miou": shipped["miou"], "iou": shipped["iou"]})
+        per_variant.setdefault("demo as shipped", []).append(shipped["miou"])
     report_variants("demo_settings" if not args.quick else "demo_settings_quick",
                     {"seeds": seeds, "demo": str(args.demo), "work": str(args.work), "device": args.device,
                      "metric": "fine-tuned mIoU (common10) on validation sequence 10",
