@@ -7,13 +7,10 @@ data:
   voxel_size: 0.15
   features: intensity
   max_points: 60000
-  # Beyond the paper: fine-tune on each class's most confident fifth of the pseudo-labels (CBST's per-class rule,
-  # as the self-training baseline selects its own labels). The short CPU 2D training leaves many wrong labels,
-  # and fewer, cleaner ones fine-tune better: on the demo's pseudo-labels, fine-tuned mIoU over 4 fine-tuning
-  # seeds is 19.2 (0.5), 21.6 (0.3), 22.4 (0.2), 22.0 (0.1). The baseline keeps 0.5 (at 0.2 it drops 11.6 -> 10.3).
-  # Ranked by the lead over class 0 (the demo's fusion.confidence: background_lead): 22.8 (0.3), 24.0 (0.2),
-  # 23.4 (0.1).
-  pseudo_top_p: 0.2
+  # Fine-tuning on every pseudo-label, as the paper does (pseudo_top_p 0). Each class's most confident fifth
+  # (CBST's rule, 0.2), chosen on the world before its vehicles were parked, fine-tunes worse on this one:
+  # validation 10, seeds 0-2, every label 34.3 / 45.2 / 33.3 against 33.1 / 42.8 / 32.4 with the fifth
+  # (benchmarks/demo_settings.py, benchmarks/results/demo_settings.json).
 model:
   arch: minkunet-w16-small
   stem_kernel: 3
