@@ -7,11 +7,10 @@ Reads a finished ``python benchmarks/demo.py`` run (``--demo``, default ``demo_s
 prepared scenes, 2D ensemble and source-only model are shared (linked into each variant's folder under
 ``--work``); each variant re-runs what its setting changes (the 2D models for a 2D setting, the pseudo-labels for
 a fusion or ensemble setting, then the fine-tuning) and predicts and scores sequence 10 only; the test sequence is
-never read. One variant is a lever rather than a paper setting: the 2D training time of the member that does
-not vote (and is not trained) goes to the two that do. The demo as
-shipped is the run's own validation score. Writes ``benchmarks/results/demo_settings.json``: per seed and variant
-the validation mIoU, IoU per class, CPU seconds, and per variant the mean ± std over the seeds and its difference
-from the shipped demo. ``--quick``: two variants of the tiny experiment of seed 0 (``--demo`` then names a
+never read. Three variants are levers rather than paper settings (the fifth of the pseudo-labels, 1.5x 2D
+iterations, 120 views). The demo as shipped is the run's own validation score. Writes
+``benchmarks/results/demo_settings.json``: per seed and variant the validation mIoU, IoU per class, CPU seconds,
+and per variant the mean ± std over the seeds and its difference from the shipped demo. ``--quick``: two variants of the tiny experiment of seed 0 (``--demo`` then names a
 ``python benchmarks/demo.py --quick`` run), a smoke run of the harness.
 """
 
@@ -33,28 +32,21 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     "vote with depth": ("every modality votes (MMods)",
                         {"fusion": {"overrides": ["modalities=[intensity,depth,normals]"]}}, "train_2d"),
     "no member class weights": ("one weight per member", {"ensemble_class_weights": False}, "pseudo_label"),
-    "confidence share": ("(no selection) vote share as the confidence",
-                         {"fusion": {"overrides": ["confidence=share"]}}, "pseudo_label"),
-    "every pseudo-label": ("fine-tuning on every pseudo-label", {"models3d": {"overrides": ["data.pseudo_top_p=0"]}},
-                           "finetuned"),
     "no class balance in fine-tuning": ("plain cross-entropy",
                                         {"models3d": {"overrides": ["class_balance=false"]}}, "finetuned"),
     "no source mix": ("target batches only", {"models3d": {"overrides": ["mix.share=0"]}}, "finetuned"),
+    # not a paper setting (the paper fine-tunes on every pseudo-label): each class's most confident fifth (CBST's
+    # rule), ranked by the lead over class 0, the demo's selection until it fine-tuned worse on the world whose
+    # vehicles park
+    "each class's most confident fifth": ("", {"models3d": {"overrides": ["data.pseudo_top_p=0.2"]},
+                                              "fusion": {"overrides": ["confidence=background_lead"]}}, "pseudo_label"),
     # not a paper setting: the depth member neither votes nor trains (fusion/demo), so its 2D training time goes
     # to the two members that do (375 iterations each instead of 250: the 2D training time of three members)
     "2D: 1.5x iterations": ("", {"models2d": {"overrides": ["iterations=375"]}}, "train_2d"),
-    # not paper settings but the paper's direction (it infers 1000 views per scene, fed at 2x): more views and a
-    # larger inference scale than the demo's 60 views at 1x (benchmarks/fusion_settings.py)
+    # not a paper setting (it infers 1000 views per scene, fed at 2x): half the demo's 240 views, half its
+    # pseudo-labelling time
     "pseudo-labels: 120 views at 2x": ("", {"fusion": {"overrides": [
         "counts={car: 48, conic: 48, top: 12, bottom: 12}", "infer_scale=2.0"]}}, "pseudo_label"),
-    "pseudo-labels: 240 views at 2x": ("", {"fusion": {"overrides": [
-        "counts={car: 96, conic: 96, top: 24, bottom: 24}", "infer_scale=2.0"]}}, "pseudo_label"),
-    # not a paper setting: the demo fine-tunes for 100 iterations of 2 scans, half of them from the source, so
-    # it sees fewer target scans than the 160 it pseudo-labels
-    "fine-tuning: 3x iterations": ("", {"models3d": {"overrides": ["finetune_iterations=300"]}}, "finetuned"),
-    "pseudo-labels: 240 views at 2x, fine-tuning: 3x iterations": ("", {
-        "fusion": {"overrides": ["counts={car: 96, conic: 96, top: 24, bottom: 24}", "infer_scale=2.0"]},
-        "models3d": {"overrides": ["finetune_iterations=300"]}}, "pseudo_label"),
 }
 
 
