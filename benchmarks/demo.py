@@ -17,7 +17,7 @@ import json
 import os
 from pathlib import Path
 
-from common import parser, report, stage_cases
+from common import TIMING_NOTE, parser, report, stage_cases
 
 
 def main() -> None:
@@ -41,7 +41,7 @@ def main() -> None:
     load = os.getloadavg()
     params = {"preset": preset, "seeds": seeds, "work": str(args.work), "device": args.device,
               "load_average_at_end": [round(x, 2) for x in load],
-              "note": "wall time grows with other jobs' load on a shared machine; CPU seconds barely move"}
+              "note": TIMING_NOTE}
     path = report("demo" if not args.quick else "demo_quick", params, cases, args.out)
     record = json.loads(path.read_text())
     record["quality"] = {k: agg[k] for k in ("seeds", "classes", "methods", "val", "train_labels",

@@ -15,7 +15,7 @@ import json
 import os
 from pathlib import Path
 
-from common import parser, report, stage_cases
+from common import TIMING_NOTE, parser, report, stage_cases
 
 
 def main() -> None:
@@ -32,7 +32,7 @@ def main() -> None:
     cases = stage_cases(agg)
     params = {"preset": preset, "seeds": seeds, "work": str(args.work), "device": args.device,
               "load_average_at_end": [round(x, 2) for x in os.getloadavg()],
-              "note": "wall time grows with other jobs' load on a shared machine; CPU seconds barely move"}
+              "note": TIMING_NOTE}
     path = report("rare" if not args.quick else "rare_quick", params, cases, args.out)
     record = json.loads(path.read_text())
     record["quality"] = agg
