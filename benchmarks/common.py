@@ -21,9 +21,10 @@ from pathlib import Path
 from typing import Any
 
 RESULTS = Path(__file__).resolve().parent / "results"
-# what the stage times of a multi-seed run mean (demo, rare): on 2 cores beside eight other jobs, the demo's stages
-# took about a third more CPU seconds than alone, and wall time several times more
-TIMING_NOTE = ("wall and CPU seconds both grow with other jobs' load on a shared machine: time a run alone "
+# what the stage times of a multi-seed run mean (demo, rare): on 2 cores beside eight other jobs, the demo's wall
+# times were several times those of a run alone, and its CPU seconds moved both ways (2D training 347 s against
+# 271 s alone; simulate 114 s against 175 s, whose threads run side by side only on free cores)
+TIMING_NOTE = ("wall and CPU seconds both change with other jobs' load on a shared machine: time a run alone "
                "(e.g. one seed) for the time a user waits")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 

@@ -10,8 +10,9 @@ a fusion or ensemble setting, then the fine-tuning) and predicts and scores sequ
 never read. Three variants are levers rather than paper settings (the fifth of the pseudo-labels, 1.5x 2D
 iterations, 120 views). The demo as shipped is the run's own validation score. Writes
 ``benchmarks/results/demo_settings.json``: per seed and variant the validation mIoU, IoU per class, CPU seconds,
-and per variant the mean ± std over the seeds and its difference from the shipped demo. ``--quick``: two variants of the tiny experiment of seed 0 (``--demo`` then names a
-``python benchmarks/demo.py --quick`` run), a smoke run of the harness.
+and per variant the mean ± std over the seeds and its difference from the shipped demo. ``--quick``: two variants
+of the tiny experiment of seed 0 (``--demo`` then names a ``python benchmarks/demo.py --quick`` run), a smoke run
+of the harness.
 """
 
 from __future__ import annotations

@@ -9,8 +9,8 @@ prepares sequence 10 of each seed's target world into ``--work`` and pseudo-labe
 plus each variant's overrides (a variant that names a member the run did not train is skipped: the demo trains
 only the members that vote, so a demo run has no depth member). Writes ``benchmarks/results/fusion_settings.json``:
 per seed and variant the pseudo-label mIoU, IoU per class and time, and per variant the mean ± std over the seeds
-and its difference from the reference, the demo's 60 views at 1x before they became 240 views at 2x. ``--quick``: seed 0, the reference
-and one member.
+and its difference from the reference, the demo's 60 views at 1x before they became 240 views at 2x.
+``--quick``: seed 0, the reference and one member.
 """
 
 from __future__ import annotations

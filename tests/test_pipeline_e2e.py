@@ -287,6 +287,6 @@ def test_only_the_members_that_vote_are_trained(tmp_path: Path) -> None:
     assert demo.models2d.modalities == ["intensity", "depth", "normals"]
     assert trained_modalities(Context(cfg=demo, out=tmp_path)) == ["intensity", "normals"]
     assert trained_modalities(Context(cfg=tiny_config(), out=tmp_path)) == ["intensity", "depth", "normals"]
-    voters = load_config(ExperimentConfig, ["tiny", FAST, {"fusion": {"overrides": ["modalities=[normals,intensity]"]}}],
-                         group="experiments")
+    voting = {"fusion": {"overrides": ["modalities=[normals,intensity]"]}}
+    voters = load_config(ExperimentConfig, ["tiny", FAST, voting], group="experiments")
     assert trained_modalities(Context(cfg=voters, out=tmp_path)) == ["intensity", "normals"]
