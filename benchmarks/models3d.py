@@ -2,7 +2,9 @@
 
 Scans are synthetic 64-beam LiDAR sweeps (ground, a ring of buildings, poles), ~SemanticKITTI-sized in the full
 run. A training step = voxelise + augment the preset's batch, forward, backward, optimiser step; inference =
-``predict_scan`` on one scan (voxelise, forward, per-point labels). CPU by default (``--device cuda`` on a GPU).
+``predict_scan`` on one scan (voxelise, forward, per-point labels), and per scan of a batch of ``PREDICT_BATCH``
+scans in one forward pass (``scans_probs``, as ``predict_dataset`` runs), with ``batched_speedup`` = one scan's
+time / a batched scan's. CPU by default (``--device cuda`` on a GPU).
 Peak RSS is the process high-water mark, so cases run from small to large.
 
     python benchmarks/models3d.py --quick        # tiny + demo, 32-beam scans
@@ -45,7 +47,7 @@ def bench_preset(name: str, scans: list[np.ndarray], device: str, repeat: int) -
     from pc2d.models3d.augment import augment
     from pc2d.models3d.config import Train3DConfig
     from pc2d.models3d.minkunet import build_minkunet
-    from pc2d.models3d.predict import batch_tensors, predict_scan
+    from pc2d.models3d.predict import PREDICT_BATCH, batch_tensors, predict_scan, scans_probs
     from pc2d.models3d.train import loss_fn, make_optimizer
     from pc2d.models3d.voxelize import collate, make_sample, normalise_intensity
 
@@ -76,6 +78,8 @@ def bench_preset(name: str, scans: list[np.ndarray], device: str, repeat: int) -
     train = time_case(step, repeat=repeat, device=device)
     model.eval()
     infer = time_case(lambda: predict_scan(model, scans[0], cfg), repeat=repeat, device=device)
+    group = [scans[i % len(scans)] for i in range(PREDICT_BATCH)]
+    batched = time_case(lambda: scans_probs(model, group, cfg), repeat=repeat, device=device)
     case = {
         "preset": name, "arch": cfg.model.arch, "voxel_m": cfg.data.voxel_size, "batch": cfg.batch_size,
         "params_M": round(sum(p.numel() for p in model.parameters()) / 1e6, 3),
@@ -83,10 +87,12 @@ def bench_preset(name: str, scans: list[np.ndarray], device: str, repeat: int) -
         "voxels_per_batch": int(np.mean(voxels)),
         "train_step_s": train["median_s"], "train_step_min_s": train["min_s"], "train_step_max_s": train["max_s"],
         "infer_s_per_scan": infer["median_s"], "infer_scans_per_s": 1.0 / infer["median_s"],
-        "peak_rss_mb": infer["peak_rss_mb"],
+        "infer_batched_s_per_scan": batched["median_s"] / PREDICT_BATCH, "predict_batch": PREDICT_BATCH,
+        "batched_speedup": infer["median_s"] * PREDICT_BATCH / batched["median_s"],
+        "peak_rss_mb": batched["peak_rss_mb"],
     }
     if "peak_cuda_mb" in infer:
-        case["peak_cuda_mb"] = max(train.get("peak_cuda_mb", 0), infer["peak_cuda_mb"])
+        case["peak_cuda_mb"] = max(train.get("peak_cuda_mb", 0), batched["peak_cuda_mb"])
     return case
 
 

@@ -18,7 +18,7 @@ from pc2d.metrics import ConfusionMatrix
 from pc2d.models3d.checkpoint import load_minkunet, read_checkpoint
 from pc2d.models3d.config import Train3DConfig
 from pc2d.models3d.data import ScanSource
-from pc2d.models3d.predict import predict_dataset, predict_scan
+from pc2d.models3d.predict import predict_dataset, predict_scan, scans_probs
 from pc2d.models3d.selection import class_thresholds, select
 from pc2d.models3d.self_train import self_train
 from pc2d.models3d.train import init_model, train_3d
@@ -110,6 +110,19 @@ def test_predictions_follow_the_original_point_order(source_run) -> None:
     first = np.full(inverse.max() + 1, -1)
     first[inverse[::-1]] = base[::-1]
     assert np.array_equal(first[inverse], base) and len(np.unique(inverse)) < len(pts)
+
+
+def test_scans_predicted_together_score_as_alone(source_run) -> None:
+    """Prediction batches scans; each keeps its own probabilities (eval-mode BatchNorm, per-batch voxel sites),
+    and an empty scan in the batch gets an empty result."""
+    cfg, ckpt = source_run
+    model, _ = load_minkunet(ckpt)
+    source = ScanSource(cfg.data, require_labels=True)
+    scans = [source.points(0), np.zeros((0, 4), np.float32), source.points(1)[:500], source.points(2)]
+    together = scans_probs(model, scans, cfg)
+    assert [len(p) for p in together] == [len(s) for s in scans]
+    for alone, both in zip((scans_probs(model, [s], cfg)[0] for s in scans), together):
+        torch.testing.assert_close(both, alone, rtol=1e-5, atol=1e-6)
 
 
 def test_predict_writes_native_raw_ids_one_per_point(source_run, toy, tmp_path) -> None:

@@ -53,6 +53,24 @@ def test_one_amp_option_for_2d_and_3d() -> None:
         validate(load_config(Train3DConfig, overrides=["amp=fp32"]))
 
 
+@pytest.mark.parametrize("native", [False, True])
+def test_bf16_on_a_cpu_that_emulates_it_is_a_warning(monkeypatch, native: bool) -> None:
+    import warnings
+
+    import pc2d.runtime as runtime
+
+    monkeypatch.setattr(runtime, "cpu_has_bf16", lambda: native)
+    runtime.warn_if_bf16_emulated.cache_clear()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for _ in range(2):
+            assert autocast_dtype("bf16", torch.device("cpu")) is torch.bfloat16  # the user's choice stays
+        autocast_dtype("none", torch.device("cpu"))
+    said = [str(w.message) for w in caught if "emulates bf16" in str(w.message)]
+    assert len(said) == (0 if native else 1), said  # once per process
+    runtime.warn_if_bf16_emulated.cache_clear()
+
+
 def test_a_3d_checkpoint_with_the_old_precision_key_reads_as_amp() -> None:
     from pc2d.config import load_config, to_dict
     from pc2d.models3d.checkpoint import checkpoint_config

@@ -21,7 +21,9 @@ take these from here, so that a setting means the same in every stage:
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
+import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -143,7 +145,8 @@ def autocast_dtype(amp: str, device: torch.device, cpu: bool = True) -> torch.dt
     """The autocast dtype of ``amp`` on ``device``; None means fp32.
 
     CUDA: ``auto`` is bf16 where supported, else fp16; ``none`` is fp32. CPU: bf16 only when asked for
-    (``amp=bf16``: 1.4x faster SegFormer-b0 training steps on CPUs with AVX512-BF16, benchmarks/amp2d.py), else
+    (``amp=bf16``: 1.4x faster SegFormer-b0 training steps on CPUs with AVX512-BF16, benchmarks/amp2d.py; a warning
+    where the CPU has no native bf16, which makes it many times slower), else
     fp32, so that CPU runs stay reproducible; ``cpu=False`` (the 3D model: spconv's CPU kernels are fp32) keeps
     fp32 on the CPU whatever ``amp`` says.
     """
@@ -151,12 +154,32 @@ def autocast_dtype(amp: str, device: torch.device, cpu: bool = True) -> torch.dt
 
     check_amp(amp)
     if device.type != "cuda":
-        return torch.bfloat16 if amp == "bf16" and cpu else None
+        if amp == "bf16" and cpu:
+            warn_if_bf16_emulated()
+            return torch.bfloat16
+        return None
     if amp == "none":
         return None
     if amp == "auto":
         return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
     return {"bf16": torch.bfloat16, "fp16": torch.float16}[amp]
+
+
+def cpu_has_bf16() -> bool:
+    """Whether this CPU computes bf16 natively (AVX512-BF16 or AMX); without it torch emulates bf16 in fp32."""
+    import torch
+
+    caps = torch.cpu.get_capabilities()
+    return bool(caps.get("avx512_bf16") or caps.get("amx_bf16"))
+
+
+@functools.cache
+def warn_if_bf16_emulated() -> None:
+    """Say once that ``amp=bf16`` on a CPU without native bf16 is much slower than fp32, not faster."""
+    if not cpu_has_bf16():
+        warnings.warn("amp=bf16 on a CPU without AVX512-BF16 or AMX: torch emulates bf16 here, and SegFormer-b0 "
+                      "ran 20x slower in training and 9x slower in inference than fp32 on such a CPU "
+                      "(benchmarks/results/amp2d_avx2.json); amp=none is the fast choice", stacklevel=3)
 
 
 def autocast(dtype: torch.dtype | None, device: torch.device) -> contextlib.AbstractContextManager:

@@ -29,33 +29,55 @@ def batch_tensors(batch: dict[str, Any], device: torch.device) -> tuple[torch.Te
     return feats, coords
 
 
+# Scans per forward pass when predicting a dataset: spconv's per-layer costs are shared, faster on a CPU
+# (benchmarks/models3d.py: batched_speedup); eval-mode BatchNorm keeps every scan's result its own.
+PREDICT_BATCH = 4
+
+
 @torch.no_grad()
-def scan_probs(model: torch.nn.Module, points: np.ndarray, cfg: Any) -> torch.Tensor:
-    """(N, K-1) softmax over classes 1..K-1 for every original point of a scan (N, 4), on the model's device."""
+def scans_probs(model: torch.nn.Module, scans: list[np.ndarray], cfg: Any) -> list[torch.Tensor]:
+    """Per scan (N, 4), the (N, K-1) softmax over classes 1..K-1 of every original point, on the model's
+    device; the scans go through the network as one batch (empty scans give (0, K-1))."""
     d = _data_cfg(cfg)
     device = next(model.parameters()).device
     num_classes = int(getattr(model, "num_classes"))
-    sample = make_sample(points[:, :3], normalise_intensity(points[:, 3], d.intensity), None, d.voxel_size,
-                         d.features, num_classes)
-    batch = collate([sample])
+    full = [i for i, p in enumerate(scans) if len(p)]
+    out = [torch.zeros((0, num_classes - 1), device=device) for _ in scans]
+    if not full:
+        return out
+    samples = [make_sample(scans[i][:, :3], normalise_intensity(scans[i][:, 3], d.intensity), None,
+                           d.voxel_size, d.features, num_classes) for i in full]
+    batch = collate(samples)
     feats, coords = batch_tensors(batch, device)
     was_training = model.training
     model.eval()
-    logits = model(feats, coords, 1)
+    logits = model(feats, coords, len(samples))
     model.train(was_training)
     probs = torch.softmax(logits[:, 1:].float(), dim=1)
-    return probs[torch.from_numpy(sample["inverse"]).to(device)]
+    starts = [0, *batch["offset"][:-1]]
+    for i, start, sample in zip(full, starts, samples):
+        out[i] = probs[int(start) + torch.from_numpy(sample["inverse"]).to(device)]
+    return out
 
 
 def predict_scan(model: torch.nn.Module, points: np.ndarray, cfg: Any) -> np.ndarray:
     """(N,) int64 internal ids (1..K-1), one per original point, in the scan's order."""
-    return scan_confidence(model, points, cfg)[1]
+    return scans_confidence(model, [points], cfg)[0][1]
 
 
-def scan_confidence(model: torch.nn.Module, points: np.ndarray, cfg: Any) -> tuple[np.ndarray, np.ndarray]:
-    """(confidence (N,) float32 = max softmax, internal ids (N,) int64) per original point."""
-    conf, idx = scan_probs(model, points, cfg).max(1)
-    return conf.cpu().numpy().astype(np.float32), idx.cpu().numpy().astype(np.int64) + 1
+def scans_confidence(model: torch.nn.Module, scans: list[np.ndarray], cfg: Any
+                     ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per scan, (confidence (N,) float32 = max softmax, internal ids (N,) int64) of every original point."""
+    out = []
+    for probs in scans_probs(model, scans, cfg):
+        conf, idx = probs.max(1)
+        out.append((conf.cpu().numpy().astype(np.float32), idx.cpu().numpy().astype(np.int64) + 1))
+    return out
+
+
+def chunks(items: list[int], size: int = PREDICT_BATCH) -> list[list[int]]:
+    """``items`` in consecutive groups of ``size`` (the last one shorter)."""
+    return [items[k:k + size] for k in range(0, len(items), size)]
 
 
 RECORD = "predict.json"
@@ -95,10 +117,13 @@ def _predict_dataset(checkpoint: str | Path, model: torch.nn.Module, meta: dict[
     split = data.split if data.split != "all" else "test"
     claim_output(Path(out), checkpoint, data, source, force)
     todo = [i for i in range(len(source)) if overwrite or not source.output_path(i, out, split).exists()]
-    for i in tqdm(todo, desc="predict", unit="scan", disable=not progress):
-        points = source.points(i)  # a scan without points gets an empty prediction file, as it has no label
-        ids = predict_scan(model, points, data) if len(points) else np.zeros(0, np.int64)
-        source.write_labels(i, ids, out, split)
+    bar = tqdm(total=len(todo), desc="predict", unit="scan", disable=not progress)
+    for group in chunks(todo):
+        # a scan without points gets an empty prediction file, as it has no label
+        for i, (_, ids) in zip(group, scans_confidence(model, [source.points(i) for i in group], data)):
+            source.write_labels(i, ids, out, split)
+        bar.update(len(group))
+    bar.close()
     return len(todo)
 
 

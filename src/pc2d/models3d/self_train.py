@@ -25,7 +25,7 @@ from pc2d.io import atomic_path, write_json
 from pc2d.models3d.checkpoint import load_minkunet
 from pc2d.models3d.config import Train3DConfig, validate
 from pc2d.models3d.data import ScanSource
-from pc2d.models3d.predict import scan_confidence
+from pc2d.models3d.predict import chunks, scans_confidence
 from pc2d.models3d.selection import class_thresholds, select
 from pc2d.models3d.train import train_3d
 from pc2d.runtime import resolve_device, torch_threads
@@ -34,11 +34,15 @@ from pc2d.runtime import resolve_device, torch_threads
 def _score_scans(cfg: Train3DConfig, source: ScanSource, folder: Path) -> list[Path]:
     model, _ = load_minkunet(cfg.init, resolve_device(cfg.device))
     paths = [folder / f"{i:07d}.npz" for i in range(len(source))]
-    for i in tqdm([i for i, p in enumerate(paths) if not p.exists()], desc="self-train: label", unit="scan"):
-        conf, ids = scan_confidence(model, source.points(i), cfg)
-        with atomic_path(paths[i]) as tmp:
-            with open(tmp, "wb") as f:
-                np.savez(f, conf=conf, ids=ids.astype(np.uint8))
+    todo = [i for i, p in enumerate(paths) if not p.exists()]
+    bar = tqdm(total=len(todo), desc="self-train: label", unit="scan")
+    for group in chunks(todo):
+        for i, (conf, ids) in zip(group, scans_confidence(model, [source.points(i) for i in group], cfg)):
+            with atomic_path(paths[i]) as tmp:
+                with open(tmp, "wb") as f:
+                    np.savez(f, conf=conf, ids=ids.astype(np.uint8))
+        bar.update(len(group))
+    bar.close()
     return paths
 
 
