@@ -48,6 +48,9 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # pseudo-labelling time
     "pseudo-labels: 120 views at 2x": ("", {"fusion": {"overrides": [
         "counts={car: 48, conic: 48, top: 12, bottom: 12}", "infer_scale=2.0"]}}, "pseudo_label"),
+    # not a paper setting: both levers above at once, the pseudo-labelling time the longer 2D training costs
+    "2D 1.5x, 120 views": ("", {"models2d": {"overrides": ["iterations=375"]}, "fusion": {"overrides": [
+        "counts={car: 48, conic: 48, top: 12, bottom: 12}", "infer_scale=2.0"]}}, "train_2d"),
 }
 
 
