@@ -7,12 +7,13 @@ Reads a finished ``python benchmarks/demo.py`` run (``--demo``, default ``demo_s
 prepared scenes, 2D ensemble and source-only model are shared (linked into each variant's folder under
 ``--work``); each variant re-runs what its setting changes (the 2D models for a 2D setting, the pseudo-labels for
 a fusion or ensemble setting, then the fine-tuning) and predicts and scores sequence 10 only; the test sequence is
-never read. Three variants are levers rather than paper settings (the fifth of the pseudo-labels, 1.5x 2D
-iterations, 120 views). The demo as shipped is the run's own validation score. Writes
+never read. Four variants are levers rather than paper settings (the fifth of the pseudo-labels, 1.5x 2D
+iterations, 120 views, and the last two at once). The demo as shipped is the run's own validation score. Writes
 ``benchmarks/results/demo_settings.json``: per seed and variant the validation mIoU, IoU per class, CPU seconds,
-and per variant the mean ± std over the seeds and its difference from the shipped demo. ``--quick``: two variants
-of the tiny experiment of seed 0 (``--demo`` then names a ``python benchmarks/demo.py --quick`` run), a smoke run
-of the harness.
+the 2D members' held-out source-view mIoU and the CPU seconds of the 2D training and pseudo-labelling (its own or
+the demo's, linked), and per variant the mean ± std over the seeds and its difference from the shipped demo.
+``--quick``: two variants of the tiny experiment of seed 0 (``--demo`` then names a ``python benchmarks/demo.py
+--quick`` run), a smoke run of the harness.
 """
 
 from __future__ import annotations
@@ -107,9 +108,15 @@ def run_variant(run: Path, folder: Path, preset: str, seed: int, patch: dict[str
     c0 = cpu_seconds()
     run_stages([s for s in STAGES if s.name in CHAIN], ctx)
     score = _score(ctx, _predict(ctx, "finetuned", "val"), "val")
-    return {"miou": score["miou"], "iou": score["iou"], "cpu_s": cpu_seconds() - c0}
+    return {"miou": score["miou"], "iou": score["iou"], "cpu_s": cpu_seconds() - c0, **stage_records(folder)}
 
 
+def stage_records(run: Path) -> dict[str, Any]:
+    """What a run's own stage records say beside the score: its 2D members' held-out source-view mIoU and the
+    CPU seconds of its 2D training and pseudo-labelling (as they ran, resumed runs included)."""
+    record = {name: json.loads((run / name / "stage.json").read_text()) for name in ("train_2d", "pseudo_label")}
+    return {"source_val_miou_2d": record["train_2d"]["result"]["source_val_miou"],
+            "stage_cpu_s": {name: r["cpu_seconds"] for name, r in record.items()}}
 
 
 def main() -> None:
@@ -134,13 +141,12 @@ def main() -> None:
             rec = run_variant(run, args.work / f"seed-{seed}" / slug(name), preset, seed, patch,
                               rerun, args.device)
             cases.append({"case": f"seed {seed}: {name}", "seed": seed, "variant": name, "paper": what,
-                          "miou": rec["miou"], "seconds": time.perf_counter() - t0, "cpu_s": rec["cpu_s"],
-                          "iou": rec["iou"]})
+                          "seconds": time.perf_counter() - t0, **rec})
             per_variant.setdefault(name, []).append(rec["miou"])
         # read last: the variants need the demo run's stages up to theirs, not its evaluation
         shipped = json.loads((run / "evaluate" / "stage.json").read_text())["result"]["val"]["finetuned"]
         cases.append({"case": f"seed {seed}: demo as shipped", "seed": seed, "variant": "demo as shipped",
-                      "miou": shipped["miou"], "iou": shipped["iou"]})
+                      "miou": shipped["miou"], "iou": shipped["iou"], **stage_records(run)})
         per_variant.setdefault("demo as shipped", []).append(shipped["miou"])
     report_variants("demo_settings" if not args.quick else "demo_settings_quick",
                     {"seeds": seeds, "demo": str(args.demo), "work": str(args.work), "device": args.device,
