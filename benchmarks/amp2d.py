@@ -3,7 +3,9 @@
 The demo trains SegFormer-b0 on the CPU on 128x256 crops, batch 4; inference runs on whole 512x256 views. Each
 case times the same model and batch under both precisions in one run (``pc2d.runtime``, as the
 2D trainer and the pseudo-labelling use it), and the bf16 case records ``speedup`` = fp32 median / bf16 median. ``--quick``: the demo crop only, few repeats.
-Run: ``python benchmarks/amp2d.py [--quick] [--device cuda]``.
+Run: ``python benchmarks/amp2d.py [--quick] [--device cuda]``. bf16 pays only on a CPU with native bf16 (AVX512-BF16
+or AMX, ``cpu_native_bf16`` in the parameters): elsewhere torch emulates it (``results/amp2d_avx2.json``: an
+AVX2-only CPU, ``--quick --out benchmarks/results/amp2d_avx2.json``).
 """
 
 from __future__ import annotations
@@ -64,8 +66,13 @@ def main() -> None:
     repeat = args.repeat or (5 if args.quick else 8)
     load = os.getloadavg()[0]
     cases = [c for (w, h, b) in sizes for c in cases_for(w, h, b, repeat, args.device)]
+    import torch
+
+    from pc2d.runtime import cpu_has_bf16
+
     report("amp2d", {"quick": args.quick, "device": args.device, "repeat": repeat, "num_classes": NUM_CLASSES,
-                     "load_avg_1min": load}, cases, args.out)
+                     "load_avg_1min": load, "cpu": torch.cpu.get_capabilities().get("cpu_name"),
+                     "cpu_native_bf16": cpu_has_bf16()}, cases, args.out)
 
 
 if __name__ == "__main__":

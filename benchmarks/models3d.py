@@ -2,9 +2,10 @@
 
 Scans are synthetic 64-beam LiDAR sweeps (ground, a ring of buildings, poles), ~SemanticKITTI-sized in the full
 run. A training step = voxelise + augment the preset's batch, forward, backward, optimiser step; inference =
-``predict_scan`` on one scan (voxelise, forward, per-point labels), and per scan of a batch of ``PREDICT_BATCH``
-scans in one forward pass (``scans_probs``, as ``predict_dataset`` runs), with ``batched_speedup`` = one scan's
-time / a batched scan's. CPU by default (``--device cuda`` on a GPU).
+``predict_scan`` on one scan (voxelise, forward, per-point labels), and per scan of ``PREDICT_BATCH`` scans
+predicted as ``predict_dataset`` does (``predict_scans``: in batches of at most ``PREDICT_BATCH`` scans and
+``PREDICT_VOXELS`` voxels), with ``batched_speedup`` = one scan's time / a batched scan's; the same for the demo's
+scan size (``small scans``: a quarter of the points of each scan). CPU by default (``--device cuda`` on a GPU).
 Peak RSS is the process high-water mark, so cases run from small to large.
 
     python benchmarks/models3d.py --quick        # tiny + demo, 32-beam scans
@@ -47,7 +48,7 @@ def bench_preset(name: str, scans: list[np.ndarray], device: str, repeat: int) -
     from pc2d.models3d.augment import augment
     from pc2d.models3d.config import Train3DConfig
     from pc2d.models3d.minkunet import build_minkunet
-    from pc2d.models3d.predict import PREDICT_BATCH, batch_tensors, predict_scan, scans_probs
+    from pc2d.models3d.predict import PREDICT_BATCH, batch_tensors
     from pc2d.models3d.train import loss_fn, make_optimizer
     from pc2d.models3d.voxelize import collate, make_sample, normalise_intensity
 
@@ -77,9 +78,10 @@ def bench_preset(name: str, scans: list[np.ndarray], device: str, repeat: int) -
 
     train = time_case(step, repeat=repeat, device=device)
     model.eval()
-    infer = time_case(lambda: predict_scan(model, scans[0], cfg), repeat=repeat, device=device)
     group = [scans[i % len(scans)] for i in range(PREDICT_BATCH)]
-    batched = time_case(lambda: scans_probs(model, group, cfg), repeat=repeat, device=device)
+    infer, batched = predict_times(model, group, cfg, repeat, device)
+    small = [s[::4] for s in group]  # about the demo's scans: 29k points, 12k voxels of 0.15 m
+    small_infer, small_batched = predict_times(model, small, cfg, repeat, device)
     case = {
         "preset": name, "arch": cfg.model.arch, "voxel_m": cfg.data.voxel_size, "batch": cfg.batch_size,
         "params_M": round(sum(p.numel() for p in model.parameters()) / 1e6, 3),
@@ -89,11 +91,24 @@ def bench_preset(name: str, scans: list[np.ndarray], device: str, repeat: int) -
         "infer_s_per_scan": infer["median_s"], "infer_scans_per_s": 1.0 / infer["median_s"],
         "infer_batched_s_per_scan": batched["median_s"] / PREDICT_BATCH, "predict_batch": PREDICT_BATCH,
         "batched_speedup": infer["median_s"] * PREDICT_BATCH / batched["median_s"],
+        "small_scan_points": int(np.mean([len(s) for s in small])),
+        "small_infer_s_per_scan": small_infer["median_s"],
+        "small_batched_speedup": small_infer["median_s"] * PREDICT_BATCH / small_batched["median_s"],
         "peak_rss_mb": batched["peak_rss_mb"],
     }
     if "peak_cuda_mb" in infer:
         case["peak_cuda_mb"] = max(train.get("peak_cuda_mb", 0), batched["peak_cuda_mb"])
     return case
+
+
+def predict_times(model, group: list[np.ndarray], cfg, repeat: int, device: str) -> tuple[dict, dict]:
+    """Timings of predicting the first scan of ``group`` alone and of the whole group as ``predict_dataset``
+    does."""
+    from pc2d.models3d.predict import predict_scan, predict_scans
+
+    alone = time_case(lambda: predict_scan(model, group[0], cfg), repeat=repeat, device=device)
+    together = time_case(lambda: list(predict_scans(model, enumerate(group), cfg)), repeat=repeat, device=device)
+    return alone, together
 
 
 def main() -> None:

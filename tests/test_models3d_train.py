@@ -18,7 +18,8 @@ from pc2d.metrics import ConfusionMatrix
 from pc2d.models3d.checkpoint import load_minkunet, read_checkpoint
 from pc2d.models3d.config import Train3DConfig
 from pc2d.models3d.data import ScanSource
-from pc2d.models3d.predict import predict_dataset, predict_scan, scans_probs
+from pc2d.models3d import predict as predict3d
+from pc2d.models3d.predict import predict_dataset, predict_scan, predict_scans
 from pc2d.models3d.selection import class_thresholds, select
 from pc2d.models3d.self_train import self_train
 from pc2d.models3d.train import init_model, train_3d
@@ -112,17 +113,28 @@ def test_predictions_follow_the_original_point_order(source_run) -> None:
     assert np.array_equal(first[inverse], base) and len(np.unique(inverse)) < len(pts)
 
 
-def test_scans_predicted_together_score_as_alone(source_run) -> None:
-    """Prediction batches scans; each keeps its own probabilities (eval-mode BatchNorm, per-batch voxel sites),
-    and an empty scan in the batch gets an empty result."""
+def test_scans_predicted_together_score_as_alone(source_run, monkeypatch) -> None:
+    """Prediction batches scans (at most PREDICT_BATCH scans and PREDICT_VOXELS voxels per forward pass); each
+    keeps its own probabilities (eval-mode BatchNorm, per-batch voxel sites), an empty scan gets an empty result."""
     cfg, ckpt = source_run
     model, _ = load_minkunet(ckpt)
     source = ScanSource(cfg.data, require_labels=True)
-    scans = [source.points(0), np.zeros((0, 4), np.float32), source.points(1)[:500], source.points(2)]
-    together = scans_probs(model, scans, cfg)
-    assert [len(p) for p in together] == [len(s) for s in scans]
-    for alone, both in zip((scans_probs(model, [s], cfg)[0] for s in scans), together):
-        torch.testing.assert_close(both, alone, rtol=1e-5, atol=1e-6)
+    scans = [source.points(0), np.zeros((0, 4), np.float32), source.points(1)[:500], source.points(2),
+             source.points(0)[::2], source.points(1)]
+    sizes = []
+    forward = model.forward
+    monkeypatch.setattr(model, "forward", lambda f, c, b: sizes.append(b) or forward(f, c, b))
+    alone = [next(predict_scans(model, [(0, s)], cfg))[1] for s in scans]
+    assert sizes == [1, 1, 1, 1, 1]  # the empty scan needs no forward pass
+    sizes.clear()
+    together = list(predict_scans(model, enumerate(scans), cfg))
+    assert [k for k, _ in together] == list(range(len(scans))) and sizes == [3, 2]  # 4 scans, one of them empty
+    for (_, both), one, s in zip(together, alone, scans):
+        assert len(both) == len(s)
+        torch.testing.assert_close(both, one, rtol=1e-5, atol=1e-6)
+    sizes.clear()
+    monkeypatch.setattr(predict3d, "PREDICT_VOXELS", 1)  # a budget below one scan: every scan alone
+    assert len(list(predict_scans(model, enumerate(scans), cfg))) == len(scans) and sizes == [1] * 5
 
 
 def test_predict_writes_native_raw_ids_one_per_point(source_run, toy, tmp_path) -> None:

@@ -178,7 +178,7 @@ def warn_if_bf16_emulated() -> None:
     """Say once that ``amp=bf16`` on a CPU without native bf16 is much slower than fp32, not faster."""
     if not cpu_has_bf16():
         warnings.warn("amp=bf16 on a CPU without AVX512-BF16 or AMX: torch emulates bf16 here, and SegFormer-b0 "
-                      "ran 20x slower in training and 9x slower in inference than fp32 on such a CPU "
+                      "ran 14x slower in training and 13x slower in inference than fp32 on such a CPU "
                       "(benchmarks/results/amp2d_avx2.json); amp=none is the fast choice", stacklevel=3)
 
 

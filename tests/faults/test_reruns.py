@@ -390,7 +390,7 @@ def test_predict_interrupted_then_resumed_is_byte_identical(sk_tiny: Path, check
     out = tmp_path / "again"
     with monkeypatch.context() as m:
         # Ctrl-C in the second batch of PREDICT_BATCH (4) scans: the first batch's files are written
-        interrupt_on_call(m, pc2d.models3d.predict, "scans_confidence", 2)
+        interrupt_on_call(m, pc2d.models3d.predict, "_batch_probs", 2)
         assert_refused(run_pc2d(*predict_args(sk_tiny, checkpoints[0], out)), "interrupted", code=130)
     assert len(list(out.glob("sequences/00/predictions/*.label"))) == 4
     run = run_pc2d(*predict_args(sk_tiny, checkpoints[0], out))

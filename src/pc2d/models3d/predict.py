@@ -6,8 +6,9 @@ predicting "ignore" on a labelled point counts as an error, and the loss never t
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import torch
@@ -29,55 +30,67 @@ def batch_tensors(batch: dict[str, Any], device: torch.device) -> tuple[torch.Te
     return feats, coords
 
 
-# Scans per forward pass when predicting a dataset: spconv's per-layer costs are shared, faster on a CPU
-# (benchmarks/models3d.py: batched_speedup); eval-mode BatchNorm keeps every scan's result its own.
+# Scans per forward pass when predicting, and the voxels they may hold together: spconv's per-layer costs are
+# shared, 1.4x faster on the demo's scans (12-22k voxels) on a CPU, while scans of 46k voxels gain nothing there
+# (benchmarks/models3d.py: batched_speedup), so a batch also stops at the voxel budget. Eval-mode BatchNorm keeps
+# every scan's result its own.
 PREDICT_BATCH = 4
+PREDICT_VOXELS = 120_000
+
+K = TypeVar("K")
+
+
+def predict_scans(model: torch.nn.Module, scans: Iterable[tuple[K, np.ndarray]], cfg: Any
+                  ) -> Iterator[tuple[K, torch.Tensor]]:
+    """``(key, probs)`` per ``(key, points (N, 4))``, in order: ``probs`` (N, K-1) is the softmax over classes
+    1..K-1 of every original point, on the model's device ((0, K-1) for an empty scan). Scans are voxelised one
+    at a time and go through the network in batches of at most ``PREDICT_BATCH`` scans and ``PREDICT_VOXELS``
+    voxels."""
+    d = _data_cfg(cfg)
+    num_classes = int(getattr(model, "num_classes"))
+    pending: list[tuple[K, dict[str, np.ndarray] | None]] = []
+    for key, points in scans:
+        sample = make_sample(points[:, :3], normalise_intensity(points[:, 3], d.intensity), None, d.voxel_size,
+                             d.features, num_classes) if len(points) else None
+        voxels = sum(len(s["coords"]) for _, s in pending if s is not None)
+        if pending and (len(pending) == PREDICT_BATCH
+                        or sample is not None and voxels + len(sample["coords"]) > PREDICT_VOXELS):
+            yield from zip((k for k, _ in pending), _batch_probs(model, [s for _, s in pending]))
+            pending = []
+        pending.append((key, sample))
+    if pending:
+        yield from zip((k for k, _ in pending), _batch_probs(model, [s for _, s in pending]))
 
 
 @torch.no_grad()
-def scans_probs(model: torch.nn.Module, scans: list[np.ndarray], cfg: Any) -> list[torch.Tensor]:
-    """Per scan (N, 4), the (N, K-1) softmax over classes 1..K-1 of every original point, on the model's
-    device; the scans go through the network as one batch (empty scans give (0, K-1))."""
-    d = _data_cfg(cfg)
+def _batch_probs(model: torch.nn.Module, samples: list[dict[str, np.ndarray] | None]) -> list[torch.Tensor]:
+    """One forward pass over the voxel ``samples`` of a batch (None: an empty scan); per-point softmax of each."""
     device = next(model.parameters()).device
-    num_classes = int(getattr(model, "num_classes"))
-    full = [i for i, p in enumerate(scans) if len(p)]
-    out = [torch.zeros((0, num_classes - 1), device=device) for _ in scans]
+    out = [torch.zeros((0, int(getattr(model, "num_classes")) - 1), device=device) for _ in samples]
+    full = [i for i, s in enumerate(samples) if s is not None]
     if not full:
         return out
-    samples = [make_sample(scans[i][:, :3], normalise_intensity(scans[i][:, 3], d.intensity), None,
-                           d.voxel_size, d.features, num_classes) for i in full]
-    batch = collate(samples)
+    batch = collate([samples[i] for i in full])
     feats, coords = batch_tensors(batch, device)
     was_training = model.training
     model.eval()
-    logits = model(feats, coords, len(samples))
+    logits = model(feats, coords, len(full))
     model.train(was_training)
     probs = torch.softmax(logits[:, 1:].float(), dim=1)
-    starts = [0, *batch["offset"][:-1]]
-    for i, start, sample in zip(full, starts, samples):
-        out[i] = probs[int(start) + torch.from_numpy(sample["inverse"]).to(device)]
+    for i, start in zip(full, [0, *batch["offset"][:-1]]):
+        out[i] = probs[int(start) + torch.from_numpy(samples[i]["inverse"]).to(device)]
     return out
+
+
+def confidence(probs: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
+    """(confidence (N,) float32 = max softmax, internal ids (N,) int64) of a scan's ``predict_scans`` result."""
+    conf, idx = probs.max(1)
+    return conf.cpu().numpy().astype(np.float32), idx.cpu().numpy().astype(np.int64) + 1
 
 
 def predict_scan(model: torch.nn.Module, points: np.ndarray, cfg: Any) -> np.ndarray:
     """(N,) int64 internal ids (1..K-1), one per original point, in the scan's order."""
-    return scans_confidence(model, [points], cfg)[0][1]
-
-
-def scans_confidence(model: torch.nn.Module, scans: list[np.ndarray], cfg: Any
-                     ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per scan, (confidence (N,) float32 = max softmax, internal ids (N,) int64) of every original point."""
-    out = []
-    for probs in scans_probs(model, scans, cfg):
-        conf, idx = probs.max(1)
-        out.append((conf.cpu().numpy().astype(np.float32), idx.cpu().numpy().astype(np.int64) + 1))
-    return out
-
-
-def chunks(items: list[int], size: int = PREDICT_BATCH) -> list[list[int]]:
-    """``items`` in consecutive groups of ``size`` (the last one shorter)."""
-    return [items[k:k + size] for k in range(0, len(items), size)]
+    return confidence(next(predict_scans(model, [(0, points)], cfg))[1])[1]
 
 
 RECORD = "predict.json"
@@ -117,13 +130,10 @@ def _predict_dataset(checkpoint: str | Path, model: torch.nn.Module, meta: dict[
     split = data.split if data.split != "all" else "test"
     claim_output(Path(out), checkpoint, data, source, force)
     todo = [i for i in range(len(source)) if overwrite or not source.output_path(i, out, split).exists()]
-    bar = tqdm(total=len(todo), desc="predict", unit="scan", disable=not progress)
-    for group in chunks(todo):
-        # a scan without points gets an empty prediction file, as it has no label
-        for i, (_, ids) in zip(group, scans_confidence(model, [source.points(i) for i in group], data)):
-            source.write_labels(i, ids, out, split)
-        bar.update(len(group))
-    bar.close()
+    # a scan without points gets an empty prediction file, as it has no label
+    for i, probs in tqdm(predict_scans(model, ((i, source.points(i)) for i in todo), data), total=len(todo),
+                         desc="predict", unit="scan", disable=not progress):
+        source.write_labels(i, confidence(probs)[1], out, split)
     return len(todo)
 
 

@@ -25,7 +25,7 @@ from pc2d.io import atomic_path, write_json
 from pc2d.models3d.checkpoint import load_minkunet
 from pc2d.models3d.config import Train3DConfig, validate
 from pc2d.models3d.data import ScanSource
-from pc2d.models3d.predict import chunks, scans_confidence
+from pc2d.models3d.predict import confidence, predict_scans
 from pc2d.models3d.selection import class_thresholds, select
 from pc2d.models3d.train import train_3d
 from pc2d.runtime import resolve_device, torch_threads
@@ -35,14 +35,12 @@ def _score_scans(cfg: Train3DConfig, source: ScanSource, folder: Path) -> list[P
     model, _ = load_minkunet(cfg.init, resolve_device(cfg.device))
     paths = [folder / f"{i:07d}.npz" for i in range(len(source))]
     todo = [i for i, p in enumerate(paths) if not p.exists()]
-    bar = tqdm(total=len(todo), desc="self-train: label", unit="scan")
-    for group in chunks(todo):
-        for i, (conf, ids) in zip(group, scans_confidence(model, [source.points(i) for i in group], cfg)):
-            with atomic_path(paths[i]) as tmp:
-                with open(tmp, "wb") as f:
-                    np.savez(f, conf=conf, ids=ids.astype(np.uint8))
-        bar.update(len(group))
-    bar.close()
+    for i, probs in tqdm(predict_scans(model, ((i, source.points(i)) for i in todo), cfg), total=len(todo),
+                         desc="self-train: label", unit="scan"):
+        conf, ids = confidence(probs)
+        with atomic_path(paths[i]) as tmp:
+            with open(tmp, "wb") as f:
+                np.savez(f, conf=conf, ids=ids.astype(np.uint8))
     return paths
 
 
