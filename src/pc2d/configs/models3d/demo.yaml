@@ -19,6 +19,9 @@ model:
 # rebalanced: fine-tuned 24.0 mIoU without either): class-balanced cross-entropy in every 3D training (26.6 with it
 # in the fine-tuning alone), and half of every fine-tuning batch from the labelled source scans, for the method and
 # the self-training baseline alike (26.9): classes the pseudo-labels miss keep what the source model knew of them.
+# Measured again on today's world, validation 10, seeds 0-2: plain cross-entropy instead of the class balance
+# -1.8 +- 1.2, worse on every seed (benchmarks/results/demo_settings_levers.json); no source mix -2.3 +- 0.3,
+# against the demo of commit 5408389 (demo_settings.json).
 class_balance: true
 mix: {share: 0.5}
 iterations: 200  # pre-training (source-only, oracle)
