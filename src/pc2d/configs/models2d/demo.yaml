@@ -23,6 +23,8 @@ batch_size: 4
 class_balance: true  # short from-scratch runs on mostly-road views learn little else (see Train2DConfig)
 # Beyond the paper: each class's fusion weight goes to the members that recognise it on held-out source views
 # (flat ground classes to intensity; depth and normals cannot tell them apart): pseudo-labels 19.2 -> 20.4 mIoU.
+# On today's world, fine-tuned on validation 10, seeds 0-2: one weight per member instead -0.7 +- 0.9, worse on
+# two seeds (benchmarks/results/demo_settings_levers.json).
 member_class_weights: val_iou
 iterations: 250
 checkpoint_every: 100
