@@ -27,6 +27,9 @@ from typing import Any
 from common import link_stages, parser, report_variants, slug
 
 CHAIN = ("simulate", "prepare", "source_only", "train_2d", "pseudo_label", "finetuned")  # stages run here
+# the two time levers' patches, also measured together
+LONGER_2D = {"models2d": {"overrides": ["iterations=375"]}}
+FEWER_VIEWS = {"fusion": {"overrides": ["counts={car: 48, conic: 48, top: 12, bottom: 12}", "infer_scale=2.0"]}}
 # name -> (what the paper does instead, experiment-config patch, the first stage the variant runs again: the
 # stages before it in CHAIN are the demo run's, linked)
 VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
@@ -44,14 +47,12 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
                                               "fusion": {"overrides": ["confidence=background_lead"]}}, "pseudo_label"),
     # not a paper setting: the depth member neither votes nor trains (fusion/demo), so its 2D training time goes
     # to the two members that do (375 iterations each instead of 250: the 2D training time of three members)
-    "2D: 1.5x iterations": ("", {"models2d": {"overrides": ["iterations=375"]}}, "train_2d"),
+    "2D: 1.5x iterations": ("", LONGER_2D, "train_2d"),
     # not a paper setting (it infers 1000 views per scene, fed at 2x): half the demo's 240 views, half its
     # pseudo-labelling time
-    "pseudo-labels: 120 views at 2x": ("", {"fusion": {"overrides": [
-        "counts={car: 48, conic: 48, top: 12, bottom: 12}", "infer_scale=2.0"]}}, "pseudo_label"),
+    "pseudo-labels: 120 views at 2x": ("", FEWER_VIEWS, "pseudo_label"),
     # not a paper setting: both levers above at once, the pseudo-labelling time the longer 2D training costs
-    "2D 1.5x, 120 views": ("", {"models2d": {"overrides": ["iterations=375"]}, "fusion": {"overrides": [
-        "counts={car: 48, conic: 48, top: 12, bottom: 12}", "infer_scale=2.0"]}}, "train_2d"),
+    "2D 1.5x, 120 views": ("", {**LONGER_2D, **FEWER_VIEWS}, "train_2d"),
 }
 
 

@@ -124,12 +124,12 @@ def scene_figure(ctx: Any, path: Path) -> Path | None:
 
 
 def _scene_prediction(ctx: Any, scene: Any, keep: np.ndarray) -> np.ndarray | None:
-    """The fine-tuned model's labels of the kept scene points, predicted scan by scan as it is deployed."""
+    """The fine-tuned model's labels of the kept scene points, each scan predicted whole, as `pc2d predict` does."""
     if "finetuned" not in ctx.results:
         return None
     from pc2d.formats import get_format
     from pc2d.models3d.checkpoint import load_minkunet
-    from pc2d.models3d.predict import predict_scan
+    from pc2d.models3d.predict import confidence, predict_scans
     from pc2d.pipeline.layout import data_root
 
     model, meta = load_minkunet(ctx.results["finetuned"]["checkpoint"], ctx.device)
@@ -137,10 +137,10 @@ def _scene_prediction(ctx: Any, scene: Any, keep: np.ndarray) -> np.ndarray | No
     scans = {scan.frame: scan for scan in native.scans(str(scene.meta["sequence"]), all_sweeps=True)}
     scan_index, point_index = np.asarray(scene.scan_index), np.asarray(scene.point_index)
     out = np.zeros(len(scan_index), np.int64)
-    for s in np.unique(scan_index[keep]):
+    wanted = ((s, native.points(scans[scene.scans[s]])) for s in np.unique(scan_index[keep]))
+    for s, probs in predict_scans(model, wanted, meta["cfg"].data):
         sel = scan_index == s
-        labels = predict_scan(model, native.points(scans[scene.scans[s]]), meta["cfg"].data)
-        out[sel] = labels[point_index[sel]]
+        out[sel] = confidence(probs)[1][point_index[sel]]
     return out[keep]
 
 
