@@ -36,6 +36,9 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # the demo trains only the members that vote, so this variant trains the depth member too
     "vote with depth": ("every modality votes (MMods)",
                         {"fusion": {"overrides": ["modalities=[intensity,depth,normals]"]}}, "train_2d"),
+    "empty pixels as background": ("the authors train empty pixels as class 0",
+                                   {"models2d": {"overrides": ["data.pc2d_overrides=[render.empty_label=background]"]}},
+                                   "train_2d"),
     "no member class weights": ("one weight per member", {"ensemble_class_weights": False}, "pseudo_label"),
     "no class balance in fine-tuning": ("plain cross-entropy",
                                         {"models3d": {"overrides": ["class_balance=false"]}}, "finetuned"),
