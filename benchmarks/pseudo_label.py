@@ -7,7 +7,8 @@ config) at 512x256, 11 classes; goal: render + occlusion + back-projection <= ha
 machine), and peak memory <= 8 GB for 10M points. The scenes are synthetic street canyons (road, sidewalks,
 facades, parked boxes; 200 m long) written as prepared scene folders. Per-view times are the scene's phase
 times over its views; the once-per-scene setup (cell index, mesh BVH, accumulators) and the final voting are
-given per scene: a real run has 1000 views per scene and member (paper).
+given per scene: a real run has 1000 views per scene and member (paper). Occlusion tests: the point z-buffer, the
+surfel mesh of the presets' default voxel (10 cm) and that of the paper preset (5 cm).
 
 Quality (beyond the paper): on two prepared scenes of the synthetic world (``pc2d simulate --preset tiny``,
 SemanticKITTI format), a noisy oracle member (the rendered ground truth with 30% of its 16x16 tiles relabelled
@@ -123,6 +124,7 @@ def speed_cases(quick: bool, device: str, tmp: Path) -> list[dict]:
     """
     import torch
 
+    from pc2d.config import load_config
     from pc2d.fusion import FusionConfig
     from pc2d.fusion.mesh import load_or_build_mesh
 
@@ -131,15 +133,21 @@ def speed_cases(quick: bool, device: str, tmp: Path) -> list[dict]:
     ensemble = segformer_ensemble(device)
     threads = torch.get_num_threads()
     cases = []
+    paper_voxel = load_config(FusionConfig, ["paper"], group="fusion").mesh_voxel
+    # case suffix -> occlusion test: the z-buffer, the surfel mesh of the presets' default voxel (10 cm), the
+    # paper preset's (5 cm)
+    tests = {"zbuffer": ("zbuffer", FusionConfig.mesh_voxel), "mesh": ("mesh", FusionConfig.mesh_voxel),
+             f"mesh_{round(100 * paper_voxel)}cm": ("mesh", paper_voxel)}
     for n in ([2_000_000] if quick else [2_000_000, 10_000_000]):
         scene = write_canyon(tmp / f"canyon_{n}", n)
-        cache = tmp / f"cache_{n}"
-        t0 = time.perf_counter()
-        load_or_build_mesh(cache, scene.points, scene.normals, 0.1, 1.0)
-        mesh_build = time.perf_counter() - t0
-        for occlusion in ("zbuffer", "mesh"):
+        for name, (occlusion, voxel) in tests.items():
+            cache = tmp / f"cache_{n}_{voxel}"
+            t0 = time.perf_counter()
+            if occlusion == "mesh":
+                load_or_build_mesh(cache, scene.points, scene.normals, voxel, 1.0)
+            mesh_build = time.perf_counter() - t0
             cfg = FusionConfig(counts=views, placement={"width": 512, "height": 256}, batch_size=8,
-                               occlusion=occlusion)
+                               occlusion=occlusion, mesh_voxel=voxel)
             wall, result = timed_run(scene, ensemble, cfg, device, cache, threads)
             seen = float((result.seen > 0).mean())
             del result  # not held through the second run: peak memory is one run's
@@ -148,7 +156,7 @@ def speed_cases(quick: bool, device: str, tmp: Path) -> list[dict]:
             def ratio(t: dict | None, suffix: str) -> float | None:
                 return None if t is None else sum(t[p + suffix] for p in GEOMETRY) / t["model" + suffix]
 
-            case = {"case": f"{n // 1_000_000}M_{occlusion}", "geometry_over_model_wall": ratio(wall, ""),
+            case = {"case": f"{n // 1_000_000}M_{name}", "geometry_over_model_wall": ratio(wall, ""),
                     "geometry_over_model_cpu1": ratio(cpu1, "_cpu"),
                     "goal_met_cpu1": None if cpu1 is None else ratio(cpu1, "_cpu") <= 0.5,
                     "points": n, "views": nviews}

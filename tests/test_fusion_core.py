@@ -34,6 +34,22 @@ def test_points_land_on_their_pixel_and_the_depth_range_crops() -> None:
     assert pix.tolist() == [2 * 8 + 4, 1 * 8 + 4, 0]
 
 
+def test_every_point_falls_in_the_pixel_it_is_drawn_in() -> None:
+    from pc2d.render.zbuffer import render
+    from pc2d.views.camera import Camera
+
+    g = torch.Generator().manual_seed(0)
+    pts = torch.stack([torch.rand(3000, generator=g) * 2.4 - 1.2, torch.rand(3000, generator=g) * 1.2 - 0.6,
+                       torch.rand(3000, generator=g) * 3 + 0.5], 1)  # across the image borders and near plane
+    r = render(pts, Camera(K.numpy(), W2C.numpy(), 8, 4), point_size=1, near=1.0, far=30.0)
+    idx, pix, z = in_view(pts, P, 8, 4, near=1.0, far=30.0)
+    drawn = r.index.reshape(-1)
+    assert 0 < len(idx) < len(pts) and torch.isin(drawn[drawn >= 0], idx).all()
+    winners = drawn[pix] == idx  # the z-buffer winner of a point's pixel is drawn there: in_view agrees
+    assert torch.equal(torch.sort(drawn[drawn >= 0]).values, idx[winners])
+    assert torch.equal(r.depth.reshape(-1)[pix[winners]], z[winners])
+
+
 def test_occlusion_test_keeps_points_within_delta_of_the_depth_map() -> None:
     pts = torch.tensor([[0.0, 0.0, 5.0], [0.0, 0.0, 5.4], [0.0, 0.0, 5.6], [0.0, 0.0, 9.0]])
     depth = torch.full((4, 8), float("inf"))

@@ -131,6 +131,7 @@ def test_frustum_cells_keep_every_visible_point(scene) -> None:
     pts = torch.from_numpy(np.array(sc.points))
     cells = CellIndex(pts, 1.0)
     assert torch.equal(cells.points, pts[cells.order])
+    assert cells.points.T.is_contiguous()  # column-major: each coordinate one contiguous row
     for _, cam in inference_views(sc, cfg()):
         P = torch.as_tensor(cam.projection_matrix(), dtype=torch.float32)
         full, full_pix, _ = in_view(pts, P, cam.width, cam.height, 1.0, 30.0)

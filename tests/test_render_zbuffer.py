@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from pc2d.render import zbuffer
-from pc2d.render.zbuffer import chunk_bounds, project, render
+from pc2d.render.zbuffer import chunk_bounds, homogeneous, pixel_test, project, render
 from pc2d.views.camera import Camera, look_at, pinhole
 
 W, H = 16, 8
@@ -102,6 +102,20 @@ def test_many_points_match_a_reference_zbuffer(chunk: int, monkeypatch) -> None:
             ref[y, x], idx[y, x] = z[i], i
     assert np.array_equal(r.index.numpy(), idx)
     assert np.array_equal(r.depth.numpy(), ref.astype(np.float32))
+
+
+def test_pixel_test_floors_and_reads_every_bound_from_a_sign_bit() -> None:
+    # homogeneous (u z, v z, z) rows; a 4 x 2 image, depth range [1, 10]
+    u = torch.tensor([0.0, 3.999, 4.0, -1e-4, 2.5, 2.5, 2.5, 2.5, 2.5, -2.5])
+    v = torch.tensor([0.0, 1.999, 1.0, 1.0, 2.0, 1.0, 1.0, 1.0, 1.0, -1.0])
+    z = torch.tensor([1.0, 10.0, 5.0, 5.0, 5.0, 0.999, 10.001, -3.0, 0.0, -2.0])
+    col, row, out = pixel_test(torch.stack([u * z, v * z, z]), 0.0, 4, 2, 1.0, 10.0)
+    assert col[:3].tolist() == [0, 3, 4] and row[:3].tolist() == [0, 1, 1] and col.dtype == torch.int32
+    # in: both depth bounds inclusive; out: u = 4 (= width), u < 0, v = 2, too near, too far, behind the camera
+    # (also where u z / z would be in the image), on the camera plane
+    assert (out >= 0).tolist() == [True, True] + [False] * 8
+    col, row, out = pixel_test(torch.stack([u * z, v * z, z]), 0.5, 5, 3, 1.0, 10.0)  # a size-2 canvas
+    assert col[:4].tolist() == [0, 4, 4, 0] and (out[:4] >= 0).all()
 
 
 def test_chunks_cover_the_ranges_in_order() -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from pc2d.render.zbuffer import chunk_bounds
+from pc2d.render.zbuffer import homogeneous, chunk_bounds, pixel_test
 
 
 def as_tensor(a, device: torch.device | str, dtype: torch.dtype = torch.float32) -> Tensor:
@@ -56,13 +56,14 @@ def occlusion_test(point_index: Tensor, pixel_index: Tensor, depth: Tensor, dept
 def _in_view_chunk(points: Tensor, offset: int, P: Tensor, width: int, height: int, near: float,
                    far: float) -> tuple[Tensor, Tensor, Tensor]:
     """``in_view`` on one contiguous slice whose first point has index ``offset``: the slice is already culled
-    to the view's cells, so projecting all of it and compacting once costs less than cropping the depth first."""
-    z = torch.mv(points, P[2, :3]).add_(P[2, 3])
-    uv = torch.addmm(P[:2, 3:], P[:2, :3], points.T).div_(z).floor_()  # (2, M) col, row
-    inside = (z >= near) & (z <= far) & (uv[0] >= 0) & (uv[0] < width) & (uv[1] >= 0) & (uv[1] < height)
-    keep = torch.nonzero(inside).squeeze(1)
-    pix = (uv[1].index_select(0, keep) * width + uv[0].index_select(0, keep)).long()
-    return keep + offset, pix, z.index_select(0, keep)
+    to the view's cells, so projecting all of it and compacting once costs less than cropping the depth first.
+    The renderer's projection and pixel rule (``pc2d.render.zbuffer.pixel_test``), so that a point falls in the
+    pixel it is drawn in."""
+    h = homogeneous(points, P)
+    col, row, out = pixel_test(h, 0.0, width, height, near, far)
+    keep = torch.nonzero(out >= 0).squeeze(1)
+    pix = row.mul_(width).add_(col).index_select(0, keep).to(torch.int64)
+    return keep + offset, pix, h[2].index_select(0, keep)
 
 
 def fill_depth_holes(depth: Tensor, window: int) -> Tensor:

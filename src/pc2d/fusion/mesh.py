@@ -111,19 +111,21 @@ class MeshDepth:
         """
         key = (tuple(K.reshape(-1).tolist()), width, height)
         if key not in self._grids:
-            self._grids[key] = pixel_centres(K.double().cpu(), width, height)
-        dirs_cam = self._grids[key]
+            self._grids[key] = pixel_centres(K.double().cpu(), width, height).float()
         w2c = world_to_cam.double().cpu()
         R, t = w2c[:3, :3], w2c[:3, 3]
-        dirs = dirs_cam @ R  # R^T d for every row: camera -> world directions, still z_cam = 1 per unit t
-        origin = (-R.T @ t).expand_as(dirs)
-        rays = torch.cat([origin, dirs], 1).float()
-        if pixels is None:
-            return self._cast(rays).view(height, width).to(K.device)
-        need = torch.zeros(width * height, dtype=torch.bool).index_fill_(0, pixels.cpu(), True)
-        cast = torch.nonzero(need).squeeze(1)
+        origin = (-R.T @ t).float()
         depth = torch.full((width * height,), float("inf"))
-        depth[cast] = self._cast(rays.index_select(0, cast))
+        if pixels is None:
+            cast = torch.arange(width * height)
+        else:
+            need = torch.zeros(width * height, dtype=torch.bool).index_fill_(0, pixels.cpu(), True)
+            cast = torch.nonzero(need).squeeze(1)
+        # only the cast rays are built: R^T d for each pixel's camera direction, still z_cam = 1 per unit t
+        rays = torch.empty(len(cast), 6)
+        rays[:, :3] = origin
+        torch.mm(self._grids[key].index_select(0, cast), R.float(), out=rays[:, 3:])
+        depth.index_copy_(0, cast, self._cast(rays))
         return depth.view(height, width).to(K.device)
 
     def _cast(self, rays: Tensor) -> Tensor:

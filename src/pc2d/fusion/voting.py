@@ -1,8 +1,8 @@
 """Accumulating back-projected scores into per-point votes, and turning them into labels.
 
-Per point: the summed class scores of every view and ensemble member (fp32, ``index_add_``: ``index_put_``
-with ``accumulate`` is as fast on one thread and 3x slower on two), the hard votes (per view and member, one
-vote for the class of the pixel's argmax), and the number of views that saw it.
+Per point: the summed class scores of every view and ensemble member (fp32; on the CPU ``index_put_`` with
+``accumulate`` on one thread, 1.7x faster than ``index_add_`` and than itself on two threads), the hard votes
+(per view and member, one vote for the class of the pixel's argmax), and the number of views that saw it.
 The label is the argmax of the summed scores (the paper's "most voted" on accumulated scores) or, by option,
 of the votes; confidence is the winning class's share of the point's summed scores (1/C .. 1; 0 if unseen),
 or (``confidence="background_lead"``) the label's share minus class 0's: the 2D models' class 0 holds every
@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 from torch import Tensor
+
+from pc2d.runtime import torch_threads
 
 
 @dataclass
@@ -47,7 +49,12 @@ class Accumulator:
         """
         if point_index.numel() == 0:
             return
-        self.scores.index_add_(0, point_index, scores.index_select(0, pixel_index))
+        rows = scores.index_select(0, pixel_index)
+        if self.scores.is_cuda:
+            self.scores.index_add_(0, point_index, rows)
+        else:  # the serial CPU index_put_ is ~1.7x faster than index_add_; with 2 threads it is slower
+            with torch_threads(1):
+                self.scores.index_put_((point_index,), rows, accumulate=True)
         ones = torch.ones_like(point_index, dtype=torch.int32)
         for am in argmaxes:
             self.votes.index_add_(0, point_index * self.num_classes + am.index_select(0, pixel_index), ones)

@@ -7,7 +7,7 @@ How it stays fast (2M points at 1024x512 in a few tens of ms on 2 CPU cores):
 2. the frustum and depth range are culled on those rows; everything after runs on the kept points only
    (points go through in chunks of 256k so the temporaries stay in cache); a caller that knows where the
    visible points lie (``pc2d.render.cull``) passes ``ranges`` of the array to read, and nothing else is read
-   (nor compacted: the few culled points of such ranges go to a spare canvas slot);
+   (nor compacted: the few culled points of such ranges get the empty key, which the min-scatter ignores);
 3. one ``scatter_reduce_(..., "amin")`` on an int64 key per point that packs the depth in the high bits and the
    point index in the low bits. A positive float32's bit pattern orders like the float, so the key is exact:
    the winner's depth and index come back from the same reduction, with no quantisation and no second pass;
@@ -64,14 +64,31 @@ def project(points: torch.Tensor, camera: Camera, device: torch.device | str | N
     The renderer's own mapping (same rounding), for back-projection: pixel = (floor(u), floor(v)).
     """
     device = points.device if device is None else torch.device(device)
-    h = _homogeneous(points.to(device=device, dtype=torch.float32), projection_tensor(camera, device))
+    h = homogeneous(points.to(device=device, dtype=torch.float32), projection_tensor(camera, device))
     z = h[2]
     return h[0] / z, h[1] / z, z
 
 
-def _homogeneous(points: torch.Tensor, P: torch.Tensor) -> torch.Tensor:
+def homogeneous(points: torch.Tensor, P: torch.Tensor) -> torch.Tensor:
     """(3, N) rows ``u*z, v*z, z`` = P[:, :3] @ points.T + P[:, 3] in one BLAS call."""
     return torch.addmm(P[:, 3:], P[:, :3], points.T)
+
+
+def pixel_test(h: torch.Tensor, shift: float, width: int, height: int, near: float, far: float
+               ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Pixel column ``floor(u + shift)`` and row ``floor(v + shift)`` (int32) of homogeneous points ``h`` (3, N),
+    and ``out`` (int32), negative unless the depth is in ``[near, far]`` and the pixel in the image.
+
+    Every test is a sign bit (of ``z - near``, ``far - z``, the column, ``width - 1`` minus it, and the same for
+    rows), OR-ed in int32 and read once: bool comparisons of floats would cost as much as the rest of the
+    pass. Points must be finite; where ``out`` is negative, the pixel may be any integer.
+    """
+    z = h[2]
+    col = (h[0] / z).add_(shift).floor_().to(torch.int32)
+    row = (h[1] / z).add_(shift).floor_().to(torch.int32)
+    out = (z - near).view(torch.int32).bitwise_or_((far - z).view(torch.int32))
+    out.bitwise_or_(col).bitwise_or_((width - 1) - col).bitwise_or_(row).bitwise_or_((height - 1) - row)
+    return col, row, out
 
 
 @torch.inference_mode()
@@ -121,14 +138,13 @@ def _base_keys(points: torch.Tensor, camera: Camera, k: int, near: float, far: f
     W, H, pad = camera.width, camera.height, k - 1
     P = projection_tensor(camera, points.device)
     bits = _index_bits(points.shape[0])
-    # one slot past the image takes the keys of the culled points that are not compacted away
-    canvas = torch.full(((H + pad) * (W + pad) + 1,), EMPTY_KEY, dtype=torch.int64, device=points.device)
+    canvas = torch.full(((H + pad) * (W + pad),), EMPTY_KEY, dtype=torch.int64, device=points.device)
     for start, stop in chunk_bounds(points.shape[0], ranges):
         chunk = points[start:stop].to(torch.float32)
         chunk_ids = None if ids is None else ids[start:stop]
         pixel, key = _chunk_keys(chunk, chunk_ids, start, bits, P, W, H, pad, near, far, compact=ranges is None)
         canvas.scatter_reduce_(0, pixel, key, reduce="amin", include_self=True)
-    return canvas[:-1].view(H + pad, W + pad)
+    return canvas.view(H + pad, W + pad)
 
 
 def _chunk_keys(points: torch.Tensor, ids: torch.Tensor | None, start: int, bits: int, P: torch.Tensor, W: int,
@@ -136,36 +152,26 @@ def _chunk_keys(points: torch.Tensor, ids: torch.Tensor | None, start: int, bits
     """Canvas pixel and key (depth bits << ``bits`` | point id: ``ids``, or the global position) of a chunk's
     points.
 
-    With ``compact``, of its visible points only. Without, of all of them, the culled ones aimed at the spare
-    slot ``(H + pad) * (W + pad)``: for ranges the caller has already culled to the view (mostly visible
-    points) that costs less than compacting (10M-point scene: 10% faster); for a whole scene it costs more.
+    With ``compact``, of its drawn points only. Without, of all of them, the others with the key ``EMPTY_KEY``
+    (a no-op for the min-scatter): for ranges the caller has already culled to the view (mostly drawn points)
+    that costs less than compacting (10M-point scene: 10% faster); for a whole scene it costs more.
     """
-    h = _homogeneous(points, P)
-    x, y, z = h[0], h[1], h[2]
-    # u - (k-1)/2 in [-(k-1), W)  <=>  x >= -(k-1)/2 z  and  x < (W + (k-1)/2) z   (z > 0)
-    half = 0.5 * pad
-    keep = (z >= near) & (z <= far)
-    keep &= x >= -half * z
-    keep &= x < (W + half) * z
-    keep &= y >= -half * z
-    keep &= y < (H + half) * z
+    h = homogeneous(points, P)
+    z = h[2]
+    # canvas column = floor(u - (k-1)/2) + (k-1), inside the canvas iff in [0, W + pad); the same for rows
+    col, row, out = pixel_test(h, pad - 0.5 * pad, W + pad, H + pad, near, far)
     if compact:
-        idx = keep.nonzero().squeeze(1)
-        x, y, z = x.index_select(0, idx), y.index_select(0, idx), z.index_select(0, idx)
+        idx = torch.nonzero(out >= 0).squeeze(1)
+        col, row, z = col.index_select(0, idx), row.index_select(0, idx), z.index_select(0, idx)
         index = idx.add_(start) if ids is None else ids.index_select(0, idx)
     else:
         index = torch.arange(start, start + points.shape[0], device=points.device) if ids is None else ids
-    # canvas column = floor(u - (k-1)/2) + (k-1); the argument is >= 0 where kept, so truncation = floor
-    # (a culled point left in may give any integer: it goes to the spare slot)
-    col = (x / z).add_(pad - half).to(torch.int64)
-    row = (y / z).add_(pad - half).to(torch.int64)
-    # guard against float rounding at the borders (x/z can round onto W + half)
-    col.clamp_(0, W + pad - 1)
-    row.clamp_(0, H + pad - 1)
-    pixel = row.mul_(W + pad).add_(col)
-    if not compact:
-        pixel.masked_fill_(~keep, (H + pad) * (W + pad))
+        col.clamp_(0, W + pad - 1)  # any pixel for the points not drawn: their key is EMPTY_KEY
+        row.clamp_(0, H + pad - 1)
+    pixel = row.mul_(W + pad).add_(col).to(torch.int64)
     key = z.view(torch.int32).to(torch.int64).bitwise_left_shift_(bits).bitwise_or_(index)
+    if not compact:
+        key.bitwise_or_(out.bitwise_right_shift_(31).to(torch.int64)).bitwise_and_(EMPTY_KEY)  # -1 | k & max
     return pixel, key
 
 
