@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from pc2d.render.zbuffer import homogeneous, chunk_bounds, pixel_test
+from pc2d.render.zbuffer import chunk_bounds, homogeneous, pixel_test
 
 
 def as_tensor(a, device: torch.device | str, dtype: torch.dtype = torch.float32) -> Tensor:
@@ -62,7 +62,7 @@ def _in_view_chunk(points: Tensor, offset: int, P: Tensor, width: int, height: i
     h = homogeneous(points, P)
     col, row, out = pixel_test(h, 0.0, width, height, near, far)
     keep = torch.nonzero(out >= 0).squeeze(1)
-    pix = row.mul_(width).add_(col).index_select(0, keep).to(torch.int64)
+    pix = row.index_select(0, keep).mul_(width).add_(col.index_select(0, keep)).to(torch.int64)
     return keep + offset, pix, h[2].index_select(0, keep)
 
 

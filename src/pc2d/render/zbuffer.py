@@ -159,7 +159,7 @@ def _chunk_keys(points: torch.Tensor, ids: torch.Tensor | None, start: int, bits
     h = homogeneous(points, P)
     z = h[2]
     # canvas column = floor(u - (k-1)/2) + (k-1), inside the canvas iff in [0, W + pad); the same for rows
-    col, row, out = pixel_test(h, pad - 0.5 * pad, W + pad, H + pad, near, far)
+    col, row, out = pixel_test(h, 0.5 * pad, W + pad, H + pad, near, far)
     if compact:
         idx = torch.nonzero(out >= 0).squeeze(1)
         col, row, z = col.index_select(0, idx), row.index_select(0, idx), z.index_select(0, idx)
