@@ -13,4 +13,6 @@ cache_scenes: 8  # every demo source scene stays in memory: random batches would
 # the points of unmapped classes (buildings, poles, fences). With empty pixels in it, class 0 is most of every
 # view and the class-balanced loss weights it least: the short CPU runs then call target buildings car or
 # vegetation, and fine-tuning learns those labels. Pseudo-labels 20.4 -> 18.8 mIoU, fine-tuned 17.7 -> 20.4.
+# On today's world, fine-tuned on validation 10, seeds 0-2: empty pixels as background -2.7 +- 0.4, worse on
+# every seed (benchmarks/results/demo_settings_levers.json).
 render: {empty_label: ignore}
