@@ -21,7 +21,12 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     _remove(tmp)
     try:
-        yield tmp
+        try:
+            yield tmp
+        except OSError as e:
+            if e.filename is not None:  # the OS named the file: the CLI's message says what to do
+                raise
+            raise write_error(path, e) from e
         if path.is_dir() and tmp.is_dir():
             old = path.with_name(f".{path.name}.old-{os.getpid()}")
             os.replace(path, old)
@@ -31,6 +36,18 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
             os.replace(tmp, path)
     finally:
         _remove(tmp)
+
+
+def write_error(path: Path, error: BaseException) -> OSError:
+    """An ``OSError`` naming the output that could not be written, with the free space of its disk, for the
+    failures whose own message names no file and rarely says that the disk is full (numpy's short write, the
+    RuntimeError of torch's zip writer); the CLI turns it into one line (``pc2d.cli.os_error_line``)."""
+    try:
+        free = f"{shutil.disk_usage(path.parent).free / 2**20:.0f} MiB free on its disk"
+    except OSError:
+        free = "free space unknown"
+    reason = getattr(error, "strerror", None) or str(error).strip().splitlines()[0][:160] or type(error).__name__
+    return OSError(getattr(error, "errno", None), f"could not be written ({reason}; {free})", str(path))
 
 
 def _remove(p: Path) -> None:
@@ -78,7 +95,10 @@ def save_torch(path: str | Path, record: dict[str, Any]) -> None:
     import torch
 
     with atomic_path(path) as tmp:
-        torch.save(record, tmp)
+        try:
+            torch.save(record, tmp)
+        except RuntimeError as e:  # torch reports a short write (a full disk) as a RuntimeError of its zip writer
+            raise write_error(Path(path), e) from e
 
 
 def load_torch(path: str | Path, fmt: str, what: str = "checkpoint") -> dict[str, Any]:

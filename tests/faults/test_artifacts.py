@@ -84,3 +84,31 @@ def test_export_las_with_a_labels_file_that_is_not_npy(sk_scenes: Path, tmp_path
     out = tmp_path / "scene.las"
     assert_refused(run_pc2d("scene", "export-las", sk_scenes / SCENE, out, "--labels", labels), "labels.npy")
     assert not out.exists()
+
+
+def test_a_write_that_names_no_file_is_one_error_naming_the_output_and_keeps_its_previous_version(
+        tmp_path: Path, monkeypatch) -> None:
+    import torch
+
+    from pc2d.cli import error_line
+    from pc2d.io import save_torch, write_npy
+
+    def short_write(*args, **kwargs):
+        raise OSError("58444 requested and 49120 written")  # numpy's message on a full disk: no errno, no file
+
+    arrays, ckpt = tmp_path / "scores.npy", tmp_path / "last.pt"
+    write_npy(arrays, np.arange(3))
+    save_torch(ckpt, {"format": "x", "v": 1})
+    monkeypatch.setattr(np, "save", short_write)
+    with pytest.raises(OSError) as e:
+        write_npy(arrays, np.arange(5))
+    message, status = error_line(e.value)
+    assert status == 2 and message.startswith(f"{arrays}: could not be written (58444 requested and 49120 "
+                                              "written; ") and " MiB free on its disk)" in message
+    monkeypatch.setattr(torch, "save", lambda *a, **k: (_ for _ in ()).throw(RuntimeError("unexpected pos 152")))
+    with pytest.raises(OSError, match=r"could not be written \(unexpected pos 152; \d+ MiB free") as e:
+        save_torch(ckpt, {"format": "x", "v": 2})
+    assert e.value.filename == str(ckpt)
+    monkeypatch.undo()
+    assert np.load(arrays).tolist() == [0, 1, 2] and torch.load(ckpt, weights_only=True)["v"] == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["last.pt", "scores.npy"]  # no temporary left behind
