@@ -49,10 +49,24 @@ def machine() -> dict[str, Any]:
         "cpu_count": os.cpu_count(),
         "torch": torch.__version__,
         "torch_threads": torch.get_num_threads(),
+        **cpu_model(),
     }
     if torch.cuda.is_available():
         info["cuda_device"] = torch.cuda.get_device_name(0)
     return info
+
+
+def cpu_model() -> dict[str, Any]:
+    """The CPU's name and vector extensions (Linux): results move by a few mIoU and timings by more from one CPU
+    to another, so a figure says which one gave it."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return {}
+    fields = {k.strip(): v.strip() for k, v in (line.split(":", 1) for line in text.splitlines() if ":" in line)}
+    flags = set(fields.get("flags", "").split())
+    return {"cpu": fields.get("model name", ""),
+            "cpu_vector_extensions": [f for f in ("avx2", "avx512f", "avx512_bf16", "amx_bf16") if f in flags]}
 
 
 def _rss_peak_mb() -> float:

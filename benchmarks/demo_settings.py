@@ -7,8 +7,9 @@ Reads a finished ``python benchmarks/demo.py`` run (``--demo``, default ``demo_s
 prepared scenes, 2D ensemble and source-only model are shared (linked into each variant's folder under
 ``--work``); each variant re-runs what its setting changes (the 2D models for a 2D setting, the pseudo-labels for
 a fusion or ensemble setting, then the fine-tuning) and predicts and scores sequence 10 only; the test sequence is
-never read. Four variants are levers rather than paper settings (the fifth of the pseudo-labels, 1.5x 2D
-iterations, 120 views, and the last two at once). The demo as shipped is the run's own validation score. Writes
+never read. Six variants are levers rather than paper settings (the fifth of the pseudo-labels, 1.5x 2D
+iterations, 120 views, the last two at once, and the 2D learning rate at 2x and 4x). The demo as shipped is the
+run's own validation score (scored here when the run stopped after ``finetuned``). Writes
 ``benchmarks/results/demo_settings.json``: per seed and variant the validation mIoU, IoU per class, CPU seconds,
 the 2D members' held-out source-view mIoU and the CPU seconds of the 2D training and pseudo-labelling (its own or
 the demo's, linked), and per variant the mean ± std over the seeds and its difference from the shipped demo.
@@ -56,6 +57,10 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     "pseudo-labels: 120 views at 2x": ("", FEWER_VIEWS, "pseudo_label"),
     # not a paper setting: both levers above at once, the pseudo-labelling time the longer 2D training costs
     "2D 1.5x, 120 views": ("", {**LONGER_2D, **FEWER_VIEWS}, "train_2d"),
+    # not paper settings (the paper's 2D learning rate is mmseg's 1e-4 over 90k iterations): the demo's 250
+    # iterations at 2x and 4x its 6e-4, the same 2D training time
+    "2D: learning rate 2x": ("", {"models2d": {"overrides": ["optim.lr=1.2e-3"]}}, "train_2d"),
+    "2D: learning rate 4x": ("", {"models2d": {"overrides": ["optim.lr=2.4e-3"]}}, "train_2d"),
 }
 
 
@@ -115,6 +120,20 @@ def run_variant(run: Path, folder: Path, preset: str, seed: int, patch: dict[str
     return {"miou": score["miou"], "iou": score["iou"], "cpu_s": cpu_seconds() - c0, **stage_records(folder)}
 
 
+def shipped_score(run: Path, preset: str, seed: int, device: str) -> dict[str, Any]:
+    """The demo run's fine-tuned validation score: its evaluation's when it has one (read after the variants,
+    which need only the stages up to theirs), else scored here (a run stopped after ``finetuned``)."""
+    from pc2d.pipeline.experiment import STAGES, _predict, _score
+    from pc2d.pipeline.runner import Context, run_stages
+
+    evaluation = run / "evaluate" / "stage.json"
+    if evaluation.exists():
+        return json.loads(evaluation.read_text())["result"]["val"]["finetuned"]
+    ctx = Context(cfg=variant_config(preset, seed, {}), out=run, device=device)
+    run_stages([s for s in STAGES if s.name in CHAIN], ctx)  # all finished: loads their results
+    return _score(ctx, _predict(ctx, "finetuned", "val"), "val")
+
+
 def stage_records(run: Path) -> dict[str, Any]:
     """What a run's own stage records say beside the score: its 2D members' held-out source-view mIoU and the
     CPU seconds of its 2D training and pseudo-labelling (as they ran, resumed runs included)."""
@@ -147,8 +166,7 @@ def main() -> None:
             cases.append({"case": f"seed {seed}: {name}", "seed": seed, "variant": name, "paper": what,
                           "seconds": time.perf_counter() - t0, **rec})
             per_variant.setdefault(name, []).append(rec["miou"])
-        # read last: the variants need the demo run's stages up to theirs, not its evaluation
-        shipped = json.loads((run / "evaluate" / "stage.json").read_text())["result"]["val"]["finetuned"]
+        shipped = shipped_score(run, preset, seed, args.device)
         cases.append({"case": f"seed {seed}: demo as shipped", "seed": seed, "variant": "demo as shipped",
                       "miou": shipped["miou"], "iou": shipped["iou"], **stage_records(run)})
         per_variant.setdefault("demo as shipped", []).append(shipped["miou"])
