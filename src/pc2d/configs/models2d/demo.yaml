@@ -7,7 +7,7 @@ model:
   name: efficientnet-lite0
   pretrained: imagenet
 optim:
-  # 2x / 4x: held-out source views +4-6 mIoU on every seed, fine-tuned on validation 10 +1.1 +- 5.3 / +2.1 +- 4.7,
+  # 2x / 4x: held-out source views +3-7 mIoU on every seed, fine-tuned on validation 10 +1.1 +- 5.3 / +2.1 +- 4.7,
   # not on every seed (benchmarks/results/demo_settings_2d_lr.json): kept
   lr: 6.0e-4
   backbone_lr_mult: 1.0
