@@ -108,8 +108,7 @@ def run_variant(run: Path, folder: Path, preset: str, seed: int, patch: dict[str
                 device: str) -> dict:
     """Run the variant's stages from ``rerun`` on (the earlier ones linked from the demo run) into ``folder``;
     score sequence 10."""
-    from pc2d.pipeline.experiment import STAGES, _predict, _score
-    from pc2d.pipeline.runner import Context, cpu_seconds, run_stages
+    from pc2d.pipeline.runner import cpu_seconds
 
     weights = patch.get("ensemble_class_weights", True)
     shared = CHAIN[:CHAIN.index(rerun)]
@@ -117,25 +116,29 @@ def run_variant(run: Path, folder: Path, preset: str, seed: int, patch: dict[str
     if not weights:
         unweighted_ensemble(run, folder)
     cfg = variant_config(preset, seed, {k: v for k, v in patch.items() if k != "ensemble_class_weights"})
-    ctx = Context(cfg=cfg, out=folder, device=device)
     c0 = cpu_seconds()
-    run_stages([s for s in STAGES if s.name in CHAIN], ctx)
-    score = _score(ctx, _predict(ctx, "finetuned", "val"), "val")
+    score = run_and_score(cfg, folder, device)
     return {"miou": score["miou"], "iou": score["iou"], "cpu_s": cpu_seconds() - c0, **stage_records(folder)}
+
+
+def run_and_score(cfg: Any, folder: Path, device: str) -> dict[str, Any]:
+    """Run (or resume: finished stages only load their results) the CHAIN stages of ``cfg`` in ``folder``, then
+    predict and score sequence 10 with the fine-tuned model."""
+    from pc2d.pipeline.experiment import STAGES, _predict, _score
+    from pc2d.pipeline.runner import Context, run_stages
+
+    ctx = Context(cfg=cfg, out=folder, device=device)
+    run_stages([s for s in STAGES if s.name in CHAIN], ctx)
+    return _score(ctx, _predict(ctx, "finetuned", "val"), "val")
 
 
 def shipped_score(run: Path, preset: str, seed: int, device: str) -> dict[str, Any]:
     """The demo run's fine-tuned validation score: its evaluation's when it has one (read after the variants,
     which need only the stages up to theirs), else scored here (a run stopped after ``finetuned``)."""
-    from pc2d.pipeline.experiment import STAGES, _predict, _score
-    from pc2d.pipeline.runner import Context, run_stages
-
     evaluation = run / "evaluate" / "stage.json"
     if evaluation.exists():
         return json.loads(evaluation.read_text())["result"]["val"]["finetuned"]
-    ctx = Context(cfg=variant_config(preset, seed, {}), out=run, device=device)
-    run_stages([s for s in STAGES if s.name in CHAIN], ctx)  # all finished: loads their results
-    return _score(ctx, _predict(ctx, "finetuned", "val"), "val")
+    return run_and_score(variant_config(preset, seed, {}), run, device)
 
 
 def stage_records(run: Path) -> dict[str, Any]:
