@@ -8,8 +8,8 @@ prepared scenes, 2D ensemble and source-only model are shared (linked into each 
 ``--work``); each variant re-runs what its setting changes (the 2D models for a 2D setting, the pseudo-labels for
 a fusion or ensemble setting, then the fine-tuning) and predicts and scores sequence 10 only; the test sequence is
 never read. Six variants are levers rather than paper settings (the fifth of the pseudo-labels, 1.5x 2D
-iterations, 120 views, the last two at once, and the 2D learning rate at 2x and 4x); one is the noise of a run (the
-fine-tuning with another seed). The demo as shipped is the run's own validation score (scored here when the run
+iterations, 120 views, the last two at once, and the 2D learning rate at a quarter and half the demo's); one is
+the noise of a run (the fine-tuning with another seed). The demo as shipped is the run's own validation score (scored here when the run
 stopped after ``finetuned``). Writes
 ``benchmarks/results/demo_settings.json``: per seed and variant the validation mIoU, IoU per class, CPU seconds,
 the 2D members' held-out source-view mIoU and the CPU seconds of the 2D training and pseudo-labelling (its own or
@@ -59,9 +59,9 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # not a paper setting: both levers above at once, the pseudo-labelling time the longer 2D training costs
     "2D 1.5x, 120 views": ("", {**LONGER_2D, **FEWER_VIEWS}, "train_2d"),
     # not paper settings (the paper's 2D learning rate is mmseg's 1e-4 over 90k iterations): the demo's 250
-    # iterations at 2x and 4x its 6e-4, the same 2D training time
-    "2D: learning rate 2x": ("", {"models2d": {"overrides": ["optim.lr=1.2e-3"]}}, "train_2d"),
-    "2D: learning rate 4x": ("", {"models2d": {"overrides": ["optim.lr=2.4e-3"]}}, "train_2d"),
+    # iterations at a quarter (the demo before) and half its 2.4e-3, the same 2D training time
+    "2D: learning rate 6e-4": ("", {"models2d": {"overrides": ["optim.lr=6e-4"]}}, "train_2d"),
+    "2D: learning rate 1.2e-3": ("", {"models2d": {"overrides": ["optim.lr=1.2e-3"]}}, "train_2d"),
     # not a setting: the same fine-tuning with another seed (batch order, augmentation, source mixing), the noise
     # of one run that every variant's per-seed difference carries
     "fine-tuning seed 100": ("", {"models3d": {"overrides": ["seed=100"]}}, "finetuned"),

@@ -95,13 +95,37 @@ def test_strided_and_inverse_conv_equal_dense(backend, rep: int) -> None:
     _check(up.weight.grad, wu.grad)
 
 
-def test_fixes_are_idempotent_and_leave_other_ops() -> None:
+def test_fixes_are_idempotent() -> None:
     import spconv.pytorch.ops as ops
 
     apply_cpu_fixes()
     apply_cpu_fixes()
-    assert hasattr(ops.SpconvOps, "generate_subm_conv_inds_cpu")  # forwarded to the compiled class
+    for fn in (ops.indice_conv, ops.indice_conv_backward):
+        assert fn.__pc2d_patched__ and not getattr(fn.__wrapped__, "__pc2d_patched__", False)
     assert ops.get_current_stream() == (torch.cuda.current_stream().cuda_stream if torch.cuda.is_available() else 0)
+
+
+@pytest.mark.parametrize("subm", [True, False])
+def test_torch_loop_is_spconvs_loop_bit_for_bit(backend, subm: bool) -> None:
+    """The torch gather-GEMM-scatter gives spconv's own numbers (its loop, one thread), forward and backward."""
+    import spconv.pytorch.ops as ops
+
+    from pc2d.runtime import torch_threads
+
+    gen = torch.Generator().manual_seed(300 + subm)
+    coords = _sites(gen)
+    feats = torch.randn(len(coords), 8, generator=gen)
+    conv = backend.subm(8, 12, 3, key="b") if subm else backend.down(8, 12, key="b")
+    out = conv(backend.sparse_tensor(feats, coords, 2))  # builds the index pairs
+    pairs, counts = out.indice_dict["b"].indice_pairs, out.indice_dict["b"].indice_pair_num
+    n_out = len(out.indices)
+    grad = torch.randn(n_out, 12, generator=gen)
+    with torch_threads(1):
+        ref = ops.indice_conv.__wrapped__(feats, conv.weight.detach(), pairs, counts, n_out, False, subm)
+        ref_bp = ops.indice_conv_backward.__wrapped__(feats, conv.weight.detach(), grad, pairs, counts, False, subm)
+    assert torch.equal(ops.indice_conv(feats, conv.weight.detach(), pairs, counts, n_out, False, subm), ref)
+    for a, b in zip(ops.indice_conv_backward(feats, conv.weight.detach(), grad, pairs, counts, False, subm), ref_bp):
+        assert torch.equal(a, b)
 
 
 def test_unknown_and_missing_backends_are_clear() -> None:

@@ -7,9 +7,10 @@ model:
   name: efficientnet-lite0
   pretrained: imagenet
 optim:
-  # 2x / 4x: held-out source views +3-7 mIoU on every seed, fine-tuned on validation 10 +1.1 +- 5.3 / +2.1 +- 4.7,
-  # not on every seed (benchmarks/results/demo_settings_2d_lr.json): kept
-  lr: 6.0e-4
+  # Chosen on world seeds 0-2: against 6e-4 (the demo before), held-out source views +3-7 mIoU on every seed and
+  # fine-tuned on validation 10 +2.1 +- 4.7, not on every seed (1.2e-3: +3-6 and +1.1 +- 5.3;
+  # benchmarks/results/demo_settings_2d_lr.json)
+  lr: 2.4e-3
   backbone_lr_mult: 1.0
   grad_clip: 1.0
 augment:
