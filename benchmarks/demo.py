@@ -44,7 +44,7 @@ def main() -> None:
               "note": TIMING_NOTE}
     path = report("demo" if not args.quick else "demo_quick", params, cases, args.out)
     record = json.loads(path.read_text())
-    record["quality"] = {k: agg[k] for k in ("seeds", "classes", "methods", "val", "train_labels",
+    record["quality"] = {k: agg[k] for k in ("seeds", "classes", "methods", "val", "train_labels", "confusion",
                                              "gap_closed_percent", "source_val_miou_2d", "claims")}
     path.write_text(json.dumps(record, indent=2) + "\n")
     if not args.quick and args.out is None:

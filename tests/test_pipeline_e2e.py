@@ -45,7 +45,7 @@ def test_every_stage_writes_its_artifacts(tiny_run: Path) -> None:
     assert (tiny_run / "train_2d" / "ensemble.yaml").exists()
     labels = list((tiny_run / "pseudo_label").glob("sequences/00/predictions/*.label"))
     assert len(labels) == 12  # one pseudo-label file per target training scan
-    for fig in ("iou.png", "scene.png", "pc2d_views.png", "timings.png"):
+    for fig in ("iou.png", "scene.png", "pc2d_views.png", "timings.png", "confusion.png"):
         assert (tiny_run / "report" / fig).stat().st_size > 1000, fig
     report = (tiny_run / "report.md").read_text()
     assert "![target scene](report/scene.png)" in report
@@ -64,6 +64,20 @@ def test_summary_has_every_method(tiny_run: Path) -> None:
     assert set(s["train_labels"]) == {"pseudo_labels", "self_training_labels"}
     assert s["train_labels"]["pseudo_labels"] == s["methods"]["pseudo_labels"]
     assert set(s["source_val_miou_2d"]) == {"intensity", "depth", "normals"}
+    for m, r in s["val"].items():  # the confusion matrix gives the IoUs (an ignore prediction is a miss)
+        cm = np.asarray(r["confusion"])
+        assert cm.shape == (11, 11) and cm[0].sum() == 0, m
+        for k, c in enumerate(classes, 1):
+            union = cm[k].sum() + cm[1:, k].sum() - cm[k, k]
+            if union:
+                assert r["iou"][c] == pytest.approx(100.0 * cm[k, k] / union, abs=1e-3), (m, c)
+
+
+def test_seeds_sum_their_confusion_matrices() -> None:
+    from pc2d.pipeline.seeds import confusion_sum
+
+    assert confusion_sum([[[1, 2], [3, 4]], [[10, 20], [30, 40]]]) == [[11, 22], [33, 44]]
+    assert confusion_sum([[[1]], None]) is None and confusion_sum([]) is None
 
 
 def test_second_run_skips_finished_stages(tiny_run: Path) -> None:

@@ -133,14 +133,15 @@ MODEL_METHODS = ("source_only", "self_training", "finetuned", "oracle", "oracle_
 
 
 def _score(ctx: Context, pred: Path, which: str) -> dict[str, Any]:
-    """Score a prediction tree on the train, val or test part of the target (SemanticKITTI's ignore rule)."""
+    """Score a prediction tree on the train, val or test part of the target (SemanticKITTI's ignore rule), with
+    its confusion matrix (rows: ground truth, columns: prediction, class 0 first)."""
     from pc2d.datasets.evaluate import evaluate
 
     spec: DataSpec = ctx.cfg.target
     rec = evaluate(spec.dataset, data_root(ctx, "target"), pred, ctx.cfg.taxonomy,
                    units(spec, which)[0] or None).report("semantickitti")
     return {"miou": rec["miou"], "iou": rec["iou"], "acc": rec["acc"], "units": rec["units"],
-            "num_scans": rec["num_scans"]}
+            "num_scans": rec["num_scans"], "confusion": rec["confusion"]}
 
 
 def _predict(ctx: Context, method: str, which: str) -> Path:

@@ -45,12 +45,21 @@ def aggregate(summaries: list[dict[str, Any]]) -> dict[str, Any]:
         out[section] = {m: {"miou": stats([s[section][m]["miou"] for s in summaries]),
                             "iou": {c: stats([s[section][m]["iou"].get(c) for s in summaries])
                                     for c in first["classes"]}} for m in methods}
+    out["confusion"] = {section: {m: confusion_sum([s[section][m].get("confusion") for s in summaries])
+                                  for m in first.get(section, {})} for section in SECTIONS}
     out["gap_closed_percent"] = stats([s.get("gap_closed_percent") for s in summaries])
     out["source_val_miou_2d"] = {k: stats([s["source_val_miou_2d"].get(k) for s in summaries])
                                  for k in first.get("source_val_miou_2d", {})}
     out.update(timing_stats(summaries))
     out["claims"] = claims(summaries)
     return out
+
+
+def confusion_sum(matrices: list[list[list[int]] | None]) -> list[list[int]] | None:
+    """The element-wise sum of the runs' confusion matrices (point counts); None when a run has none."""
+    if not matrices or any(m is None for m in matrices):
+        return None
+    return [[sum(cells) for cells in zip(*rows)] for rows in zip(*matrices)]
 
 
 def timing_stats(runs: list[dict[str, Any]]) -> dict[str, Any]:

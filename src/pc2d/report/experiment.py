@@ -14,7 +14,7 @@ from rich.console import Console
 from rich.table import Table
 
 from pc2d.io import write_json, write_text
-from pc2d.report.figures import iou_chart, label_panels, timings_chart
+from pc2d.report.figures import confusion_chart, iou_chart, label_panels, timings_chart
 
 METHOD_TITLES = {
     "source_only": "3D source-only",
@@ -33,11 +33,12 @@ METHOD_HEADERS = {"source_only": "source-\nonly", "self_training": "self-\ntrain
 
 
 def summary(ctx: Any) -> dict[str, Any]:
-    """The numbers of the run: per method mIoU and per-class IoU (percent), seconds per stage."""
+    """The numbers of the run: per method mIoU, per-class IoU (percent) and the confusion matrix (point counts),
+    seconds per stage."""
     ev = ctx.results["evaluate"]
 
     def scores(table: dict[str, Any]) -> dict[str, Any]:
-        return {m: {"miou": r["miou"], "iou": r["iou"]} for m, r in table.items()}
+        return {m: {k: r[k] for k in ("miou", "iou", "confusion") if k in r} for m, r in table.items()}
 
     return {
         "name": ctx.cfg.name,
@@ -153,6 +154,7 @@ def write_report(ctx: Any) -> dict[str, Any]:
     figures["iou"] = iou_chart({METHOD_TITLES.get(m, m): r["iou"] for m, r in s["methods"].items()},
                                s["classes"], fig_dir / "iou.png")
     figures["timings"] = timings_chart(s["timings_s"], fig_dir / "timings.png")
+    figures["confusion"] = confusion_figure(s, fig_dir / "confusion.png")
     figures["scene"] = scene_figure(ctx, fig_dir / "scene.png")
     figures["views"] = views_figure(ctx, fig_dir / "pc2d_views.png")
     gap = gap_closed(s["methods"])
@@ -163,6 +165,18 @@ def write_report(ctx: Any) -> dict[str, Any]:
     if gap is not None:
         Console().print(gap_sentence(gap))
     return {"summary": str(out / "summary.json"), "report": str(out / "report.md")}
+
+
+def confusion_figure(s: dict[str, Any], path: Path) -> Path | None:
+    """Where each class's points go, source-only beside fine-tuned, on the validation part (where settings are
+    chosen; the test part when there is none)."""
+    part = s["val"] or s["methods"]
+    shown = {METHOD_TITLES[m]: np.asarray(part[m]["confusion"]) for m in ("source_only", "finetuned")
+             if "confusion" in part.get(m, {})}
+    if not shown:
+        return None
+    where = "validation part" if s["val"] else "test part"
+    return confusion_chart(shown, s["classes"], path, title=f"Ground truth -> prediction (% of each row), {where}")
 
 
 def views_figure(ctx: Any, path: Path) -> Path | None:
@@ -218,6 +232,8 @@ def markdown_report(s: dict[str, Any], figures: dict[str, Path | None], out: Pat
         lines += ["2D members on held-out source views (mIoU): " + ", ".join(
             f"{k} {_f(None if v is None else 100 * v)}" for k, v in s["source_val_miou_2d"].items()), ""]
     lines += ["## Per-class IoU", "", img("iou", "per-class IoU"),
+              "## Where each class's points go (ground truth rows, predictions columns)", "",
+              img("confusion", "confusion matrices"),
               "## A target scene: ground truth, pseudo-labels, fine-tuned model", "", img("scene", "target scene"),
               "## PC2D views of a source scene (rows: car, conic, top, bottom; columns: modalities, labels)", "",
               img("views", "PC2D views"),

@@ -96,6 +96,35 @@ def iou_chart(methods: Mapping[str, Mapping[str, float]], class_names: Sequence[
     return _save_fig(fig, path)
 
 
+def confusion_chart(matrices: Mapping[str, np.ndarray], class_names: Sequence[str], path: str | Path,
+                    title: str = "Ground truth -> prediction (% of each row)") -> Path:
+    """One heat map per method of a (K+1, K+1) confusion matrix (class 0 first, as ``metrics`` counts it): rows are
+    the labelled classes 1..K, each normalised to 100 %, columns every prediction (class 0 as "ignored")."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(class_names)
+    fig, axes = plt.subplots(1, len(matrices), figsize=(6.2 * len(matrices), 5.6), squeeze=False)
+    for ax, (method, cm) in zip(axes[0], matrices.items()):
+        rows = np.asarray(cm, dtype=float)[1:]
+        share = 100.0 * rows / np.maximum(rows.sum(1, keepdims=True), 1.0)
+        ax.imshow(share, cmap="Blues", vmin=0, vmax=100)
+        for (i, j), v in np.ndenumerate(share):
+            if v >= 1:
+                ax.text(j, i, f"{v:.0f}", ha="center", va="center", fontsize=7,
+                        color="white" if v > 60 else "black")
+        ax.set_xticks(range(len(names) + 1), ["ignored", *names], rotation=45, ha="right", fontsize=8)
+        ax.set_yticks(range(len(names)), names, fontsize=8)
+        ax.set_xlabel("prediction")
+        ax.set_ylabel("ground truth")
+        ax.set_title(method, fontsize=9)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return _save_fig(fig, path)
+
+
 def timings_chart(timings: Mapping[str, float], path: str | Path) -> Path:
     """Horizontal bars of seconds per stage."""
     import matplotlib
