@@ -5,10 +5,7 @@ run. A training step = voxelise + augment the preset's batch, forward, backward,
 ``predict_scan`` on one scan (voxelise, forward, per-point labels), and per scan of ``PREDICT_BATCH`` scans
 predicted as ``predict_dataset`` does (``predict_scans``: in batches of at most ``PREDICT_BATCH`` scans and
 ``PREDICT_VOXELS`` voxels), with ``batched_speedup`` = one scan's time / a batched scan's; the same for the demo's
-scan size (``small scans``: a quarter of the points of each scan). On CPU the demo preset runs a second time with
-spconv's own gather-GEMM-scatter loop (one thread, its compiled gather and scatter) instead of pc2d's torch loop
-(``pc2d.models3d.backend``): ``loop_speedup`` = its time / pc2d's, per step and per scan. CPU by default
-(``--device cuda`` on a GPU).
+scan size (``small scans``: a quarter of the points of each scan). CPU by default (``--device cuda`` on a GPU).
 Peak RSS is the process high-water mark, so cases run from small to large.
 
     python benchmarks/models3d.py --quick        # tiny + demo, 32-beam scans
@@ -22,9 +19,6 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import contextlib  # noqa: E402
-from collections.abc import Iterator  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -107,28 +101,6 @@ def bench_preset(name: str, scans: list[np.ndarray], device: str, repeat: int) -
     return case
 
 
-@contextlib.contextmanager
-def spconv_loop() -> Iterator[None]:
-    """Run spconv's own CPU loop (one thread) in place of pc2d's torch loop, for the comparison."""
-    import spconv.pytorch.ops as ops
-
-    from pc2d.runtime import torch_threads
-
-    patched = ops.indice_conv, ops.indice_conv_backward
-
-    def one_thread(fn):  # type: ignore[no-untyped-def]
-        def run(*args, **kwargs):  # type: ignore[no-untyped-def]
-            with torch_threads(1):
-                return fn(*args, **kwargs)
-        return run
-
-    ops.indice_conv, ops.indice_conv_backward = (one_thread(fn.__wrapped__) for fn in patched)
-    try:
-        yield
-    finally:
-        ops.indice_conv, ops.indice_conv_backward = patched
-
-
 def predict_times(model, group: list[np.ndarray], cfg, repeat: int, device: str) -> tuple[dict, dict]:
     """Timings of predicting the first scan of ``group`` alone and of the whole group as ``predict_dataset``
     does."""
@@ -156,14 +128,6 @@ def main() -> None:
         repeat = args.repeat or (1 if name == "paper" else 3)
         cases.append(bench_preset(name, scans, args.device, repeat))
         print(cases[-1], flush=True)
-        if name == "demo" and args.device == "cpu":
-            with spconv_loop():
-                spconv = {**bench_preset(name, scans, args.device, repeat), "loop": "spconv"}
-            cases[-1]["loop"] = "pc2d"
-            cases[-1]["loop_speedup_train"] = spconv["train_step_s"] / cases[-1]["train_step_s"]
-            cases[-1]["loop_speedup_infer"] = spconv["infer_s_per_scan"] / cases[-1]["infer_s_per_scan"]
-            cases.append(spconv)
-            print(cases[-1], flush=True)
     params = {"quick": args.quick, "device": args.device, "beams": beams, "azimuths": azimuths,
               "torch_threads": torch.get_num_threads(), "load_average_1min": os.getloadavg()[0]}
     report("models3d", params, cases, args.out)

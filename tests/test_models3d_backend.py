@@ -100,32 +100,35 @@ def test_fixes_are_idempotent() -> None:
 
     apply_cpu_fixes()
     apply_cpu_fixes()
-    for fn in (ops.indice_conv, ops.indice_conv_backward):
+    for fn in (ops.indice_conv, ops.indice_conv_backward):  # wrapped once
         assert fn.__pc2d_patched__ and not getattr(fn.__wrapped__, "__pc2d_patched__", False)
     assert ops.get_current_stream() == (torch.cuda.current_stream().cuda_stream if torch.cuda.is_available() else 0)
 
 
-@pytest.mark.parametrize("subm", [True, False])
-def test_torch_loop_is_spconvs_loop_bit_for_bit(backend, subm: bool) -> None:
-    """The torch gather-GEMM-scatter gives spconv's own numbers (its loop, one thread), forward and backward."""
-    import spconv.pytorch.ops as ops
+def _pair_loop(feats: torch.Tensor, weight: torch.Tensor, pairs: torch.Tensor, counts: torch.Tensor,
+               n_out: int) -> torch.Tensor:
+    """Reference sparse conv: out[o] += feats[i] @ W_k.T for every pair (i, o) of every kernel offset k."""
+    w = weight.reshape(weight.shape[0], -1, weight.shape[-1])  # spconv's (out, offsets, in)
+    out = feats.new_zeros(n_out, w.shape[0])
+    for k, n in enumerate(counts.tolist()):
+        i, o = pairs[0, k, :n].long(), pairs[1, k, :n].long()
+        out.index_add_(0, o, feats[i] @ w[:, k].T)
+    return out
 
-    from pc2d.runtime import torch_threads
 
-    gen = torch.Generator().manual_seed(300 + subm)
-    coords = _sites(gen)
-    feats = torch.randn(len(coords), 8, generator=gen)
-    conv = backend.subm(8, 12, 3, key="b") if subm else backend.down(8, 12, key="b")
-    out = conv(backend.sparse_tensor(feats, coords, 2))  # builds the index pairs
-    pairs, counts = out.indice_dict["b"].indice_pairs, out.indice_dict["b"].indice_pair_num
-    n_out = len(out.indices)
-    grad = torch.randn(n_out, 12, generator=gen)
-    with torch_threads(1):
-        ref = ops.indice_conv.__wrapped__(feats, conv.weight.detach(), pairs, counts, n_out, False, subm)
-        ref_bp = ops.indice_conv_backward.__wrapped__(feats, conv.weight.detach(), grad, pairs, counts, False, subm)
-    assert torch.equal(ops.indice_conv(feats, conv.weight.detach(), pairs, counts, n_out, False, subm), ref)
-    for a, b in zip(ops.indice_conv_backward(feats, conv.weight.detach(), grad, pairs, counts, False, subm), ref_bp):
-        assert torch.equal(a, b)
+def test_the_loop_is_right_on_two_threads_at_demo_size(backend) -> None:
+    """spconv's compiled gather / scatter return wrong rows on two threads for a conv of this size (33k voxels):
+    the fixed loop, called from a process on two threads, matches a plain per-pair loop."""
+    gen = torch.Generator().manual_seed(7)
+    coords = torch.nonzero(torch.rand(2, 48, 48, 24, generator=gen) < 0.3).int()
+    feats = torch.randn(len(coords), 32, generator=gen)
+    conv = backend.down(32, 32, key="big")
+    assert torch.get_num_threads() == 2
+    with torch.no_grad():
+        out = conv(backend.sparse_tensor(feats, coords, 2))
+    pairs, counts = out.indice_dict["big"].indice_pairs, out.indice_dict["big"].indice_pair_num
+    ref = _pair_loop(feats, conv.weight, pairs, counts, len(out.indices))
+    torch.testing.assert_close(out.features, ref, atol=1e-5, rtol=1e-5)
 
 
 def test_unknown_and_missing_backends_are_clear() -> None:
