@@ -10,6 +10,7 @@ Peak RSS is the process high-water mark, so cases run from small to large.
 
     python benchmarks/models3d.py --quick        # tiny + demo, 32-beam scans
     python benchmarks/models3d.py                # tiny, demo, paper (one paper step: slow on a CPU)
+    python benchmarks/models3d.py --quick --scans DIR   # the first four scans of a velodyne/ folder instead
 """
 
 from __future__ import annotations
@@ -114,6 +115,8 @@ def predict_times(model, group: list[np.ndarray], cfg, repeat: int, device: str)
 def main() -> None:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0 = torch's default)")
+    p.add_argument("--scans", type=Path, default=None,
+                   help="a SemanticKITTI velodyne/ folder: time its first four scans instead of synthetic ones")
     args = p.parse_args()
     import torch
 
@@ -122,13 +125,19 @@ def main() -> None:
     beams, azimuths = (32, 1000) if args.quick else (64, 1800)
     presets = ["tiny", "demo"] if args.quick else ["tiny", "demo", "paper"]
     rng = np.random.default_rng(0)
-    scans = [lidar_scan(rng, beams, azimuths) for _ in range(4)]
+    if args.scans:
+        from pc2d.datasets.semantickitti import read_points
+
+        scans = [read_points(f) for f in sorted(args.scans.glob("*.bin"))[:4]]
+    else:
+        scans = [lidar_scan(rng, beams, azimuths) for _ in range(4)]
     cases = []
     for name in presets:
         repeat = args.repeat or (1 if name == "paper" else 3)
         cases.append(bench_preset(name, scans, args.device, repeat))
         print(cases[-1], flush=True)
     params = {"quick": args.quick, "device": args.device, "beams": beams, "azimuths": azimuths,
+              "scans": str(args.scans) if args.scans else "synthetic",
               "torch_threads": torch.get_num_threads(), "load_average_1min": os.getloadavg()[0]}
     report("models3d", params, cases, args.out)
 
