@@ -9,8 +9,8 @@ prepared scenes, 2D ensemble and source-only model are shared (linked into each 
 a fusion or ensemble setting, then the fine-tuning) and predicts and scores sequence 10 only; the test sequence is
 never read. Six variants are levers rather than paper settings (the fifth of the pseudo-labels, 1.5x 2D
 iterations, 120 views, the last two at once, and the 2D learning rate at a quarter and half the demo's); one is
-the noise of a run (the fine-tuning with another seed). The demo as shipped is the run's own validation score (scored here when the run
-stopped after ``finetuned``). Writes
+the noise of a run (the fine-tuning with another seed). The demo as shipped is the run's own validation score
+(scored here when the run stopped after ``finetuned``). Writes
 ``benchmarks/results/demo_settings.json``: per seed and variant the validation mIoU, IoU per class, CPU seconds,
 the 2D members' held-out source-view mIoU and the CPU seconds of the 2D training and pseudo-labelling (its own or
 the demo's, linked), and per variant the mean ± std over the seeds and its difference from the shipped demo.

@@ -129,6 +129,8 @@ def main() -> None:
         from pc2d.datasets.semantickitti import read_points
 
         scans = [read_points(f) for f in sorted(args.scans.glob("*.bin"))[:4]]
+        if not scans:
+            p.error(f"--scans {args.scans}: no .bin scans there")
     else:
         scans = [lidar_scan(rng, beams, azimuths) for _ in range(4)]
     cases = []

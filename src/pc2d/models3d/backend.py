@@ -13,9 +13,10 @@ spconv's CPU wheel has two defects, worked around by ``apply_cpu_fixes``:
    wrong on several threads: its compiled gather / scatter-add (``SpconvOps.gather_cpu`` / ``scatter_add_cpu``)
    share torch's OpenMP threads and return wrong rows when there are two (a demo-sized submanifold conv: wrong on
    every try), and its many small ``mm`` calls spin in OpenMP barriers when other processes share the cores (a
-   small U-Net step went from 0.4 s to 8 s) -> the loop runs on one thread, where it is exact (bit-identical to
-   the same loop in torch ops, ``tests/test_models3d_backend.py``); the rest of the network (BatchNorm, ReLU, the
-   loss) keeps torch's thread count.
+   small U-Net step went from 0.4 s to 8 s) -> the loop runs on one thread, where it is exact (measured
+   bit-identical to the same loop in torch ops; ``tests/test_models3d_backend.py`` compares a demo-sized conv on a
+   two-thread process with a plain per-pair loop); the rest of the network (BatchNorm, ReLU, the loss) keeps
+   torch's thread count.
 
 Both only touch CPU code paths: CUDA tensors never reach the patched loop, and the stream patch defers to the
 original function whenever CUDA is available. The tests also check the result against dense ``conv3d`` /

@@ -14,6 +14,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
+import numpy as np
+
 from pc2d.io import write_json, write_text
 
 SECTIONS = ("methods", "val", "train_labels")
@@ -59,7 +61,7 @@ def confusion_sum(matrices: list[list[list[int]] | None]) -> list[list[int]] | N
     """The element-wise sum of the runs' confusion matrices (point counts); None when a run has none."""
     if not matrices or any(m is None for m in matrices):
         return None
-    return [[sum(cells) for cells in zip(*rows)] for rows in zip(*matrices)]
+    return np.sum(matrices, axis=0).tolist()
 
 
 def timing_stats(runs: list[dict[str, Any]]) -> dict[str, Any]:
