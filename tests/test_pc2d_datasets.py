@@ -9,6 +9,7 @@ from typer.testing import CliRunner
 
 from pc2d.cli import app
 from pc2d.config import load_config
+from pc2d.errors import ConfigError
 from pc2d.pc2d_datasets import ExportedPC2D, PC2DConfig, PC2DDataset, generate, preview_mosaic
 from pc2d.views.placement import FAMILIES
 from toy_scene import write_toy_scene
@@ -77,6 +78,26 @@ def test_random_length_mode_and_val_split(scenes: Path) -> None:
                                                  PC2DDataset(dirs, "depth", "common10", tiny()).view(0).camera.world_to_cam)
     with pytest.raises(IndexError):
         ds.view(40)
+
+
+def test_object_views_aim_at_things_in_random_training_samples_only(dense: Path) -> None:
+    dirs = [dense / "street_x", dense / "street_y"]
+    plain = PC2DDataset(dirs, "depth", "common10", tiny(length=40))
+    ds = PC2DDataset(dirs, "depth", "common10", tiny(length=40, objects={"share": 0.5}))
+    families = [ds.view(i).family for i in range(40)]
+    assert 10 <= families.count("object") <= 30
+    # the object views look at the toy street's car box: car (common10 id 1) covers the image centre
+    centres = [ds[i]["label"][14:18, 30:34] for i in range(40) if families[i] == "object"]
+    assert np.mean([(c == 1).float().mean().item() for c in centres]) > 0.9
+    # off by default, and never in validation or fixed-count views: those stay the anchored families' views
+    assert "object" not in [plain.view(i).family for i in range(40)]
+    for split, length in (("val", 0), ("train", 0)):
+        cfg = tiny(objects={"share": 1.0}, **({"length": length} if split == "train" else {}))
+        fixed = PC2DDataset(dirs, "depth", "common10", cfg, split=split)
+        reference = PC2DDataset(dirs, "depth", "common10", tiny(), split=split)
+        assert [fixed.view(i).family for i in range(len(fixed))] == [reference.view(i).family for i in range(len(reference))]
+    with pytest.raises(ConfigError, match="objects.share"):
+        tiny(objects={"share": 1.5})
 
 
 def test_exported_dataset_reads_back_the_same_tensors(scenes: Path, tmp_path: Path) -> None:

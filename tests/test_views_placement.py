@@ -6,7 +6,8 @@ import pytest
 from pc2d.config import load_config
 from pc2d.errors import ConfigError
 from pc2d.views.camera import Camera, look_at, pinhole
-from pc2d.views.placement import FAMILIES, PlacementConfig, heading_vectors, sample_cameras, sample_views
+from pc2d.views.placement import (FAMILIES, PlacementConfig, heading_vectors, object_camera, sample_cameras,
+                                  sample_views)
 from toy_scene import SENSOR_HEIGHT, toy_arrays
 
 
@@ -86,3 +87,23 @@ def test_presets_and_bad_config() -> None:
         load_config(PlacementConfig, [{"counts": {"drone": 3}}])
     with pytest.raises(ConfigError, match="heading_axis"):
         load_config(PlacementConfig, [], ["heading_axis=z"])
+
+
+def test_object_camera_looks_at_its_target_from_the_trajectory_side() -> None:
+    poses = toy_arrays(spacing=2.0)["poses"]  # the sensor drives along +x at y = 0
+    cfg = PlacementConfig()
+    target = np.array([9.0, 6.0, -1.0])  # a thing beside the road, on the +y side
+    sensors = poses[:, :3, 3]
+    nearest = sensors[np.argmin(np.linalg.norm(sensors - target, axis=1))]
+    toward = np.degrees(np.arctan2(nearest[1] - target[1], nearest[0] - target[0]))
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        cam = object_camera(target, poses, cfg, rng)
+        u, v, z = cam.project(target[None])
+        assert (u[0], v[0]) == pytest.approx((cfg.width / 2, cfg.height / 2), abs=1e-6)  # dead centre
+        eye = cam.position
+        assert cfg.object_distance[0] - 1e-6 <= np.linalg.norm((eye - target)[:2]) <= cfg.object_distance[1] + 1e-6
+        ground = -SENSOR_HEIGHT
+        assert cfg.object_height[0] - 1e-6 <= eye[2] - ground <= cfg.object_height[1] + 1e-6
+        side = np.degrees(np.arctan2(eye[1] - target[1], eye[0] - target[0]))  # the side of the nearest pose
+        assert abs((side - toward + 180) % 360 - 180) <= cfg.object_yaw_deg + 1e-6 and -150 < side < -45

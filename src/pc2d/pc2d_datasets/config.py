@@ -14,6 +14,25 @@ def _val_counts() -> dict[str, int]:
     return {"car": 20, "conic": 20, "top": 5, "bottom": 5}
 
 
+# the thing classes of common10, sk19 and ns16 (names compared with "-" read as "_")
+THINGS = ["car", "bicycle", "motorcycle", "truck", "other_vehicle", "bus", "construction_vehicle", "trailer",
+          "pedestrian", "bicyclist", "motorcyclist", "traffic_cone"]
+
+
+@dataclass
+class ObjectViews:
+    """Beyond the paper: a share of the random training views looks at an object (``views.object_camera``).
+
+    The anchored families show a bicycle 10 m away as a few pixels; an object view aims at a random point of
+    one of ``classes`` (a class drawn uniformly among those the scene has, then one of its points), so rare
+    classes are seen as often as common ones and from closer. Only random training samples (``length`` > 0)
+    draw them: validation views, exports of fixed counts and the fusion's views are the anchored families.
+    """
+
+    share: float = 0.0  # probability that a random training sample is an object view (0: off, the paper)
+    classes: list[str] = field(default_factory=lambda: list(THINGS))  # names of the taxonomy; others skipped
+
+
 @dataclass
 class PC2DConfig:
     """A PC2D dataset. ``views.counts`` are the training views per scene, ``val_counts`` the validation ones.
@@ -33,11 +52,14 @@ class PC2DConfig:
     # > 0: points sorted into cells of this side (metres) once per scene, so that a view reads only the cells
     # its frustum meets (pc2d.render.cull; the same renders, several times faster on a 60-scan scene)
     cull_cell: float = 2.0
+    objects: ObjectViews = field(default_factory=ObjectViews)
 
     def __post_init__(self) -> None:
         unknown = set(self.val_counts) - set(FAMILIES)
         if unknown:
             raise ConfigError(f"unknown camera families {sorted(unknown)} in val_counts")
+        if not 0.0 <= self.objects.share <= 1.0:
+            raise ConfigError(f"objects.share must be in [0, 1], got {self.objects.share}")
         if self.length < 0 or self.val_length < 0:
             raise ConfigError("length and val_length must be >= 0")
 

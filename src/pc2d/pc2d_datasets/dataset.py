@@ -20,7 +20,7 @@ from pc2d.render.modalities import check_modality, empty_label_value, label_imag
 from pc2d.render.cull import CellIndex, render_culled
 from pc2d.scenes.scene import Scene
 from pc2d.views.camera import Camera
-from pc2d.views.placement import FAMILIES, heading_vectors, scene_placement, view_camera
+from pc2d.views.placement import FAMILIES, heading_vectors, object_camera, scene_placement, view_camera
 
 
 @dataclass
@@ -73,6 +73,9 @@ class PC2DDataset(torch.utils.data.Dataset):
         self._headings = [heading_vectors(np.asarray(s.poses), self.cfg.views.heading_axis) for s in self.scenes]
         self._placements = [replace(self.cfg.views, **scene_placement(s.meta)) for s in self.scenes]
         self._cache: OrderedDict[int, SceneTensors] = OrderedDict()
+        use_objects = self.random and split == "train" and self.cfg.objects.share > 0
+        self._objects = [object_points(s, self.taxonomy, self.cfg.objects.classes) for s in self.scenes] \
+            if use_objects else []
 
     def __len__(self) -> int:
         return self.length
@@ -88,6 +91,8 @@ class PC2DDataset(torch.utils.data.Dataset):
         if self.random:
             rng = np.random.default_rng([self.seed, int(i)])
             scene = int(rng.integers(len(self.scenes)))
+            if self._objects and self._objects[scene] and rng.random() < self.cfg.objects.share:
+                return self.object_view(scene, rng)
             p = np.array([self.counts[f] for f in FAMILIES], dtype=np.float64)
             family, index, count = FAMILIES[int(rng.choice(len(FAMILIES), p=p / p.sum()))], int(i), 1
         else:
@@ -99,6 +104,14 @@ class PC2DDataset(torch.utils.data.Dataset):
         cam = view_camera(np.asarray(s.poses), family, index, count, self.placement(scene), self.seed, s.name,
                           self._headings[scene])
         return ViewSpec(scene=scene, family=family, camera=cam)
+
+    def object_view(self, scene: int, rng: np.random.Generator) -> ViewSpec:
+        """An object view of ``scene``: a class drawn uniformly among its thing classes, then one of its points."""
+        points = self._objects[scene]
+        chosen = points[int(rng.integers(len(points)))]
+        target = np.asarray(self.scenes[scene].points[int(chosen[rng.integers(len(chosen))])], dtype=np.float64)
+        cam = object_camera(target[:3], np.asarray(self.scenes[scene].poses), self.placement(scene), rng)
+        return ViewSpec(scene=scene, family="object", camera=cam)
 
     def __getitem__(self, i: int) -> dict[str, Any]:
         spec = self.view(i)
@@ -144,6 +157,18 @@ def load_scene_tensors(scene: Scene, modality: str, taxonomy: str, voxel_size: f
     pts = torch.as_tensor(np.ascontiguousarray(points), device=device)
     cells = CellIndex(pts, cull_cell) if cull_cell > 0 and len(pts) else None
     return SceneTensors(points=pts, features=features, labels=torch.as_tensor(labels, device=device), cells=cells)
+
+
+def object_points(scene: Scene, taxonomy: str, classes: Sequence[str]) -> list[np.ndarray]:
+    """Per thing class of ``classes`` that ``scene`` has (taxonomy names, "-" read as "_"), its point indices."""
+    from pc2d.taxonomy import get_mapping, get_system
+
+    names = [c.replace("-", "_") for c in get_system(taxonomy).classes]
+    wanted = {c.replace("-", "_") for c in classes}
+    ids = [k for k, name in enumerate(names) if k > 0 and name in wanted]
+    labels = get_mapping(scene.dataset, taxonomy)(np.asarray(scene.labels), path=scene.root / "labels.npy")
+    found = (np.flatnonzero(labels == k) for k in ids)
+    return [idx.astype(np.int64) for idx in found if len(idx)]
 
 
 def to_uint8(image: torch.Tensor) -> torch.Tensor:

@@ -6,6 +6,10 @@
 - ``top``: above the sensor looking straight down, random roll, extra altitude and offset (bird's eye);
 - ``bottom``: below the ground looking straight up, same randomisation (the ground without occluders).
 
+Beyond the paper, for training views only (their anchor is a labelled point): ``object_camera`` looks at a
+point of a thing (a car, a cyclist) from a few metres on the side the LiDAR saw it from (``object_*`` ranges),
+so that small and rare objects fill more than a handful of pixels (``pc2d_datasets.config.ObjectViews``).
+
 The authors publish only the random ranges (yaw 30 deg, roll 180 deg, altitude 10 m train / 15 m inference,
 offset 1 m); base heights, the cone and the FOV are this project's choices, all in ``PlacementConfig``.
 The scene frame's z axis is up. The heading of a pose is its x axis (SemanticKITTI-like frames) or its y axis
@@ -61,6 +65,12 @@ class PlacementConfig:
     bottom_altitude: float = 10.0
     bottom_roll_deg: float = 180.0
     bottom_offset: float = 1.0
+    # object views (training only, beyond the paper): the camera on a horizontal circle of this radius around
+    # the target point, this high above the ground of the nearest sensor pose, turned at most object_yaw_deg
+    # from the direction target -> that pose (the side the LiDAR saw, so no wall stands between)
+    object_distance: tuple[float, float] = (5.0, 15.0)
+    object_height: tuple[float, float] = (1.5, 4.0)
+    object_yaw_deg: float = 45.0
 
     def __post_init__(self) -> None:
         unknown = set(self.counts) - set(FAMILIES)
@@ -147,6 +157,23 @@ def camera_at(sensor: np.ndarray, heading: np.ndarray, family: str, cfg: Placeme
         eye[2] = ground - cfg.bottom_depth - rng.uniform(0.0, cfg.bottom_altitude)
         T = look_at(eye, eye + UP, _roll_up(heading, cfg.bottom_roll_deg, rng))
     return Camera(K, T, cfg.width, cfg.height)
+
+
+def object_camera(target: np.ndarray, sensor_poses: np.ndarray, cfg: PlacementConfig,
+                  rng: np.random.Generator) -> Camera:
+    """A camera looking at the scene point ``target`` from the side of its nearest sensor pose (object views)."""
+    poses = np.asarray(sensor_poses, dtype=np.float64)
+    target = np.asarray(target, dtype=np.float64)
+    nearest = poses[int(np.argmin(np.linalg.norm(poses[:, :3, 3] - target, axis=1))), :3, 3]
+    toward = nearest - target
+    toward[2] = 0.0
+    norm = np.linalg.norm(toward)
+    toward = toward / norm if norm > 1e-6 else np.array([1.0, 0.0, 0.0])
+    d = _rotate_z(toward, np.radians(rng.uniform(-cfg.object_yaw_deg, cfg.object_yaw_deg)))
+    eye = target + d * rng.uniform(*cfg.object_distance)
+    eye[2] = nearest[2] - cfg.sensor_height + rng.uniform(*cfg.object_height)
+    K = pinhole(cfg.width, cfg.height, cfg.hfov_deg)
+    return Camera(K, look_at(eye, target, UP), cfg.width, cfg.height)
 
 
 def heading_vectors(poses: np.ndarray, axis: str = "auto") -> np.ndarray:
