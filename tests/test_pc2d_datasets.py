@@ -136,6 +136,9 @@ def test_preview_mosaic_shape(scenes: Path) -> None:
     cfg = tiny()
     m = preview_mosaic([scenes / "street_x"], ["intensity", "depth"], "common10", cfg, per_family=1, tile_width=64)
     assert m.dtype == np.uint8 and m.shape == (4 * (32 + 4), 3 * (64 + 4), 3)
+    objects = preview_mosaic([scenes / "street_x"], ["depth"], "common10", tiny(length=8, objects={"share": 0.5}),
+                             per_family=2, tile_width=64)
+    assert objects.shape == (10 * (32 + 4), 2 * (64 + 4), 3)  # two rows of object views after the eight
 
 
 def test_voxel_downsampling_keeps_points_and_labels_aligned(scenes: Path) -> None:

@@ -91,7 +91,7 @@ class PC2DDataset(torch.utils.data.Dataset):
         if self.random:
             rng = np.random.default_rng([self.seed, int(i)])
             scene = int(rng.integers(len(self.scenes)))
-            if self._objects and self._objects[scene] and rng.random() < self.cfg.objects.share:
+            if self.has_object_views(scene) and rng.random() < self.cfg.objects.share:
                 return self.object_view(scene, rng)
             p = np.array([self.counts[f] for f in FAMILIES], dtype=np.float64)
             family, index, count = FAMILIES[int(rng.choice(len(FAMILIES), p=p / p.sum()))], int(i), 1
@@ -104,6 +104,11 @@ class PC2DDataset(torch.utils.data.Dataset):
         cam = view_camera(np.asarray(s.poses), family, index, count, self.placement(scene), self.seed, s.name,
                           self._headings[scene])
         return ViewSpec(scene=scene, family=family, camera=cam)
+
+    def has_object_views(self, scene: int) -> bool:
+        """Whether random samples of ``scene`` may be object views (``cfg.objects.share`` > 0, random training
+        samples, a scene with points of a thing class)."""
+        return bool(self._objects and self._objects[scene])
 
     def object_view(self, scene: int, rng: np.random.Generator) -> ViewSpec:
         """An object view of ``scene``: a class drawn uniformly among its thing classes, then one of its points."""

@@ -1,4 +1,5 @@
-"""A preview mosaic: a few views per camera family (rows) in every modality plus the label image (columns)."""
+"""A preview mosaic: a few views per camera family (rows; object views last when the config draws them) in every
+modality plus the label image (columns)."""
 
 from __future__ import annotations
 
@@ -28,15 +29,16 @@ def preview_mosaic(scene_dirs: Sequence[Path], modalities: Sequence[str], taxono
     palette[: len(pal)] = pal
     datasets = [PC2DDataset(scene_dirs[:1], m, taxonomy, cfg, "train", seed) for m in modalities]
     scene = datasets[0].scenes[0]
+    cams = [view_camera(np.asarray(scene.poses), family, j, per_family, datasets[0].placement(0), datasets[0].seed,
+                        scene.name) for family in FAMILIES for j in range(per_family)]
+    if datasets[0].has_object_views(0):  # the object views' rows last
+        cams += [datasets[0].object_view(0, np.random.default_rng([seed, j])).camera for j in range(per_family)]
     rows = []
-    for family in FAMILIES:
-        for j in range(per_family):
-            cam = view_camera(np.asarray(scene.poses), family, j, per_family, datasets[0].placement(0), datasets[0].seed,
-                              scene.name)
-            views = [ds.render_view(0, cam) for ds in datasets]
-            tiles = [to_uint8(image).numpy() for image, _ in views]
-            tiles.append(palette[views[0][1].clamp(0, 255).numpy()])
-            rows.append(np.concatenate([_fit(t, tile_width) for t in tiles], axis=1))
+    for cam in cams:
+        views = [ds.render_view(0, cam) for ds in datasets]
+        tiles = [to_uint8(image).numpy() for image, _ in views]
+        tiles.append(palette[views[0][1].clamp(0, 255).numpy()])
+        rows.append(np.concatenate([_fit(t, tile_width) for t in tiles], axis=1))
     return np.concatenate(rows, axis=0)
 
 
