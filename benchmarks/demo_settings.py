@@ -7,9 +7,10 @@ Reads a finished ``python benchmarks/demo.py`` run (``--demo``, default ``demo_s
 prepared scenes, 2D ensemble and source-only model are shared (linked into each variant's folder under
 ``--work``); each variant re-runs what its setting changes (the 2D models for a 2D setting, the pseudo-labels for
 a fusion or ensemble setting, then the fine-tuning) and predicts and scores sequence 10 only; the test sequence is
-never read. Six variants are levers rather than paper settings (the fifth of the pseudo-labels, 1.5x 2D
-iterations, 120 views, the last two at once, and the 2D learning rate at a quarter and half the demo's); one is
-the noise of a run (the fine-tuning with another seed). The demo as shipped is the run's own validation score
+never read. Nine variants are levers rather than paper settings (the fifth of the pseudo-labels, 1.5x 2D
+iterations, 120 views, the last two at once, the 2D learning rate at a quarter and half the demo's, object views
+in the 2D training, and the fine-tuning's learning rate at half and twice the demo's); one is the noise of a run
+(the fine-tuning with another seed). The demo as shipped is the run's own validation score
 (scored here when the run stopped after ``finetuned``). Writes
 ``benchmarks/results/demo_settings.json``: per seed and variant the validation mIoU, IoU per class, CPU seconds,
 the 2D members' held-out source-view mIoU and the CPU seconds of the 2D training and pseudo-labelling (its own or
@@ -64,6 +65,10 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     "2D: learning rate 1.2e-3": ("", {"models2d": {"overrides": ["optim.lr=1.2e-3"]}}, "train_2d"),
     # not a paper setting: a quarter of the random 2D training views look at a thing (pc2d_datasets.ObjectViews)
     "2D: object views": ("", {"models2d": {"overrides": ["data.pc2d_overrides=[objects.share=0.25]"]}}, "train_2d"),
+    # not paper settings (mmdet3d's MinkUNet34 config: AdamW lr 0.008 at 16 scans): the fine-tuning's peak learning
+    # rate at half and twice the demo's 0.01 (its source pre-training linked, unchanged)
+    "fine-tuning: learning rate 0.005": ("", {"models3d": {"overrides": ["lr=0.005"]}}, "finetuned"),
+    "fine-tuning: learning rate 0.02": ("", {"models3d": {"overrides": ["lr=0.02"]}}, "finetuned"),
     # not a setting: the same fine-tuning with another seed (batch order, augmentation, source mixing), the noise
     # of one run that every variant's per-seed difference carries
     "fine-tuning seed 100": ("", {"models3d": {"overrides": ["seed=100"]}}, "finetuned"),
