@@ -27,6 +27,9 @@ class ObjectViews:
     one of ``classes`` (a class drawn uniformly among those the scene has, then one of its points), so rare
     classes are seen as often as common ones and from closer. Only random training samples (``length`` > 0)
     draw them: validation views, exports of fixed counts and the fusion's views are the anchored families.
+    Off in every preset: on the CPU demo, a share of 0.25 made the members worse on held-out source views and the
+    fine-tuned model worse on validation 10 on every world seed (-5.8 +- 6.0 mIoU,
+    benchmarks/results/demo_settings_object_views.json).
     """
 
     share: float = 0.0  # probability that a random training sample is an object view (0: off, the paper)
