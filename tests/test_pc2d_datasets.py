@@ -91,9 +91,8 @@ def test_object_views_aim_at_things_in_random_training_samples_only(dense: Path)
     assert np.mean([(c == 1).float().mean().item() for c in centres]) > 0.9
     # off by default, and never in validation or fixed-count views: those stay the anchored families' views
     assert "object" not in [plain.view(i).family for i in range(40)]
-    for split, length in (("val", 0), ("train", 0)):
-        cfg = tiny(objects={"share": 1.0}, **({"length": length} if split == "train" else {}))
-        fixed = PC2DDataset(dirs, "depth", "common10", cfg, split=split)
+    for split in ("val", "train"):  # the tiny preset enumerates its counts (length 0)
+        fixed = PC2DDataset(dirs, "depth", "common10", tiny(objects={"share": 1.0}), split=split)
         reference = PC2DDataset(dirs, "depth", "common10", tiny(), split=split)
         assert [fixed.view(i).family for i in range(len(fixed))] == [reference.view(i).family for i in range(len(reference))]
     with pytest.raises(ConfigError, match="objects.share"):

@@ -114,8 +114,8 @@ class PC2DDataset(torch.utils.data.Dataset):
         """An object view of ``scene``: a class drawn uniformly among its thing classes, then one of its points."""
         points = self._objects[scene]
         chosen = points[int(rng.integers(len(points)))]
-        target = np.asarray(self.scenes[scene].points[int(chosen[rng.integers(len(chosen))])], dtype=np.float64)
-        cam = object_camera(target[:3], np.asarray(self.scenes[scene].poses), self.placement(scene), rng)
+        target = self.scenes[scene].points[int(chosen[rng.integers(len(chosen))])]
+        cam = object_camera(target, np.asarray(self.scenes[scene].poses), self.placement(scene), rng)
         return ViewSpec(scene=scene, family="object", camera=cam)
 
     def __getitem__(self, i: int) -> dict[str, Any]:
