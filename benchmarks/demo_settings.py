@@ -69,6 +69,10 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # rate at half and twice the demo's 0.01 (its source pre-training linked, unchanged)
     "fine-tuning: learning rate 0.005": ("", {"models3d": {"overrides": ["lr=0.005"]}}, "finetuned"),
     "fine-tuning: learning rate 0.02": ("", {"models3d": {"overrides": ["lr=0.02"]}}, "finetuned"),
+    # not paper settings (the paper labels with the 2D vote alone): the source-only 3D model's distribution mixed
+    # into the vote at two weights (fusion.prior, xMUDA's averaged 2D/3D pseudo-labels)
+    "pseudo-labels: 3D prior 0.25": ("", {"fusion": {"overrides": ["prior_weight=0.25"]}}, "pseudo_label"),
+    "pseudo-labels: 3D prior 0.5": ("", {"fusion": {"overrides": ["prior_weight=0.5"]}}, "pseudo_label"),
     # not a setting: the same fine-tuning with another seed (batch order, augmentation, source mixing), the noise
     # of one run that every variant's per-seed difference carries
     "fine-tuning seed 100": ("", {"models3d": {"overrides": ["seed=100"]}}, "finetuned"),

@@ -185,6 +185,7 @@ def test_paper_fusion_upscales_renders_2x_and_sums_mmseg_scores() -> None:
     cfg = load_config(FusionConfig, ["paper"], group="fusion")
     assert (cfg.infer_scale, cfg.mask_scores, cfg.placement) == (2.0, "mmseg", {"width": 1024, "height": 512})
     assert (cfg.occlusion, cfg.mesh_voxel, cfg.delta, cfg.near, cfg.far) == ("mesh", 0.05, 0.5, 1.0, 30.0)
+    assert cfg.prior_weight == 0.0  # the 2D vote alone: no 3D prior (beyond the paper)
     mcfg = paper_2d().model
     mcfg.arch, mcfg.backbone_arch, mcfg.backbone_pretrained = TINY_M2F, TINY_SWIN, None
     torch.manual_seed(0)

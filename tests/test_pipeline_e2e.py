@@ -12,8 +12,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from pc2d.config import load_config
+from pc2d.errors import ConfigError
 from pc2d.pipeline.config import ExperimentConfig
 
 FAST = {
@@ -196,8 +198,6 @@ def test_oracle_follows_the_methods_schedule(tiny_run: Path) -> None:
 
 def _outputs(run: Path) -> dict[str, bytes]:
     """Every file the method and its baselines wrote before evaluation (labels, votes, model weights)."""
-    import torch
-
     files = {str(p.relative_to(run)): p.read_bytes() for stage in ("pseudo_label",)
              for p in sorted((run / stage).rglob("*")) if p.is_file() and p.suffix in (".npy", ".label")}
     for stage in ("source_only", "finetuned", "self_training", "oracle"):
@@ -280,6 +280,61 @@ def test_oracle_labels_through_the_pipeline_are_exact_and_teach_more_than_random
         ctx.results[name] = {"checkpoint": str(train_3d(run, progress=False))}
         val[name] = _score(ctx, _predict(ctx, name, "val"), "val")["miou"]
     assert val["oracle_labels"] > val["random_labels"] + 5.0, val
+
+
+def test_the_prior_is_the_3d_models_prediction_of_every_scan_at_the_scene_points(tiny_run: Path) -> None:
+    from pc2d.formats import get_format
+    from pc2d.fusion.prior import load_prior_model, scene_prior
+    from pc2d.models3d.predict import predict_scans
+    from pc2d.scenes.scene import Scene, scene_folders
+
+    scene = Scene.load(scene_folders(tiny_run / "prepare" / "target")[0])
+    model, cfg = load_prior_model(tiny_run / "source_only" / "model.pt", "common10", torch.device("cpu"))
+    prior = scene_prior(scene, model, cfg)
+    assert prior.shape == (scene.num_points, 11) and torch.all(prior[:, 0] == 0)
+    assert torch.allclose(prior.sum(1), torch.ones(scene.num_points))
+    native = get_format(scene.dataset).open(scene.meta["source_root"])
+    scans = native.scans(str(scene.meta["sequence"]))
+    for i in (0, len(scene.scans) - 1):  # scan by scan, alone: the same distributions at the scene's points
+        scan = next(s for s in scans if s.frame == scene.scans[i])
+        (_, probs), = predict_scans(model, [(0, native.points(scan))], cfg.data)
+        sel = np.asarray(scene.scan_index) == i
+        expected = probs[torch.from_numpy(np.asarray(scene.point_index)[sel].astype(np.int64))]
+        assert torch.allclose(prior[torch.from_numpy(sel)][:, 1:], expected, atol=1e-5)
+    with pytest.raises(ConfigError, match="predicts the common10 classes"):
+        load_prior_model(tiny_run / "source_only" / "model.pt", "sk19", torch.device("cpu"))
+
+
+def test_pseudo_labels_with_the_prior_are_the_mixed_argmax(tiny_run: Path, tmp_path: Path) -> None:
+    from pc2d.config import load_config
+    from pc2d.fusion.config import FusionConfig
+    from pc2d.fusion.prior import load_prior_model, mix_prior, scene_prior
+    from pc2d.fusion.run import find_scenes, pseudo_label_scenes
+    from pc2d.fusion.voting import normalised
+    from pc2d.models2d.ensemble import load_ensemble
+    from pc2d.scenes.scene import Scene
+
+    checkpoint = str(tiny_run / "source_only" / "model.pt")
+    cfg = load_config(FusionConfig, ["tiny"], ["counts={car: 2, conic: 2, top: 1, bottom: 1}", "prior_weight=0.5",
+                                               f"prior_checkpoint={checkpoint}"], group="fusion")
+    scenes = find_scenes(tiny_run / "prepare" / "target")[:1]
+    ensemble = load_ensemble(tiny_run / "train_2d" / "ensemble.yaml", "cpu")
+    pseudo_label_scenes(scenes, ensemble, cfg, tmp_path, progress=False)
+    record = json.loads((tmp_path / "pseudo_label.json").read_text())["fingerprint"]
+    assert len(record["prior_sha256"]) == 64
+    out = tmp_path / "scenes" / Path(scenes[0]).name
+    scores, label = np.load(out / "scores.npy"), np.load(out / "label.npy")
+    prior = scene_prior(Scene.load(scenes[0]), *load_prior_model(checkpoint, "common10", torch.device("cpu")))
+    mixed = mix_prior(normalised(torch.from_numpy(scores)), prior, 0.5)
+    seen = np.load(out / "seen.npy") > 0
+    assert seen.any() and np.array_equal(label[seen], mixed.argmax(1).numpy()[seen])
+    assert not np.array_equal(label, np.load(tiny_run / "pseudo_label" / "scenes" / Path(scenes[0]).name
+                                             / "label.npy"))  # the prior changed some labels
+    with pytest.raises(ConfigError, match="needs fusion.prior_checkpoint"):
+        pseudo_label_scenes(scenes, ensemble, load_config(FusionConfig, ["tiny"], ["prior_weight=0.5"],
+                                                          group="fusion"), tmp_path / "x", progress=False)
+    with pytest.raises(ConfigError, match=r"prior_weight must be in \[0, 1\)"):
+        load_config(FusionConfig, ["tiny"], ["prior_weight=1"], group="fusion")
 
 
 def test_the_experiment_device_reaches_every_stage_config(tmp_path: Path) -> None:

@@ -63,6 +63,11 @@ class FusionConfig:
     smooth_k: int = 0  # > 0 (beyond the paper): kNN smoothing of the normalised scores in 3D over k neighbours
     smooth_radius: float = 0.3  # smoothing: neighbours farther than this (m) are ignored
     smooth_self: float = 1.0  # smoothing: weight of the point itself relative to each neighbour
+    # Beyond the paper (pc2d.fusion.prior): weight w in [0, 1) of a 3D model's class distribution in every seen
+    # point's fused one, as xMUDA averages its 2D and 3D softmax; 0 = the 2D vote alone (the paper). The model is
+    # prior_checkpoint (`pc2d run` gives it the experiment's source-only model).
+    prior_weight: float = 0.0
+    prior_checkpoint: Optional[str] = None
     taxonomy: Optional[str] = None  # None = the ensemble's taxonomy
     # The ensemble members that vote, by modality (empty: all, the paper's MMods). Beyond the paper: the demo
     # leaves out a member that drags the vote down on the validation sequence.
@@ -81,6 +86,8 @@ class FusionConfig:
             raise ConfigError(f"fusion.infer_scale must be > 0, got {self.infer_scale}")
         if self.confidence not in CONFIDENCE:
             raise ConfigError(f"fusion.confidence must be one of {CONFIDENCE}, got {self.confidence!r}")
+        if not 0 <= self.prior_weight < 1:
+            raise ConfigError(f"fusion.prior_weight must be in [0, 1), got {self.prior_weight}")
         if not 0 <= self.near < self.far:
             raise ConfigError(f"fusion needs 0 <= near < far, got near={self.near} far={self.far}")
         check_amp(self.amp, "fusion.amp")

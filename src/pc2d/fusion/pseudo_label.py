@@ -120,8 +120,11 @@ def num_classes_of(ensemble: Any, cfg: FusionConfig) -> int:
 
 def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str | torch.device = "cpu",
                        cache_dir: Path | None = None, progress: bool = False,
-                       timings: dict[str, float] | None = None) -> FusionResult:
+                       timings: dict[str, float] | None = None, prior: Tensor | None = None) -> FusionResult:
     """Pseudo-label every point of ``scene`` with ``ensemble`` (members: modality + model, or predictor_for; weight).
+
+    ``prior`` (N, C), a 3D model's distributions of the scene's points (``fusion.prior``), is mixed into the
+    vote with ``cfg.prior_weight``.
 
     ``cache_dir`` keeps the scene's occlusion mesh between runs; ``timings``, when given, receives the seconds
     (wall, and CPU as ``<phase>_cpu``) of the once-per-scene setup (cell index, occlusion mesh, accumulators)
@@ -170,7 +173,7 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
         if cells is not None:
             acc.scatter_rows(cells.order)
         result = finalize(acc, np.asarray(scene.points), cfg.label_from, cfg.fill_unseen_k, cfg.smooth_k,
-                          cfg.smooth_radius, cfg.smooth_self, cfg.confidence)
+                          cfg.smooth_radius, cfg.smooth_self, cfg.confidence, prior, cfg.prior_weight)
     if timings is not None:
         timings.update(timer.seconds)
     return result

@@ -19,6 +19,7 @@ from pc2d.config import to_dict
 from pc2d.errors import ConfigError, DataError
 from pc2d.fusion import outputs
 from pc2d.fusion.config import FusionConfig
+from pc2d.fusion.prior import checkpoint_digest, load_prior_model, scene_prior
 from pc2d.fusion.pseudo_label import pseudo_label_scene, with_trained_views
 from pc2d.runtime import barrier, dist_env, resolve_device
 from pc2d.scenes.scene import scene_folders
@@ -62,9 +63,20 @@ def ensemble_digest(ensemble: Any) -> str:
 
 
 def fingerprint(scene_dirs: list[Path], ensemble: Any, cfg: FusionConfig) -> dict[str, Any]:
-    """What makes a pseudo-label: the fusion settings, the ensemble and the folders of the prepared scenes."""
-    return {"config": to_dict(cfg), "ensemble_sha256": ensemble_digest(ensemble),
-            "scene_folders": sorted({str(Path(p).resolve().parent) for p in scene_dirs})}
+    """What makes a pseudo-label: the fusion settings, the ensemble (and the 3D prior's checkpoint) and the
+    folders of the prepared scenes."""
+    fp = {"config": to_dict(cfg), "ensemble_sha256": ensemble_digest(ensemble),
+          "scene_folders": sorted({str(Path(p).resolve().parent) for p in scene_dirs})}
+    if cfg.prior_weight > 0:
+        fp["prior_sha256"] = checkpoint_digest(cfg.prior_checkpoint)
+    return fp
+
+
+def check_prior(cfg: FusionConfig) -> None:
+    """A 3D prior needs its checkpoint, refused before anything is written."""
+    if cfg.prior_weight > 0 and not (cfg.prior_checkpoint and Path(cfg.prior_checkpoint).is_file()):
+        raise ConfigError(f"fusion.prior_weight={cfg.prior_weight} needs fusion.prior_checkpoint, a 3D checkpoint "
+                          f"file (got {cfg.prior_checkpoint!r}); `pc2d run` gives it the source-only model")
 
 
 def claim_output(out: Path, fp: dict[str, Any], force: bool) -> None:
@@ -129,6 +141,7 @@ def pseudo_label_scenes(scene_dirs: list[Path], ensemble: Any, cfg: FusionConfig
 
     ensemble = voting_members(ensemble, cfg)
     with_trained_views(cfg, ensemble)  # views the ensemble was not trained on: refused before anything is written
+    check_prior(cfg)
     out = Path(out)
     with output_lock(out):
         claim_output(out, fingerprint(scene_dirs, ensemble, cfg), force)
@@ -146,6 +159,7 @@ def _pseudo_label_scenes(scene_dirs: list[Path], ensemble: Any, cfg: FusionConfi
     dev = resolve_device(device)
     taxonomy = cfg.taxonomy or ensemble.taxonomy
     mine = shard(sorted(scene_dirs, key=lambda p: Path(p).name), rank, world)
+    prior_model = load_prior_model(cfg.prior_checkpoint, taxonomy, dev) if cfg.prior_weight > 0 else None
     done = []
     show = progress and rank == 0
     for path in tqdm(mine, desc=f"pseudo-label (rank {rank}/{world})", unit="scene", disable=not show):
@@ -154,7 +168,10 @@ def _pseudo_label_scenes(scene_dirs: list[Path], ensemble: Any, cfg: FusionConfi
             continue
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
-        result = pseudo_label_scene(scene, ensemble, cfg, dev, outputs.scene_dir(out, scene.name), show, timings)
+        prior = None if prior_model is None else scene_prior(scene, *prior_model)
+        timings["prior"] = time.perf_counter() - t0
+        result = pseudo_label_scene(scene, ensemble, cfg, dev, outputs.scene_dir(out, scene.name), show, timings,
+                                    prior)
         outputs.write_scene_arrays(out, scene.name, result)
         files = outputs.write_native(out, scene, result, taxonomy, cfg)
         timings["total"] = time.perf_counter() - t0

@@ -125,10 +125,15 @@ def fill_unseen(points: np.ndarray, probs: Tensor, seen: Tensor, k: int) -> Tens
 
 def finalize(acc: Accumulator, points: np.ndarray, label_from: str = "scores", fill_unseen_k: int = 0,
              smooth_k: int = 0, smooth_radius: float = 0.3, smooth_self: float = 1.0,
-             confidence: str = "share") -> FusionResult:
-    """Labels and confidences from the accumulators (see the module docstring for the rules)."""
+             confidence: str = "share", prior: Tensor | None = None, prior_weight: float = 0.0) -> FusionResult:
+    """Labels and confidences from the accumulators (see the module docstring for the rules); ``prior``, a 3D
+    model's (N, C) distributions, is mixed into the seen points' with ``prior_weight`` (``fusion.prior``)."""
     votes = acc.votes.view(-1, acc.num_classes)
     probs = normalised(acc.scores)
+    if prior is not None and prior_weight > 0:
+        from pc2d.fusion.prior import mix_prior
+
+        probs = mix_prior(probs, prior.to(probs.device), prior_weight)
     if smooth_k > 0:
         probs = smooth_scores(points, probs, acc.seen, smooth_k, smooth_radius, smooth_self)
     if fill_unseen_k > 0:

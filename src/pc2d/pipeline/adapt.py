@@ -3,7 +3,7 @@ labelled in its own file type out, with a report that needs no ground truth.
 
 The method's stages of ``pc2d run`` (``pipeline.experiment``), with the scan folder as the target and every
 scan of it used: simulate (the source, unless a root is given) -> prepare (the folder's poses by KISS-ICP when
-missing, its sensor height measured) -> train_2d -> pseudo_label -> source_only -> finetuned -> predict (every
+missing, its sensor height measured) -> source_only -> train_2d -> pseudo_label -> finetuned -> predict (every
 target scan, written back as LAS ``classification``, a PLY/PCD ``label`` column or ``.label`` files beside
 ``.bin`` scans, ids of ``classes.txt``) -> adapt_report (class shares, the pseudo-label vote confidences, the
 share of points some view saw, pictures of a few scans coloured by prediction). Resumable like ``pc2d run``.
@@ -20,7 +20,7 @@ import numpy as np
 from pc2d.pipeline.config import DataSpec, ExperimentConfig
 from pc2d.pipeline.runner import Context, Stage, run_stages
 
-METHOD_STAGES = ("simulate", "prepare", "train_2d", "pseudo_label", "source_only", "finetuned")
+METHOD_STAGES = ("simulate", "prepare", "source_only", "train_2d", "pseudo_label", "finetuned")
 PICTURES = 3  # scans shown in the report: first, middle, last
 PICTURE_RADIUS = 40.0  # m around the sensor shown in the pictures
 

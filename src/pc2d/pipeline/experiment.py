@@ -1,7 +1,7 @@
 """The stages of an experiment (``pc2d run`` / ``pc2d demo``): the method of the paper and its baselines.
 
-simulate -> prepare -> train_2d -> pseudo_label -> source_only -> finetuned -> self_training -> oracle ->
-evaluate -> report. Each stage calls the stage packages' Python API and writes under ``<out>/<stage>/``; the
+simulate -> prepare -> source_only -> train_2d -> pseudo_label -> finetuned -> self_training -> oracle ->
+evaluate -> report (the source model comes before the pseudo-labels, which may take it as a prior). Each stage calls the stage packages' Python API and writes under ``<out>/<stage>/``; the
 runner (``pipeline.runner``) skips stages that finished earlier.
 """
 
@@ -75,13 +75,17 @@ def train_2d_stage(ctx: Context) -> dict[str, Any]:
 
 
 def pseudo_label_stage(ctx: Context) -> dict[str, Any]:
-    """Render the target scenes, run the ensemble, back-project and vote; native pseudo-labels per scan."""
+    """Render the target scenes, run the ensemble, back-project and vote (with the source model as the prior
+    where ``fusion.prior_weight`` asks for one); native pseudo-labels per scan."""
     from pc2d.fusion.run import find_scenes, pseudo_label_scenes
     from pc2d.models2d.ensemble import load_ensemble
 
     ensemble = load_ensemble(ctx.results["train_2d"]["ensemble"], ctx.device)
     out = ctx.stage_dir("pseudo_label")
-    done = pseudo_label_scenes(find_scenes(scenes_dir(ctx, "target")), ensemble, fusion_config(ctx), out,
+    cfg = fusion_config(ctx)
+    if cfg.prior_weight > 0 and not cfg.prior_checkpoint:
+        cfg = replace(cfg, prior_checkpoint=ctx.results["source_only"]["checkpoint"])
+    done = pseudo_label_scenes(find_scenes(scenes_dir(ctx, "target")), ensemble, cfg, out,
                                device=ctx.device, force=ctx.forced("pseudo_label"))
     return {"root": str(out), "scenes": done}
 
@@ -189,9 +193,9 @@ def report_stage(ctx: Context) -> dict[str, Any]:
 STAGES = [
     Stage("simulate", simulate_stage, "synthetic source and target datasets"),
     Stage("prepare", prepare_stage, "registered scenes"),
+    Stage("source_only", source_only_stage, "3D source pre-training"),
     Stage("train_2d", train_2d_stage, "2D ensemble on PC2D views of the source"),
     Stage("pseudo_label", pseudo_label_stage, "multi-view pseudo-labels of the target"),
-    Stage("source_only", source_only_stage, "3D source pre-training"),
     Stage("finetuned", finetuned_stage, "3D fine-tuning on pseudo-labels"),
     Stage("self_training", self_training_stage, "self-training baseline"),
     Stage("oracle", oracle_stage, "target-supervised oracle (the method's schedule)"),
@@ -204,7 +208,8 @@ STAGES = [
 def needed_stages(cfg: ExperimentConfig) -> list[Stage]:
     """The stages the configured methods need (e.g. no oracle training when the oracle is not asked for)."""
     need = set(cfg.methods)
-    if need & {"self_training", "finetuned", "oracle"}:
+    prior = bool(need & {"finetuned", "pseudo_labels"}) and fusion_config(Context(cfg=cfg, out=Path())).prior_weight > 0
+    if need & {"self_training", "finetuned", "oracle"} or prior:
         need.add("source_only")
     skip = {m for m in MODEL_METHODS if m not in need}
     if not need & {"finetuned", "pseudo_labels"}:
