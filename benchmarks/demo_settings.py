@@ -7,15 +7,16 @@ Reads a finished ``python benchmarks/demo.py`` run (``--demo``, default ``demo_s
 prepared scenes, 2D ensemble and source-only model are shared (linked into each variant's folder under
 ``--work``); each variant re-runs what its setting changes (the 2D models for a 2D setting, the pseudo-labels for
 a fusion or ensemble setting, then the fine-tuning) and predicts and scores sequence 10 only; the test sequence is
-never read. Nine variants are levers rather than paper settings (the fifth of the pseudo-labels, 1.5x 2D
+never read. Thirteen variants are levers rather than paper settings (the fifth of the pseudo-labels, 1.5x 2D
 iterations, 120 views, the last two at once, the 2D learning rate at a quarter and half the demo's, object views
-in the 2D training, and the fine-tuning's learning rate at half and twice the demo's); one is the noise of a run
+in the 2D training, the fine-tuning's learning rate at half and twice the demo's, and the source-only 3D model as
+a prior of the vote at four weights); one is the noise of a run
 (the fine-tuning with another seed). The demo as shipped is the run's own validation score
 (scored here when the run stopped after ``finetuned``). Writes
 ``benchmarks/results/demo_settings.json``: per seed and variant the validation mIoU, IoU per class, CPU seconds,
 the 2D members' held-out source-view mIoU and the CPU seconds of the 2D training and pseudo-labelling (its own or
 the demo's, linked), and per variant the mean ± std over the seeds and its difference from the shipped demo.
-``--quick``: two variants of the tiny experiment of seed 0 (``--demo`` then names a ``python benchmarks/demo.py
+``--quick``: every fifth variant on the tiny experiment of seed 0 (``--demo`` then names a ``python benchmarks/demo.py
 --quick`` run), a smoke run of the harness.
 """
 
@@ -70,7 +71,9 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     "fine-tuning: learning rate 0.005": ("", {"models3d": {"overrides": ["lr=0.005"]}}, "finetuned"),
     "fine-tuning: learning rate 0.02": ("", {"models3d": {"overrides": ["lr=0.02"]}}, "finetuned"),
     # not paper settings (the paper labels with the 2D vote alone): the source-only 3D model's distribution mixed
-    # into the vote at two weights (fusion.prior, xMUDA's averaged 2D/3D pseudo-labels)
+    # into the vote at four weights (fusion.prior, xMUDA's averaged 2D/3D pseudo-labels)
+    "pseudo-labels: 3D prior 0.0625": ("", {"fusion": {"overrides": ["prior_weight=0.0625"]}}, "pseudo_label"),
+    "pseudo-labels: 3D prior 0.125": ("", {"fusion": {"overrides": ["prior_weight=0.125"]}}, "pseudo_label"),
     "pseudo-labels: 3D prior 0.25": ("", {"fusion": {"overrides": ["prior_weight=0.25"]}}, "pseudo_label"),
     "pseudo-labels: 3D prior 0.5": ("", {"fusion": {"overrides": ["prior_weight=0.5"]}}, "pseudo_label"),
     # not a setting: the same fine-tuning with another seed (batch order, augmentation, source mixing), the noise

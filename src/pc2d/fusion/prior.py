@@ -12,7 +12,6 @@ self-training baseline reads them), taken at the scene's points.
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 from typing import Any
 
@@ -33,15 +32,6 @@ def load_prior_model(checkpoint: str | Path, taxonomy: str, device: torch.device
         raise ConfigError(f"fusion.prior_checkpoint {str(checkpoint)!r} predicts the {trained} classes, the 2D "
                           f"ensemble the {taxonomy} classes: give a 3D model of {taxonomy}")
     return model, meta["cfg"]
-
-
-def checkpoint_digest(checkpoint: str | Path) -> str:
-    """sha256 of the prior's checkpoint file: which model made a pseudo-label, whatever its path."""
-    h = hashlib.sha256()
-    with open(checkpoint, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def scene_prior(scene: Any, model: Any, train_cfg: Any) -> Tensor:

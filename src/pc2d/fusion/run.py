@@ -19,8 +19,9 @@ from pc2d.config import to_dict
 from pc2d.errors import ConfigError, DataError
 from pc2d.fusion import outputs
 from pc2d.fusion.config import FusionConfig
-from pc2d.fusion.prior import checkpoint_digest, load_prior_model, scene_prior
+from pc2d.fusion.prior import load_prior_model, scene_prior
 from pc2d.fusion.pseudo_label import pseudo_label_scene, with_trained_views
+from pc2d.rerun import file_digest
 from pc2d.runtime import barrier, dist_env, resolve_device
 from pc2d.scenes.scene import scene_folders
 
@@ -68,7 +69,7 @@ def fingerprint(scene_dirs: list[Path], ensemble: Any, cfg: FusionConfig) -> dic
     fp = {"config": to_dict(cfg), "ensemble_sha256": ensemble_digest(ensemble),
           "scene_folders": sorted({str(Path(p).resolve().parent) for p in scene_dirs})}
     if cfg.prior_weight > 0:
-        fp["prior_sha256"] = checkpoint_digest(cfg.prior_checkpoint)
+        fp["prior_sha256"] = file_digest(cfg.prior_checkpoint)
     return fp
 
 
