@@ -108,7 +108,9 @@ def main() -> None:
             if missing:  # the demo trains only the members that vote
                 print(f"seed {seed}: {name}: skipped, the run's ensemble has no {', '.join(missing)} member")
                 continue
-            cfg = load_config(FusionConfig, ["demo", {"seed": seed, **VARIANTS[name]}], group="fusion")
+            # the demo's 3D prior (fusion.prior_weight) is the run's source-only model, as `pc2d demo` gives it
+            own = {"seed": seed, "prior_checkpoint": str(run / "source_only" / "model.pt")}
+            cfg = load_config(FusionConfig, ["demo", {**own, **VARIANTS[name]}], group="fusion")
             rec = score_variant(work / slug(name), cfg, scenes, ensemble, root, args.device)
             cases.append({"case": f"seed {seed}: {name}", "seed": seed, "variant": name, **rec})
             per_variant.setdefault(name, []).append(rec["miou"])

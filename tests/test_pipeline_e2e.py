@@ -105,6 +105,9 @@ def test_ablation_switches(tiny_run: Path) -> None:
         assert cfgs[s].counts["car"] == total and sum(cfgs[s].counts.values()) == total
     assert cfgs["b"].occlusion == "none" and cfgs["c"].occlusion == cfgs["e"].occlusion != "none"
     assert cfgs["d"].counts == cfgs["e"].counts
+    demo = Context(cfg=load_config(ExperimentConfig, ["demo"], group="experiments"), out=tiny_run)
+    assert fusion_config(demo).prior_weight > 0  # the demo's vote has a 3D prior; the paper's ablation has none
+    assert all(fusion_config(demo, stage_fusion_overrides(demo, s)).prior_weight == 0 for s in "abcde")
 
 
 def test_ablation_table(tiny_run: Path) -> None:

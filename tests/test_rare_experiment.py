@@ -111,3 +111,15 @@ def test_seeds_give_mean_and_spread_per_arm(tiny_rare) -> None:
     report = (base / "rare_seeds.md").read_text()
     assert "world seeds [0, 1]" in report and "±" in report and "gain (method - baseline)" in report
     assert "## validation part" in report
+
+
+@pytest.mark.parametrize("preset", ["rare_demo", "paper"])
+def test_the_arms_vote_with_their_2d_model_alone(preset: str) -> None:
+    """No 3D prior in either arm, even on a fusion preset that has one (rare_demo's: fusion/demo)."""
+    from pc2d.rare.experiment import arm_fusion_config, load_rare_config
+
+    cfg = load_rare_config(preset)
+    for arm in ("baseline", "method"):
+        fcfg = arm_fusion_config(cfg, arm)
+        assert fcfg.prior_weight == 0.0 and fcfg.modalities == []
+

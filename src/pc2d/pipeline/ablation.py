@@ -45,7 +45,9 @@ def _total_views(ctx: Context) -> int:
 def stage_fusion_overrides(ctx: Context, stage: str) -> list[str]:
     """Fusion overrides that switch the ingredients of one ablation stage."""
     car_only = [f"counts={{car: {_total_views(ctx)}, conic: 0, top: 0, bottom: 0}}"]
-    own = ["modalities=[]"]  # each stage chooses its own members (e: every modality)
+    # each stage chooses its own members (e: every modality); the paper's ablation measures the 2D vote alone, so
+    # no 3D prior (fusion.prior_weight, beyond the paper) even where the experiment's fusion has one
+    own = ["modalities=[]", "prior_weight=0"]
     return own + {"a": car_only + ["occlusion=none"], "b": car_only + ["occlusion=none"], "c": car_only,
                   "d": [], "e": []}[stage]
 

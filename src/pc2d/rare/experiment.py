@@ -197,10 +197,19 @@ def train_2d(ctx: Context, stage: str, run: dict[str, Any], data: Dataset, taxon
 # ---------------------------------------------------------------- pseudo-labels and scores
 
 
+def arm_fusion_config(cfg: Any, arm: str) -> Any:
+    """One arm's fusion settings: the rare experiment's fusion preset, the arm's one RGB member at the view size
+    it was trained on, no 3D prior (``fusion.prior_weight``: the arms compare 2D models alone), then the arm's own
+    keys."""
+    from pc2d.fusion.config import FusionConfig
+
+    fixed = {"placement": view_size(cfg), "taxonomy": cfg.taxonomy, "modalities": [], "prior_weight": 0.0}
+    return load_config(FusionConfig, [*_preset(cfg.fusion_preset), fixed, getattr(cfg, arm).fusion], group="fusion")
+
+
 def pseudo_labels(ctx: Context, arm: str) -> dict[str, Any]:
     """Pseudo-label the target's validation and test scenes with one arm's RGB model into
     ``<out>/<arm>/pseudo_labels``."""
-    from pc2d.fusion.config import FusionConfig
     from pc2d.fusion.run import pseudo_label_scenes
     from pc2d.models2d.checkpoint import load_segmenter
     from pc2d.models2d.ensemble import Ensemble, Member
@@ -208,8 +217,7 @@ def pseudo_labels(ctx: Context, arm: str) -> dict[str, Any]:
     cfg = ctx.cfg
     model, _ = load_segmenter(ctx.results[ARM_MODELS[arm]]["checkpoint"])
     ensemble = Ensemble(cfg.taxonomy, [Member("rgb", model.to(ctx.device), 1.0)])
-    fixed = {"placement": view_size(cfg), "taxonomy": cfg.taxonomy, "modalities": []}  # the arm's one RGB member
-    fcfg = load_config(FusionConfig, [*_preset(cfg.fusion_preset), fixed, getattr(cfg, arm).fusion], group="fusion")
+    fcfg = arm_fusion_config(cfg, arm)
     out = ctx.stage_dir(f"{arm}/pseudo_labels")
     val, test = target_parts(ctx)
     return {"root": str(out), "scenes": pseudo_label_scenes(val + test, ensemble, fcfg, out, ctx.device, progress=False)}
