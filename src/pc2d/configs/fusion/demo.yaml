@@ -15,5 +15,5 @@ modalities: [intensity, normals]
 # Beyond the paper (which labels with the 2D vote alone): the source-only MinkUNet's class distribution mixed into
 # each seen point's vote at weight 0.125 (pc2d.fusion.prior; the experiment gives it the source-only model).
 # Chosen on validation 10 over world seeds 0-2 (benchmarks/demo_settings.py, demo_settings_3d_prior.json):
-# fine-tuned +2.8 +- 3.1 (+5.8 / +2.9 / -0.4) at 0.125, +1.8 +- 3.3 at 0.25, -4.9 +- 4.1 at 0.5.
+# fine-tuned +2.8 +- 3.1 (+5.8 / +2.9 / -0.4) at 0.125, +2.2 +- 1.9 at 0.0625, +1.8 +- 3.2 at 0.25, -4.9 +- 4.0 at 0.5.
 prior_weight: 0.125
