@@ -1,8 +1,9 @@
 """The stages of an experiment (``pc2d run`` / ``pc2d demo``): the method of the paper and its baselines.
 
 simulate -> prepare -> source_only -> train_2d -> pseudo_label -> finetuned -> self_training -> oracle ->
-evaluate -> report (the source model comes before the pseudo-labels, which may take it as a prior). Each stage calls the stage packages' Python API and writes under ``<out>/<stage>/``; the
-runner (``pipeline.runner``) skips stages that finished earlier.
+evaluate -> report (the source model comes before the pseudo-labels, which may take it as a prior). Each stage
+calls the stage packages' Python API and writes under ``<out>/<stage>/``; the runner (``pipeline.runner``) skips
+stages that finished earlier.
 """
 
 from __future__ import annotations
@@ -208,11 +209,12 @@ STAGES = [
 def needed_stages(cfg: ExperimentConfig) -> list[Stage]:
     """The stages the configured methods need (e.g. no oracle training when the oracle is not asked for)."""
     need = set(cfg.methods)
-    prior = bool(need & {"finetuned", "pseudo_labels"}) and fusion_config(Context(cfg=cfg, out=Path())).prior_weight > 0
+    labels = bool(need & {"finetuned", "pseudo_labels"})
+    prior = labels and fusion_config(Context(cfg=cfg, out=Path())).prior_weight > 0  # the source model as a prior
     if need & {"self_training", "finetuned", "oracle"} or prior:
         need.add("source_only")
     skip = {m for m in MODEL_METHODS if m not in need}
-    if not need & {"finetuned", "pseudo_labels"}:
+    if not labels:
         skip |= {"train_2d", "pseudo_label"}
     return [s for s in STAGES if s.name not in skip]
 
