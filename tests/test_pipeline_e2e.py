@@ -93,6 +93,16 @@ def test_second_run_skips_finished_stages(tiny_run: Path) -> None:
         (tiny_run / "summary.json").read_text())["methods"].keys()
 
 
+def test_stage_records_hold_absolute_paths_whatever_the_working_folder(tiny_run: Path, monkeypatch) -> None:
+    """A run given as a relative folder records absolute paths: resumed or linked from elsewhere, they still hold."""
+    from pc2d.pipeline.runner import Context
+
+    monkeypatch.chdir(tiny_run.parent)
+    assert Context(cfg=None, out=Path(tiny_run.name)).out == tiny_run.resolve()
+    checkpoint = json.loads((tiny_run / "source_only" / "stage.json").read_text())["result"]["checkpoint"]
+    assert Path(checkpoint).is_absolute() and Path(checkpoint).is_file()
+
+
 def test_ablation_switches(tiny_run: Path) -> None:
     from pc2d.pipeline.ablation import stage_fusion_overrides
     from pc2d.pipeline.experiment import fusion_config

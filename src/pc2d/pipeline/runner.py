@@ -36,6 +36,10 @@ class Context:
     cpu_timings: dict[str, float] = field(default_factory=dict)  # CPU seconds per stage
     force: frozenset[str] = frozenset()  # stages re-run on purpose: their outputs may be replaced
 
+    def __post_init__(self) -> None:
+        # absolute, so that the paths stage records keep (checkpoints, label trees) hold from any working folder
+        self.out = Path(self.out).resolve()
+
     def forced(self, stage: str) -> bool:
         """Whether ``stage`` runs with ``--force`` (its stage packages then replace what it wrote before)."""
         return stage in self.force
