@@ -5,8 +5,8 @@
 Runs (or resumes) ``pc2d demo --seeds ...`` into ``--work`` (default ``demo_seeds/``) and records in
 ``benchmarks/results/demo.json`` the aggregate of ``seeds_summary.json`` (every figure the README quotes about
 the demo) with one case per stage: median, min and max wall seconds over the seeds, CPU seconds and the peak
-memory of the run; beside it ``demo_seeds_report.md`` (the per-class tables) and ``demo_class_histograms.json``
-(the worlds' class histograms and floor violations). ``--quick`` runs the tiny experiment on one seed instead (a
+memory of the run, and the pseudo-labelling's seconds per phase; beside it ``demo_seeds_report.md`` (the
+per-class tables) and ``demo_class_histograms.json`` (the worlds' class histograms and floor violations). ``--quick`` runs the tiny experiment on one seed instead (a
 smoke run of the harness).
 Seeds 0-2 are the development seeds: settings are chosen on them and on the validation sequence only.
 """
@@ -46,11 +46,25 @@ def main() -> None:
     record = json.loads(path.read_text())
     record["quality"] = {k: agg[k] for k in ("seeds", "classes", "methods", "val", "train_labels", "confusion",
                                              "gap_closed_percent", "source_val_miou_2d", "claims")}
+    record["pseudo_label_phases_s"] = pseudo_label_phases(args.work, seeds)
     path.write_text(json.dumps(record, indent=2) + "\n")
     if not args.quick and args.out is None:
         (path.parent / "demo_seeds_report.md").write_text((args.work / "seeds_report.md").read_text())
         (path.parent / "demo_class_histograms.json").write_text(json.dumps(class_histograms(args.work, seeds)) + "\n")
     print((args.work / "seeds_report.md").read_text())
+
+
+def pseudo_label_phases(work: Path, seeds: list[int]) -> dict:
+    """Per seed, the pseudo-labelling's wall seconds per phase (render, model, occlusion, the 3D prior, ...), summed
+    over the scenes' ``timings.json``: where that stage's time goes."""
+    out: dict = {}
+    for k in seeds:
+        totals: dict[str, float] = {}
+        for path in sorted((work / f"seed-{k}" / "pseudo_label" / "scenes").glob("*/timings.json")):
+            for phase, seconds in json.loads(path.read_text()).items():
+                totals[phase] = totals.get(phase, 0.0) + seconds
+        out[str(k)] = {phase: round(seconds, 2) for phase, seconds in totals.items()}
+    return out
 
 
 def class_histograms(work: Path, seeds: list[int]) -> dict:
