@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from pc2d.fusion.prior import mix_prior
 from pc2d.runtime import torch_threads
 
 
@@ -131,8 +132,6 @@ def finalize(acc: Accumulator, points: np.ndarray, label_from: str = "scores", f
     votes = acc.votes.view(-1, acc.num_classes)
     probs = normalised(acc.scores)
     if prior is not None and prior_weight > 0:
-        from pc2d.fusion.prior import mix_prior
-
         probs = mix_prior(probs, prior.to(probs.device), prior_weight)
     if smooth_k > 0:
         probs = smooth_scores(points, probs, acc.seen, smooth_k, smooth_radius, smooth_self)
