@@ -31,7 +31,7 @@ def demo_context(monkeypatch, tmp_path: Path):  # type: ignore[no-untyped-def]
 
     seen = {}
     monkeypatch.setattr(experiment, "run_stages", lambda stages, ctx, force=(): seen.update(ctx=ctx))
-    result = CliRunner().invoke(cli.app, ["demo", "--device", "cpu", "--out", str(tmp_path / "demo")])
+    result = CliRunner().invoke(cli.app, ["demo", "--device", "cpu", "--jobs", "1", "--out", str(tmp_path / "demo")])
     assert result.exit_code == 0, result.output
     ctx = seen["ctx"]
     ctx.results = {"train_2d": {"ensemble": "ensemble.yaml"}, "pseudo_label": {"root": str(tmp_path / "pseudo")},

@@ -237,12 +237,26 @@ def test_runs_are_bit_identical_and_never_read_the_test_labels(tiny_run: Path, t
     assert _outputs(tmp_path) == _outputs(tiny_run)
     shutil.copytree(tiny_run / "simulate" / "target" / "sequences" / "08" / "labels", labels)
     run_experiment(cfg, tmp_path)
+    assert _scores(tmp_path) == _scores(tiny_run)
 
-    def scores(run: Path) -> dict:
-        s = json.loads((run / "summary.json").read_text())
-        return {k: v for k, v in s.items() if k not in ("timings_s", "cpu_s")}
 
-    assert scores(tmp_path) == scores(tiny_run)
+def _scores(run: Path) -> dict:
+    """A run's summary without its times."""
+    s = json.loads((run / "summary.json").read_text())
+    return {k: v for k, v in s.items() if k not in ("timings_s", "cpu_s", "wall_s", "spans_s")}
+
+
+def test_stages_side_by_side_write_the_same_outputs_and_scores(tiny_run: Path, tmp_path: Path) -> None:
+    """``jobs=2`` (``pc2d demo``'s default) runs independent stages side by side, each in its own process: the same
+    pseudo-labels and model weights bit for bit, the same scores, and a wall time below the stages' sum."""
+    from pc2d.pipeline.experiment import run_experiment
+
+    run_experiment(tiny_config(), tmp_path, jobs=2)
+    assert _outputs(tmp_path) == _outputs(tiny_run)
+    assert _scores(tmp_path) == _scores(tiny_run)
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["wall_s"] < sum(s["timings_s"].values())
+    assert (tmp_path / "train_2d" / "log.txt").stat().st_size > 0
 
 
 def test_oracle_labels_through_the_pipeline_are_exact_and_teach_more_than_random_labels(tiny_run: Path,

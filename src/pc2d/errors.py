@@ -17,6 +17,10 @@ class DataError(Pc2dError, ValueError):
         self.problem = problem
         super().__init__(f"{self.path}: {problem}" if self.path is not None else problem)
 
+    def __reduce__(self):  # type: ignore[no-untyped-def]
+        """Rebuilt from (path, problem): a stage run in its own process raises it again in the parent."""
+        return type(self), (self.path, self.problem)
+
 
 class ConfigError(Pc2dError, ValueError):
     """A configuration key or value that does not fit the schema."""

@@ -25,6 +25,7 @@ def demo(
     seed: int = typer.Option(0, help="Seed of the synthetic world and of every stage."),
     seeds: Optional[str] = typer.Option(None, help="Comma-separated world seeds (e.g. 0,1,2): one run per seed in OUT/seed-K, then mean ± std per method and class in OUT/seeds_report.md."),
     device: str = typer.Option("cpu", help="cpu or cuda."),
+    jobs: int = typer.Option(2, min=1, help="Stages run side by side where their inputs allow (each in its own process, log in OUT/<stage>/log.txt); the results do not depend on it. 1: one after another."),
     overrides: Optional[list[str]] = typer.Argument(None, help="key=value overrides of the experiment, e.g. models2d.overrides=[iterations=200]."),
 ) -> None:
     """The whole method on the embedded synthetic world (nuScenes-format source -> SemanticKITTI-format
@@ -37,11 +38,11 @@ def demo(
         from pc2d.pipeline.seeds import run_seeds
 
         run_seeds(lambda k: _experiment("demo", [f"seed={k}", *(overrides or [])]), _seed_list(seeds), out,
-                  device=device)
+                  device=device, jobs=jobs)
         typer.echo((out / "seeds_report.md").read_text())
         return
     cfg = _experiment("demo", [f"seed={seed}", *(overrides or [])])
-    run_experiment(cfg, out, device=device)
+    run_experiment(cfg, out, device=device, jobs=jobs)
     typer.echo(f"report: {out / 'report.md'}")
 
 
@@ -50,12 +51,13 @@ def run(
     out: Path = typer.Option(..., help="Output folder; finished stages are skipped on a re-run."),
     force: Optional[list[str]] = typer.Option(None, "--force", help="Re-run this stage even if finished (repeatable)."),
     device: Optional[str] = typer.Option(None, help="cpu or cuda (default: the config's)."),
+    jobs: int = typer.Option(1, min=1, help="Stages run side by side where their inputs allow (each in its own process, log in OUT/<stage>/log.txt); the results do not depend on it. Mind the memory of one GPU before raising it."),
     overrides: Optional[list[str]] = typer.Argument(None, help="key=value overrides of the experiment config."),
 ) -> None:
     """Run a resumable multi-stage experiment from one YAML file."""
     from pc2d.pipeline.experiment import run_experiment
 
-    run_experiment(_experiment(config, overrides), out, force=force or [], device=device)
+    run_experiment(_experiment(config, overrides), out, force=force or [], device=device, jobs=jobs)
 
 
 def ablate(

@@ -2,6 +2,8 @@
 
 simulate -> prepare -> source_only -> train_2d -> pseudo_label -> finetuned -> self_training -> oracle ->
 evaluate -> report (the source model comes before the pseudo-labels, which may take it as a prior). Each stage
+names the stages it reads (``needs``); with ``jobs=2`` the independent ones run side by side (e.g. the source
+model and the baselines beside the 2D ensemble and the pseudo-labels). Each stage
 calls the stage packages' Python API and writes under ``<out>/<stage>/``; the runner (``pipeline.runner``) skips
 stages that finished earlier.
 """
@@ -191,17 +193,23 @@ def report_stage(ctx: Context) -> dict[str, Any]:
     return write_report(ctx)
 
 
+# needs: the stages whose outputs each one reads, so that ``jobs > 1`` runs the independent ones side by side;
+# cores=1: the 3D trainings and predictions keep one core busy (spconv's loop runs on one thread)
 STAGES = [
-    Stage("simulate", simulate_stage, "synthetic source and target datasets"),
-    Stage("prepare", prepare_stage, "registered scenes"),
-    Stage("source_only", source_only_stage, "3D source pre-training"),
-    Stage("train_2d", train_2d_stage, "2D ensemble on PC2D views of the source"),
-    Stage("pseudo_label", pseudo_label_stage, "multi-view pseudo-labels of the target"),
-    Stage("finetuned", finetuned_stage, "3D fine-tuning on pseudo-labels"),
-    Stage("self_training", self_training_stage, "self-training baseline"),
-    Stage("oracle", oracle_stage, "target-supervised oracle (the method's schedule)"),
-    Stage("oracle_scratch", oracle_scratch_stage, "target-supervised oracle from scratch"),
-    Stage("evaluate", evaluate_stage, "scores on the target"),
+    Stage("simulate", simulate_stage, "synthetic source and target datasets", needs=()),
+    Stage("prepare", prepare_stage, "registered scenes", needs=("simulate",)),
+    Stage("source_only", source_only_stage, "3D source pre-training", needs=("simulate",), cores=1),
+    Stage("train_2d", train_2d_stage, "2D ensemble on PC2D views of the source", needs=("prepare",)),
+    Stage("pseudo_label", pseudo_label_stage, "multi-view pseudo-labels of the target",
+          needs=("prepare", "source_only", "train_2d")),
+    Stage("finetuned", finetuned_stage, "3D fine-tuning on pseudo-labels", needs=("source_only", "pseudo_label"),
+          cores=1),
+    Stage("self_training", self_training_stage, "self-training baseline", needs=("source_only",), cores=1),
+    Stage("oracle", oracle_stage, "target-supervised oracle (the method's schedule)", needs=("source_only",),
+          cores=1),
+    Stage("oracle_scratch", oracle_scratch_stage, "target-supervised oracle from scratch", needs=("simulate",),
+          cores=1),
+    Stage("evaluate", evaluate_stage, "scores on the target", needs=("pseudo_label", *MODEL_METHODS), cores=1),
     Stage("report", report_stage, "summary.json and report.md"),
 ]
 
@@ -219,10 +227,15 @@ def needed_stages(cfg: ExperimentConfig) -> list[Stage]:
     return [s for s in STAGES if s.name not in skip]
 
 
-def run_experiment(cfg: ExperimentConfig, out: str | Path, force: list[str] = (), device: str | None = None) -> Context:
-    """Run (or resume) the whole experiment into ``out``."""
+def run_experiment(cfg: ExperimentConfig, out: str | Path, force: list[str] = (), device: str | None = None,
+                   jobs: int = 1) -> Context:
+    """Run (or resume) the whole experiment into ``out``, up to ``jobs`` independent stages at a time."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cfg = replace(cfg, device=device or cfg.device)
     ctx = Context(cfg=cfg, out=out, device=cfg.device)
+    if jobs > 1:
+        from pc2d.pipeline.parallel import run_side_by_side
+
+        return run_side_by_side(needed_stages(cfg), ctx, force, jobs)
     return run_stages(needed_stages(cfg), ctx, force)

@@ -69,7 +69,8 @@ def timing_stats(runs: list[dict[str, Any]]) -> dict[str, Any]:
     first = runs[0]
     out: dict[str, Any] = {key: {k: stats([r.get(key, {}).get(k) for r in runs]) for k in first.get(key, {})}
                            for key in ("timings_s", "cpu_s")}
-    out["total_wall_s"] = stats([sum(r["timings_s"].values()) for r in runs])
+    # the run's wall time (stages side by side overlap); the sum of the stages' for summaries from before it
+    out["total_wall_s"] = stats([r.get("wall_s", sum(r["timings_s"].values())) for r in runs])
     out["total_cpu_s"] = stats([sum(r.get("cpu_s", {}).values()) for r in runs])
     return out
 
@@ -132,17 +133,19 @@ def markdown(agg: dict[str, Any]) -> str:
     for k, st in agg["timings_s"].items():
         cpu = agg["cpu_s"].get(k, {"mean": None})["mean"]
         lines.append(f"| {k} | {st['mean']:.0f} | {'-' if cpu is None else round(cpu)} |")
-    lines.append(f"| total | {agg['total_wall_s']['mean']:.0f} | {agg['total_cpu_s']['mean']:.0f} |")
+    lines.append(f"| total (wall: stages side by side overlap) | {agg['total_wall_s']['mean']:.0f} | "
+                 f"{agg['total_cpu_s']['mean']:.0f} |")
     return "\n".join(lines) + "\n"
 
 
 def run_seeds(make_config: Callable[[int], Any], seeds: Sequence[int], out: str | Path,
-              device: str | None = None) -> dict[str, Any]:
-    """Run (or resume) the experiment of ``make_config(seed)`` for each seed; write and return the aggregate."""
+              device: str | None = None, jobs: int = 1) -> dict[str, Any]:
+    """Run (or resume) the experiment of ``make_config(seed)`` for each seed (up to ``jobs`` of its stages at a
+    time); write and return the aggregate."""
     from pc2d.pipeline.experiment import run_experiment
 
     def summary(seed: int, folder: Path) -> dict[str, Any]:
-        run_experiment(make_config(seed), folder, device=device)
+        run_experiment(make_config(seed), folder, device=device, jobs=jobs)
         return json.loads((folder / "summary.json").read_text())
 
     out = Path(out)

@@ -14,6 +14,7 @@ from rich.console import Console
 from rich.table import Table
 
 from pc2d.io import write_json, write_text
+from pc2d.pipeline.runner import busy_seconds
 from pc2d.report.figures import confusion_chart, iou_chart, label_panels, timings_chart
 
 METHOD_TITLES = {
@@ -34,7 +35,7 @@ METHOD_HEADERS = {"source_only": "source-\nonly", "self_training": "self-\ntrain
 
 def summary(ctx: Any) -> dict[str, Any]:
     """The numbers of the run: per method mIoU, per-class IoU (percent) and the confusion matrix (point counts),
-    seconds per stage."""
+    seconds per stage and the run's wall time."""
     ev = ctx.results["evaluate"]
 
     def scores(table: dict[str, Any]) -> dict[str, Any]:
@@ -53,7 +54,25 @@ def summary(ctx: Any) -> dict[str, Any]:
         "source_val_miou_2d": ctx.results.get("train_2d", {}).get("source_val_miou", {}),
         "timings_s": {k: round(v, 2) for k, v in ctx.timings.items()},
         "cpu_s": {k: round(v, 2) for k, v in ctx.cpu_timings.items()},
+        # the stages' wall time together: less than their sum where they ran side by side (jobs > 1)
+        "wall_s": round(run_wall_seconds(ctx), 2),
+        "spans_s": spans(ctx.intervals),
     }
+
+
+def run_wall_seconds(ctx: Any) -> float:
+    """The stages' wall time together: overlapping stages count once; stages recorded by an older pc2d, without
+    a start and an end, count as run one after another."""
+    untimed = sum(t for k, t in ctx.timings.items() if k not in ctx.intervals)
+    return busy_seconds(list(ctx.intervals.values())) + untimed
+
+
+def spans(intervals: dict[str, tuple[float, float]]) -> dict[str, list[float]]:
+    """Each stage's (start, end) in seconds after the first stage started, in the order they started: the run's
+    time line."""
+    t0 = min((a for a, _ in intervals.values()), default=0.0)
+    order = sorted(intervals, key=lambda k: intervals[k][0])
+    return {k: [round(intervals[k][0] - t0, 2), round(intervals[k][1] - t0, 2)] for k in order}
 
 
 def gap_closed(methods: dict[str, dict[str, Any]]) -> float | None:
@@ -153,7 +172,7 @@ def write_report(ctx: Any) -> dict[str, Any]:
     fig_dir = out / "report"
     figures["iou"] = iou_chart({METHOD_TITLES.get(m, m): r["iou"] for m, r in s["methods"].items()},
                                s["classes"], fig_dir / "iou.png")
-    figures["timings"] = timings_chart(s["timings_s"], fig_dir / "timings.png")
+    figures["timings"] = timings_chart(s["spans_s"], fig_dir / "timings.png")
     figures["confusion"] = confusion_figure(s, fig_dir / "confusion.png")
     figures["scene"] = scene_figure(ctx, fig_dir / "scene.png")
     figures["views"] = views_figure(ctx, fig_dir / "pc2d_views.png")
@@ -240,5 +259,7 @@ def markdown_report(s: dict[str, Any], figures: dict[str, Path | None], out: Pat
               "## Time per stage (s)", "", img("timings", "timings"),
               "| stage | wall s | CPU s |", "|---|---|---|",
               *[f"| {k} | {v:.1f} | {s.get('cpu_s', {}).get(k, float('nan')):.0f} |"
-                for k, v in s["timings_s"].items()], ""]
+                for k, v in s["timings_s"].items()],
+              f"| all stages (wall: side by side where they overlapped) | {s['wall_s']:.1f} | "
+              f"{sum(s.get('cpu_s', {}).values()):.0f} |", ""]
     return "\n".join(lines)

@@ -125,18 +125,19 @@ def confusion_chart(matrices: Mapping[str, np.ndarray], class_names: Sequence[st
     return _save_fig(fig, path)
 
 
-def timings_chart(timings: Mapping[str, float], path: str | Path) -> Path:
-    """Horizontal bars of seconds per stage."""
+def timings_chart(spans: Mapping[str, Sequence[float]], path: str | Path) -> Path:
+    """The run's time line: one bar per stage from its start to its end (seconds), so that stages run side by
+    side show as overlapping bars."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 0.4 * len(timings) + 1.2))
-    stages = list(timings)
-    ax.barh(stages, [timings[s] for s in stages])
+    fig, ax = plt.subplots(figsize=(7, 0.4 * len(spans) + 1.2))
+    stages = list(spans)
+    ax.barh(stages, [spans[s][1] - spans[s][0] for s in stages], left=[spans[s][0] for s in stages])
     ax.invert_yaxis()
-    ax.set_xlabel("seconds")
+    ax.set_xlabel("seconds since the first stage started")
     fig.tight_layout()
     return _save_fig(fig, path)
 
