@@ -1,6 +1,6 @@
 """`pc2d demo` over world seeds: quality (mean ± std per method) and time per stage (wall and CPU).
 
-    python benchmarks/demo.py [--quick] [--seeds 0,1,2] [--work DIR]
+    python benchmarks/demo.py [--quick] [--seeds 0,1,2] [--work DIR] [--jobs 2]
 
 Runs (or resumes) ``pc2d demo --seeds ...`` into ``--work`` (default ``demo_seeds/``) and records in
 ``benchmarks/results/demo.json`` the aggregate of ``seeds_summary.json`` (every figure the README quotes about
@@ -24,6 +24,7 @@ def main() -> None:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--seeds", default="0,1,2", help="comma-separated world seeds")
     p.add_argument("--work", type=Path, default=Path("demo_seeds"), help="run folder (resumed when present)")
+    p.add_argument("--jobs", type=int, default=2, help="stages side by side, as `pc2d demo --jobs` (default 2)")
     args = p.parse_args()
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     from pc2d.config import load_config
@@ -36,10 +37,10 @@ def main() -> None:
     def config(seed: int) -> ExperimentConfig:
         return load_config(ExperimentConfig, [preset], [f"seed={seed}"], group="experiments")
 
-    agg = run_seeds(config, seeds, args.work, device=args.device)
+    agg = run_seeds(config, seeds, args.work, device=args.device, jobs=args.jobs)
     cases = stage_cases(agg)
     load = os.getloadavg()
-    params = {"preset": preset, "seeds": seeds, "work": str(args.work), "device": args.device,
+    params = {"preset": preset, "seeds": seeds, "work": str(args.work), "device": args.device, "jobs": args.jobs,
               "load_average_at_end": [round(x, 2) for x in load],
               "note": TIMING_NOTE}
     path = report("demo" if not args.quick else "demo_quick", params, cases, args.out)
