@@ -58,12 +58,13 @@ def test_device_reaches_every_stage(demo_context, monkeypatch) -> None:
     monkeypatch.setattr(pc2d.models3d.predict, "predict_dataset", _stop_with(lambda *a, device, force: device))
     stages = {s.name: s.fn for s in experiment.STAGES}
     expected = {"train_2d": "cpu", "pseudo_label": "cpu|cpu", "source_only": "cpu", "finetuned": "cpu",
-                "self_training": "cpu", "oracle": "cpu", "oracle_scratch": "cpu", "evaluate": "cpu"}
+                "self_training": "cpu", "oracle": "cpu", "oracle_scratch": "cpu",
+                **{experiment.score_name(m): "cpu" for m in experiment.MODEL_METHODS}}
     for name, device in expected.items():
         with pytest.raises(Reached) as got:
             stages[name](demo_context)
         assert got.value.device == device, name
-    # the stages that run no model (simulate, prepare) and the report (its figure reuses the fine-tuned model on
-    # ctx.device) are the rest
-    assert set(stages) - set(expected) == {"simulate", "prepare", "report"}
+    # the stages that run no model (simulate, prepare, evaluate: it scores label trees) and the report (its
+    # figure reuses the fine-tuned model on ctx.device) are the rest
+    assert set(stages) - set(expected) == {"simulate", "prepare", "evaluate", "report"}
     assert demo_context.device == "cpu"

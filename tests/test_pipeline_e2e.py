@@ -143,7 +143,7 @@ def test_ablation_on_the_first_scenes_with_a_given_camera_model(tiny_run: Path, 
     from pc2d.pipeline.ablation import run_ablation
 
     run = tmp_path / "run"
-    shutil.copytree(tiny_run, run, ignore=shutil.ignore_patterns("ablation", "evaluate", "report"))
+    shutil.copytree(tiny_run, run, ignore=shutil.ignore_patterns("ablation", "score_*", "evaluate", "report"))
     camera = sorted((run / "train_2d").rglob("checkpoint.pt"))[0]  # any 2D checkpoint of the taxonomy
     rows = run_ablation(tiny_config("ablation.stages=[a,b]", "ablation.max_scenes=1",
                                     f"ablation.camera_model={camera}"), run)
@@ -166,7 +166,7 @@ def test_ablation_base_from_a_cityscapes_transformers_model(tiny_run: Path, tmp_
     from test_models2d_mapped import save_cityscapes_segformer
 
     run = tmp_path / "run"
-    shutil.copytree(tiny_run, run, ignore=shutil.ignore_patterns("ablation", "evaluate", "report"))
+    shutil.copytree(tiny_run, run, ignore=shutil.ignore_patterns("ablation", "score_*", "evaluate", "report"))
     model = save_cityscapes_segformer(tmp_path / "cityscapes")
     rows = run_ablation(tiny_config("ablation.stages=[a]", "ablation.max_scenes=1", f"ablation.camera_model={model}",
                                     "ablation.camera_classes=cityscapes", f"ablation.camera_render={render}"), run)
@@ -220,20 +220,21 @@ def _outputs(run: Path) -> dict[str, bytes]:
 
 
 def test_runs_are_bit_identical_and_never_read_the_test_labels(tiny_run: Path, tmp_path: Path) -> None:
-    """A second run of the same config, whose target test sequence has no labels until evaluation, writes the
-    same pseudo-labels and models bit for bit (nothing before evaluation reads the test labels), then the same
-    summary."""
+    """A second run of the same config, whose target test sequence has no labels until the models are scored,
+    writes the same pseudo-labels and models bit for bit (no training or selection reads the test labels), then
+    the same summary."""
     import shutil
 
-    from pc2d.pipeline.experiment import needed_stages, run_experiment
+    from pc2d.pipeline.experiment import MODEL_METHODS, needed_stages, run_experiment, score_name
     from pc2d.pipeline.runner import Context, run_stages
 
+    scoring = {"evaluate", "report", *map(score_name, MODEL_METHODS)}
     cfg = tiny_config()
     stages = needed_stages(cfg)
     ctx = run_stages(stages[:1], Context(cfg=cfg, out=tmp_path))  # simulate
     labels = tmp_path / "simulate" / "target" / "sequences" / "08" / "labels"
     shutil.rmtree(labels)
-    run_stages([s for s in stages if s.name not in ("evaluate", "report")], ctx)
+    run_stages([s for s in stages if s.name not in scoring], ctx)
     assert _outputs(tmp_path) == _outputs(tiny_run)
     shutil.copytree(tiny_run / "simulate" / "target" / "sequences" / "08" / "labels", labels)
     run_experiment(cfg, tmp_path)

@@ -128,3 +128,16 @@ def test_the_runs_wall_time_counts_stages_without_start_and_end_one_after_anothe
     marker(tmp_path, "old").write_text(json.dumps({"stage": "old", "seconds": 3.0, "result": {}}))  # an older pc2d
     again = run_stages([Stage("old", first)], Context(cfg=None, out=tmp_path))
     assert again.timings == {"old": 3.0} and again.intervals == {}
+
+
+def test_each_model_is_scored_once_trained_and_no_training_waits_for_a_score() -> None:
+    """The experiment's graph: a model's scoring stage waits for that model alone (so it runs beside the other
+    trainings), the gathering ``evaluate`` waits for every score, and no training or labelling stage waits for a
+    scoring stage (none can read the test predictions)."""
+    from pc2d.pipeline.experiment import MODEL_METHODS, STAGES, score_name
+
+    needs = {s.name: needs_of(s, STAGES) for s in STAGES}
+    scoring = {score_name(m) for m in MODEL_METHODS}
+    assert {n: needs[n] for n in scoring} == {score_name(m): [m] for m in MODEL_METHODS}
+    assert scoring <= set(needs["evaluate"])
+    assert not any(scoring & set(needs[n]) for n in needs if n not in scoring | {"evaluate", "report"})

@@ -1,16 +1,18 @@
 """The stages of an experiment (``pc2d run`` / ``pc2d demo``): the method of the paper and its baselines.
 
 simulate -> prepare -> source_only -> train_2d -> pseudo_label -> finetuned -> self_training -> oracle ->
-evaluate -> report (the source model comes before the pseudo-labels, which may take it as a prior). Each stage
+score_<model> -> evaluate -> report (the source model comes before the pseudo-labels, which may take it as a
+prior; each model is scored by its own stage once it is trained, and ``evaluate`` gathers the scores). Each stage
 names the stages it reads (``needs``); with ``jobs=2`` the independent ones run side by side (e.g. the source
-model and the baselines beside the 2D ensemble and the pseudo-labels). Each stage
-calls the stage packages' Python API and writes under ``<out>/<stage>/``; the runner (``pipeline.runner``) skips
-stages that finished earlier.
+model and the baselines beside the 2D ensemble and the pseudo-labels). Each stage calls the stage packages'
+Python API and writes under ``<out>/<stage>/``; the runner (``pipeline.runner``) skips stages that finished
+earlier.
 """
 
 from __future__ import annotations
 
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -151,16 +153,23 @@ def _score(ctx: Context, pred: Path, which: str) -> dict[str, Any]:
             "num_scans": rec["num_scans"], "confusion": rec["confusion"]}
 
 
+def score_name(method: str) -> str:
+    """The stage that scores ``method``'s 3D model."""
+    return f"score_{method}"
+
+
 def _predict(ctx: Context, method: str, which: str) -> Path:
-    """Predict the ``which`` part of the target with ``method``'s 3D model (native prediction tree)."""
+    """Predict the ``which`` part of the target with ``method``'s 3D model (native prediction tree, in the
+    folder of the stage that scores the model)."""
     from pc2d.models3d.config import DataConfig
     from pc2d.models3d.predict import predict_dataset
 
     spec: DataSpec = ctx.cfg.target
     seqs, split = units(spec, which)
-    pred = ctx.stage_dir("evaluate") / which / method
+    pred = ctx.stage_dir(score_name(method)) / which
     data = DataConfig(dataset=spec.dataset, root=str(data_root(ctx, "target")), split=split, sequences=seqs)
-    predict_dataset(ctx.results[method]["checkpoint"], data, pred, device=ctx.device, force=ctx.forced("evaluate"))
+    predict_dataset(ctx.results[method]["checkpoint"], data, pred, device=ctx.device,
+                    force=ctx.forced(score_name(method)))
     return pred
 
 
@@ -168,21 +177,27 @@ def has_part(spec: DataSpec, which: str) -> bool:
     return bool(getattr(spec, which) or getattr(spec, f"{which}_split"))
 
 
+def score_model_stage(ctx: Context, method: str) -> dict[str, Any]:
+    """Score one 3D model, as soon as it is trained, on the target's validation part (where settings are chosen)
+    and, once, on its test part (the reported figures). Nothing that trains or selects reads these stages."""
+    val = _score(ctx, _predict(ctx, method, "val"), "val") if has_part(ctx.cfg.target, "val") else None
+    return {"val": val, "test": _score(ctx, _predict(ctx, method, "test"), "test")}
+
+
 def evaluate_stage(ctx: Context) -> dict[str, Any]:
-    """Score every 3D model on the target's validation part (where settings are chosen) and, once, on its test
-    part (the reported figures); score the pseudo-labels on the target training scans beside the self-training
-    baseline's own labels of the same scans (its source model's predictions, before its selection)."""
+    """Gather the models' scores, and score the pseudo-labels on the target training scans beside the
+    self-training baseline's own labels of the same scans (its source model's predictions, before its
+    selection)."""
     from pc2d.taxonomy import get_system
 
-    models = [m for m in ctx.cfg.methods if m in MODEL_METHODS]
-    val = {m: _score(ctx, _predict(ctx, m, "val"), "val") for m in models} if has_part(ctx.cfg.target, "val") else {}
-    test = {m: _score(ctx, _predict(ctx, m, "test"), "test") for m in models}
+    scores = {m: ctx.results[score_name(m)] for m in ctx.cfg.methods if m in MODEL_METHODS}
     train: dict[str, Any] = {}
     if "pseudo_labels" in ctx.cfg.methods:
         train["pseudo_labels"] = _score(ctx, Path(ctx.results["pseudo_label"]["root"]), "train")
     if "self_training" in ctx.cfg.methods:
         train["self_training_labels"] = _score(ctx, Path(ctx.results["self_training"]["labels"]), "train")
-    methods = {m: (train["pseudo_labels"] if m == "pseudo_labels" else test[m]) for m in ctx.cfg.methods}
+    methods = {m: (train["pseudo_labels"] if m == "pseudo_labels" else scores[m]["test"]) for m in ctx.cfg.methods}
+    val = {m: r["val"] for m, r in scores.items() if r["val"] is not None}
     return {"classes": get_system(ctx.cfg.taxonomy).classes[1:], "methods": methods, "val": val, "train": train}
 
 
@@ -209,7 +224,11 @@ STAGES = [
           cores=1),
     Stage("oracle_scratch", oracle_scratch_stage, "target-supervised oracle from scratch", needs=("simulate",),
           cores=1),
-    Stage("evaluate", evaluate_stage, "scores on the target", needs=("pseudo_label", *MODEL_METHODS), cores=1),
+    # after every training: a free core takes the longest work first, the short scorings fill the end
+    *(Stage(score_name(m), partial(score_model_stage, method=m), f"{m} scored on the target", needs=(m,), cores=1)
+      for m in MODEL_METHODS),
+    Stage("evaluate", evaluate_stage, "scores of every method on the target",
+          needs=("pseudo_label", "self_training", *map(score_name, MODEL_METHODS)), cores=1),
     Stage("report", report_stage, "summary.json and report.md"),
 ]
 
@@ -222,6 +241,7 @@ def needed_stages(cfg: ExperimentConfig) -> list[Stage]:
     if need & {"self_training", "finetuned", "oracle"} or prior:
         need.add("source_only")
     skip = {m for m in MODEL_METHODS if m not in need}
+    skip |= set(map(score_name, skip))
     if not labels:
         skip |= {"train_2d", "pseudo_label"}
     return [s for s in STAGES if s.name not in skip]
