@@ -387,3 +387,36 @@ def test_only_the_members_that_vote_are_trained(tmp_path: Path) -> None:
     voting = {"fusion": {"overrides": ["modalities=[normals,intensity]"]}}
     voters = load_config(ExperimentConfig, ["tiny", FAST, voting], group="experiments")
     assert trained_modalities(Context(cfg=voters, out=tmp_path)) == ["intensity", "normals"]
+
+
+def test_an_interrupted_3d_stage_resumes_where_it_stopped(tiny_run: Path, tmp_path: Path) -> None:
+    """A fine-tuning cut short (as by Ctrl-C after a checkpoint) is continued by the next run of the experiment,
+    not refused for its ``last.pt`` nor started over, and ends with the uninterrupted run's weights; ``--force``
+    starts it over."""
+    import shutil
+    from dataclasses import replace
+
+    import torch
+
+    from pc2d.models3d.train import train_3d
+    from pc2d.pipeline.experiment import needed_stages, resume_3d, run_experiment
+    from pc2d.pipeline.layout import train3d_config
+    from pc2d.pipeline.runner import Context, skip_finished
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    shutil.rmtree(run / "finetuned")
+    ctx = Context(cfg=tiny_config(), out=run)
+    skip_finished(needed_stages(ctx.cfg), ctx)
+    cfg = train3d_config(ctx, "target", ctx.stage_dir("finetuned"), labels=ctx.results["pseudo_label"]["root"],
+                         init=ctx.results["source_only"]["checkpoint"], mix_source=True)
+    cut = train_3d(replace(cfg, stop_at=2), progress=False)
+    assert cut.name == "last.pt" and torch.load(cut, weights_only=True)["iteration"] == 2
+    assert resume_3d(ctx, "finetuned", cfg)
+    run_experiment(tiny_config(), run)
+    straight = torch.load(tiny_run / "finetuned" / "model.pt", weights_only=True)["model"]
+    resumed = torch.load(run / "finetuned" / "model.pt", weights_only=True)["model"]
+    assert all(torch.allclose(straight[k].float(), resumed[k].float(), atol=1e-6) for k in straight)
+    forced = Context(cfg=ctx.cfg, out=run, force=frozenset({"finetuned"}))
+    assert not resume_3d(forced, "finetuned", cfg)
+    assert not (run / "finetuned" / "last.pt").exists() and not (run / "finetuned" / "model.pt").exists()

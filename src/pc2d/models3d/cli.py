@@ -55,12 +55,9 @@ def train_3d_cmd(
     cfg = load_config(Train3DConfig, preset, keys + list(overrides or []), group="models3d")
     if sequences:  # set after parsing: a dotlist would read "08" as the number 8
         cfg.data.sequences = _groups(sequences)
-    from pc2d.models3d.checkpoint import check_resume
     from pc2d.rerun import output_lock
 
     with output_lock(cfg.out):
-        if resume:
-            check_resume(cfg)
         if self_train:
             from pc2d.models3d.self_train import self_train as run_self_train
 

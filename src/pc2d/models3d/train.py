@@ -24,7 +24,7 @@ from pc2d.config import to_dict
 from pc2d.errors import ConfigError, DataError
 from pc2d.io import write_json
 from pc2d.losses import balanced_weights
-from pc2d.models3d.checkpoint import checkpoint_config, read_checkpoint, save_checkpoint
+from pc2d.models3d.checkpoint import check_resume, checkpoint_config, read_checkpoint, save_checkpoint
 from pc2d.models3d.config import Train3DConfig, run_batch_size, run_lr, validate
 from pc2d.models3d.data import ScanSource, TrainBatches, mix_source
 from pc2d.models3d.minkunet import MinkUNet, build_minkunet
@@ -130,6 +130,8 @@ def _train_on(cfg: Train3DConfig, resume: bool, progress: bool, device: torch.de
     from tqdm import tqdm
 
     source = ScanSource(cfg.data, require_labels=True)  # first: a refused dataset leaves no run folder behind
+    if resume:
+        check_resume(cfg)  # last.pt of another network or data is refused before anything is written
     mixed = mix_source(cfg)
     run = Run(Path(cfg.out), rank)
     total = total_iterations(cfg, len(source), world)

@@ -72,8 +72,8 @@ def train_2d_stage(ctx: Context) -> dict[str, Any]:
     spec = ctx.cfg.models2d
     cfg = train2d_config(ctx)
     members = [MemberSpec(modality=m, model=spec.model or cfg.model.name) for m in trained_modalities(ctx)]
-    path = train_ensemble(cfg, members, scenes_dir(ctx, "source"), ctx.stage_dir("train_2d"),
-                          force=ctx.forced("train_2d"))
+    path = train_ensemble(cfg, members, scenes_dir(ctx, "source"), ctx.stage_dir("train_2d"), resume=True,
+                          force=ctx.forced("train_2d"))  # an interrupted member continues where it stopped
     vals = {m.modality: read_checkpoint(Path(path).parent / m.checkpoint)["meta"].get("val")
             for m in read_ensemble_file(path)[1]}
     return {"ensemble": str(path), "source_val_miou": {m: v and v["miou"] for m, v in vals.items()}}
@@ -95,20 +95,36 @@ def pseudo_label_stage(ctx: Context) -> dict[str, Any]:
     return {"root": str(out), "scenes": done}
 
 
-def source_only_stage(ctx: Context) -> dict[str, Any]:
-    """Pre-train the MinkUNet on the labelled source scans."""
+def resume_3d(ctx: Context, stage: str, cfg: Any) -> bool:
+    """Whether a 3D stage continues the run its folder holds: one that was interrupted (``last.pt``) resumes where
+    it stopped, if it has the network and data of ``cfg`` (``train_3d`` refuses another, naming what changed);
+    with ``--force`` the old run is removed and training starts over."""
+    from pc2d.rerun import remove
+
+    out = Path(cfg.out)
+    if ctx.forced(stage):
+        for name in ("last.pt", "model.pt", "train_log.jsonl", "tb"):
+            remove(out / name)
+        return False
+    return (out / "last.pt").exists()
+
+
+def _train_3d_stage(ctx: Context, stage: str, cfg: Any) -> dict[str, Any]:
     from pc2d.models3d.train import train_3d
 
-    return {"checkpoint": str(train_3d(train3d_config(ctx, "source", ctx.stage_dir("source_only"))))}
+    return {"checkpoint": str(train_3d(cfg, resume=resume_3d(ctx, stage, cfg)))}
+
+
+def source_only_stage(ctx: Context) -> dict[str, Any]:
+    """Pre-train the MinkUNet on the labelled source scans."""
+    return _train_3d_stage(ctx, "source_only", train3d_config(ctx, "source", ctx.stage_dir("source_only")))
 
 
 def finetuned_stage(ctx: Context) -> dict[str, Any]:
     """Fine-tune the source model on the target pseudo-labels (the method)."""
-    from pc2d.models3d.train import train_3d
-
     cfg = train3d_config(ctx, "target", ctx.stage_dir("finetuned"), labels=ctx.results["pseudo_label"]["root"],
                          init=ctx.results["source_only"]["checkpoint"], mix_source=True)
-    return {"checkpoint": str(train_3d(cfg))}
+    return _train_3d_stage(ctx, "finetuned", cfg)
 
 
 def self_training_stage(ctx: Context) -> dict[str, Any]:
@@ -117,24 +133,20 @@ def self_training_stage(ctx: Context) -> dict[str, Any]:
 
     cfg = train3d_config(ctx, "target", ctx.stage_dir("self_training"),
                          init=ctx.results["source_only"]["checkpoint"], mix_source=True)
-    checkpoint = self_train(cfg)
+    checkpoint = self_train(cfg, resume=resume_3d(ctx, "self_training", cfg))
     return {"checkpoint": str(checkpoint), "labels": str(self_labels_dir(cfg))}
 
 
 def oracle_stage(ctx: Context) -> dict[str, Any]:
     """Upper bound on the method's schedule: the source model fine-tuned on the target's own labels of the
     training scans, for as many iterations as the method gets."""
-    from pc2d.models3d.train import train_3d
-
     cfg = train3d_config(ctx, "target", ctx.stage_dir("oracle"), init=ctx.results["source_only"]["checkpoint"])
-    return {"checkpoint": str(train_3d(cfg))}
+    return _train_3d_stage(ctx, "oracle", cfg)
 
 
 def oracle_scratch_stage(ctx: Context) -> dict[str, Any]:
     """Second upper bound: trained from scratch on the target's labelled training scans (pre-training length)."""
-    from pc2d.models3d.train import train_3d
-
-    return {"checkpoint": str(train_3d(train3d_config(ctx, "target", ctx.stage_dir("oracle_scratch"))))}
+    return _train_3d_stage(ctx, "oracle_scratch", train3d_config(ctx, "target", ctx.stage_dir("oracle_scratch")))
 
 
 # ----------------------------------------------------------------------------------------- scoring stages

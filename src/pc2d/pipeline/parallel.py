@@ -33,14 +33,16 @@ from pc2d.pipeline.runner import Context, Record, Stage, console, finish_stage, 
 
 
 def _in_child(fn: Callable[[Context], dict[str, Any]], ctx: Context, log: Path, low_priority: bool) -> Record:
-    """Run a stage in this fresh process with stdout and stderr (of C code and DataLoader workers too) in
-    ``log``, its own processes (DataLoader workers) started as the platform starts them, as in a sequential run
-    (a spawned process would otherwise spawn them too, which needs picklable datasets)."""
+    """Run a stage in this fresh process with stdout and stderr (of C code and DataLoader workers too) appended
+    to ``log`` (an interrupted attempt's output stays above), its own processes (DataLoader workers) started as
+    the platform starts them, as in a sequential run (a spawned process would otherwise spawn them too, which
+    needs picklable datasets)."""
     multiprocessing.set_start_method(None, force=True)
     if low_priority:
         os.nice(19)
     log.parent.mkdir(parents=True, exist_ok=True)
-    with open(log, "w", buffering=1) as f:
+    with open(log, "a", buffering=1) as f:
+        f.write(f"--- {time.strftime('%Y-%m-%d %H:%M:%S')}: started{' at low priority' if low_priority else ''}\n")
         sys.stdout.flush()
         sys.stderr.flush()
         os.dup2(f.fileno(), 1)
