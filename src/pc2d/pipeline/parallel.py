@@ -62,16 +62,22 @@ def needs_of(stage: Stage, stages: Sequence[Stage]) -> list[str]:
     return [n for n in stage.needs if n in names]
 
 
-def last_line(log: Path, width: int = 80) -> str:
-    """The latest line of a log (a progress bar's latest state: tqdm ends its updates with a carriage return)."""
+def _log_lines(log: Path, nbytes: int) -> list[str]:
+    """The non-empty lines of the last ``nbytes`` of a log, a progress bar's every state a line of its own (tqdm
+    ends its updates with a carriage return); none when the log cannot be read."""
     try:
         with open(log, "rb") as f:
-            f.seek(max(0, f.seek(0, os.SEEK_END) - 4096))
+            f.seek(max(0, f.seek(0, os.SEEK_END) - nbytes))
             tail = f.read().decode("utf-8", "replace")
     except OSError:
-        return ""
-    lines = [x.strip() for x in re.split(r"[\r\n]+", tail) if x.strip()]
-    return lines[-1][:width] if lines else ""
+        return []
+    return [x for x in re.split(r"[\r\n]+", tail) if x.strip()]
+
+
+def last_line(log: Path, width: int = 80) -> str:
+    """The latest line of a log (a progress bar's latest state)."""
+    lines = _log_lines(log, 4096)
+    return lines[-1].strip()[:width] if lines else ""
 
 
 def _table(running: dict[Future, tuple[Stage, float, bool]], out: Path) -> Table:
@@ -142,17 +148,10 @@ def run_side_by_side(stages: Sequence[Stage], ctx: Context, force: Sequence[str]
                 try:
                     finish_stage(ctx, stage.name, future.result())
                 except BaseException as e:  # noqa: BLE001 - re-raised once the others have finished
-                    console.print(f"[red]{stage.name} failed; the end of {log_path(ctx.out, stage.name)}:[/red]")
-                    console.print(_tail(log_path(ctx.out, stage.name)), markup=False, highlight=False)
+                    log = log_path(ctx.out, stage.name)
+                    console.print(f"[red]{stage.name} failed; the end of {log}:[/red]")
+                    console.print("\n".join(_log_lines(log, 1 << 16)[-15:]), markup=False, highlight=False)
                     error = error or e
     if error is not None:
         raise error
     return ctx
-
-
-def _tail(log: Path, lines: int = 15) -> str:
-    try:
-        text = log.read_text(errors="replace")
-    except OSError:
-        return ""
-    return "\n".join(re.split(r"[\r\n]+", text.strip())[-lines:])
