@@ -7,10 +7,10 @@ Reads a finished ``python benchmarks/demo.py`` run (``--demo``, default ``demo_s
 prepared scenes, 2D ensemble and source-only model are shared (linked into each variant's folder under
 ``--work``); each variant re-runs what its setting changes (the 2D models for a 2D setting, the pseudo-labels for
 a fusion or ensemble setting, then the fine-tuning) and predicts and scores sequence 10 only; the test sequence is
-never read. Thirteen variants are levers rather than paper settings (the fifth of the pseudo-labels, 1.5x 2D
-iterations, 120 views, the last two at once, the 2D learning rate at a quarter and half the demo's, object views
-in the 2D training, the fine-tuning's learning rate at half and twice the demo's, and the source-only 3D model as
-a prior of the vote at four weights); one is the noise of a run
+never read. Fourteen variants are levers rather than paper settings (normals in the camera frame, the fifth of
+the pseudo-labels, 1.5x 2D iterations, 120 views, the last two at once, the 2D learning rate at a quarter and half
+the demo's, object views in the 2D training, the fine-tuning's learning rate at half and twice the demo's, and the
+source-only 3D model as a prior of the vote at four weights); one is the noise of a run
 (the fine-tuning with another seed). The demo as shipped is the run's own validation score
 (scored here when the run stopped after ``finetuned``). Writes
 ``benchmarks/results/demo_settings.json``: per seed and variant the validation mIoU, IoU per class, CPU seconds,
@@ -43,6 +43,13 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     "empty pixels as background": ("the authors train empty pixels as class 0",
                                    {"models2d": {"overrides": ["data.pc2d_overrides=[render.empty_label=background]"]}},
                                    "train_2d"),
+    # the frame of the authors' renderer is unknown; their visualiser colours world-frame normals
+    "normals in the world frame": ("world-frame normals (the authors' visualiser)",
+                                   {"models2d": {"overrides": ["data.pc2d_overrides=[render.normals_frame=world]"]}},
+                                   "train_2d"),
+    # not a paper setting: normals in the camera frame (the ground's colour then follows the camera's pitch)
+    "normals in the camera frame": ("", {"models2d": {"overrides": ["data.pc2d_overrides=[render.normals_frame=camera]"]}},
+                                    "train_2d"),
     "no member class weights": ("one weight per member", {"ensemble_class_weights": False}, "pseudo_label"),
     "no class balance in fine-tuning": ("plain cross-entropy",
                                         {"models3d": {"overrides": ["class_balance=false"]}}, "finetuned"),

@@ -310,3 +310,13 @@ def test_in_domain_sk_to_sk10_preset_pseudo_labels_sequence_08() -> None:
     assert cfg.ablation.max_scenes * scans == 1800  # the paper's ablation: the first 1800 scans of 08
     for name in ("sk2sk10", "ns2sk10"):  # stage (a): IV24's camera model on intensity renders
         assert load_config(ExperimentConfig, [name], group="experiments").ablation.camera_render == "intensity"
+
+
+def test_normals_frame_is_the_world_in_the_paper_preset_and_the_heading_in_the_demo() -> None:
+    """The authors' visualiser colours world-frame normals; the demo's heading frame is beyond the paper, and it
+    is a view setting that a 2D checkpoint records for the fusion (pc2d.pc2d_datasets.config.VIEW_KEYS)."""
+    from pc2d.pc2d_datasets.config import VIEW_KEYS, PC2DConfig
+
+    assert load_config(PC2DConfig, ["paper"], group="pc2d").render.normals_frame == "world"
+    assert load_config(PC2DConfig, ["demo"], group="pc2d").render.normals_frame == "heading"
+    assert "normals_frame" in VIEW_KEYS["render"]

@@ -109,6 +109,8 @@ def test_a_failing_stage_lets_the_others_finish_then_raises_its_error(tmp_path: 
     assert json.loads(marker(tmp_path, "double").read_text())["result"] == {"value": 6}  # kept for the re-run
     assert not marker(tmp_path, "square").exists() and not marker(tmp_path, "total").exists()
     assert "DataError" not in last_line(tmp_path / "double" / "log.txt")
+    log = (tmp_path / "square" / "log.txt").read_text()  # the failing stage's log ends with its traceback
+    assert "Traceback" in log and log.rstrip().endswith("size is not a multiple of 16 bytes")
 
 
 def test_last_line_is_a_progress_bars_latest_state(tmp_path: Path) -> None:

@@ -49,6 +49,29 @@ def test_normals_world_and_camera_frame(r) -> None:
     assert (cam[:, 0, 0] == 0).all()
 
 
+def test_normals_heading_frame_turns_about_the_vertical_only(r) -> None:
+    f = point_features(ARRAYS, "normals")
+    head = modality_image(r, "normals", f, CAM, normals_frame="heading")
+    # looking +x, the camera's right is world -y: heading x = -y_world, y = +x_world (forward), z = up
+    assert head[:, 3, 10].tolist() == pytest.approx([0.5, 0.0, 0.5])  # world -x (facing the camera) -> (0, -1, 0)
+    assert head[:, 4, 8].tolist() == pytest.approx([0.0, 0.5, 0.5])  # world +y (left) -> (-1, 0, 0)
+    # the same scene turned by 90 degrees about z, seen by the camera turned with it: the same image
+    turn = torch.tensor([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    cam = Camera(pinhole(W, H, 90.0), look_at([0, 0, 0], [0, 1, 0], [0, 0, 1]), W, H)
+    turned = {"normals": ARRAYS["normals"] @ turn.numpy().T}
+    again = modality_image(render(POINTS @ turn.T, cam, point_size=1), "normals",
+                           point_features(turned, "normals"), cam, normals_frame="heading")
+    assert torch.allclose(again, head, atol=1e-6)
+    # a camera looking straight down: ground stays "up", whatever the heading
+    down = Camera(pinhole(W, H, 90.0), look_at([0, 0, 10], [0, 0, 0], [1, 0, 0]), W, H)
+    flat = render(torch.tensor([[0.0, 0.0, 0.0]]), down, point_size=1)
+    img = modality_image(flat, "normals", point_features({"normals": np.array([[0, 0, 1]], np.float32)}, "normals"),
+                         down, normals_frame="heading")
+    assert img[:, flat.mask].T.tolist() == [pytest.approx([0.5, 0.5, 1.0])]
+    with pytest.raises(ValueError, match="heading"):
+        modality_image(r, "normals", f, None, normals_frame="heading")
+
+
 def test_rgb_and_missing_rgb(r) -> None:
     img = modality_image(r, "rgb", point_features(ARRAYS, "rgb"))
     assert img[:, 3, 10].tolist() == [0.0, 1.0, 0.0] and img[:, 4, 8].tolist() == [0.0, 0.0, 1.0]

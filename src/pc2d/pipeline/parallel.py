@@ -21,6 +21,7 @@ import os
 import re
 import sys
 import time
+import traceback
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
@@ -47,7 +48,12 @@ def _in_child(fn: Callable[[Context], dict[str, Any]], ctx: Context, log: Path, 
         sys.stderr.flush()
         os.dup2(f.fileno(), 1)
         os.dup2(f.fileno(), 2)
-        return timed(fn, ctx)
+        try:
+            return timed(fn, ctx)
+        except BaseException:  # the traceback in the log, whose end the parent prints; then the parent re-raises
+            traceback.print_exc()
+            sys.stderr.flush()
+            raise
 
 
 def needs_of(stage: Stage, stages: Sequence[Stage]) -> list[str]:

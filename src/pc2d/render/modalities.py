@@ -5,8 +5,12 @@ Encodings (each image is (3, H, W) float32 in [0, 1]; empty pixels are 0, black,
 - ``intensity``: the scene's equalised intensity (already in [0, 245/255]) as grey.
 - ``depth``: camera depth d as grey ``1 - min(d, depth_max) / depth_max`` (``depth_max`` = 50 m, the cap of the
   authors' depth maps): near is bright, 50 m and beyond fades to black like the background.
-- ``normals``: RGB = n / 2 + 1/2, in the world (scene) frame by default or in the camera frame
-  (``normals_frame="camera"``, x right, y down, z forward).
+- ``normals``: RGB = n / 2 + 1/2, in the world (scene) frame by default, in the camera frame
+  (``normals_frame="camera"``, x right, y down, z forward), or in the heading frame (``"heading"``: the world frame
+  turned about its vertical axis until x is the camera's right; z stays up). A scene's world frame is its
+  recording's (SemanticKITTI's first scan pose, nuScenes' map axes), so a wall's world-frame colour says which way
+  its street runs in that recording; the heading frame keeps what gravity says (ground up, walls level) and drops
+  that accident of the recording.
 - ``rgb``: the scene's camera colours (``rgb.npy``) / 255.
 
 Label images hold internal class ids of a target taxonomy; pixels with no point get ``empty_value``: 0
@@ -30,6 +34,7 @@ MODALITIES = ("intensity", "depth", "normals", "rgb")
 IGNORE_LABEL = 255
 DEPTH_MAX = 50.0
 EMPTY_LABELS = {"background": 0, "ignore": IGNORE_LABEL}
+NORMALS_FRAMES = ("world", "camera", "heading")
 
 
 def point_features(scene_arrays: Any, modality: str, device: torch.device | str = "cpu") -> torch.Tensor:
@@ -54,7 +59,7 @@ def modality_image(render: Render, modality: str, features: torch.Tensor | None 
                    normals_frame: str = "world") -> torch.Tensor:
     """(3, H, W) float32 image in [0, 1] of ``modality``; ``features`` from ``point_features`` (not for depth).
 
-    ``camera`` is needed for normals in the camera frame.
+    ``camera`` is needed for normals in the camera or heading frame.
     """
     check_modality(modality)
     if modality == "depth":
@@ -63,15 +68,24 @@ def modality_image(render: Render, modality: str, features: torch.Tensor | None 
     if features is None:
         raise ValueError(f"modality_image: {modality} needs the per-point features")
     img = _gather(render, features)
-    if modality == "normals" and normals_frame == "camera":
-        if camera is None:
-            raise ValueError("modality_image: normals in the camera frame need the camera")
-        R = torch.as_tensor(camera.world_to_cam[:3, :3], dtype=torch.float32, device=img.device)
-        n = torch.einsum("ij,jhw->ihw", R, img * 2.0 - 1.0)
-        img = (n * 0.5 + 0.5).clamp_(0.0, 1.0).masked_fill_(~render.mask, 0.0)
-    elif normals_frame not in ("world", "camera"):
-        raise ValueError(f"normals_frame must be 'world' or 'camera', got {normals_frame!r}")
-    return img
+    if modality != "normals" or normals_frame == "world":
+        return img
+    if normals_frame not in NORMALS_FRAMES:
+        raise ValueError(f"normals_frame must be one of {', '.join(NORMALS_FRAMES)}, got {normals_frame!r}")
+    if camera is None:
+        raise ValueError(f"modality_image: normals in the {normals_frame} frame need the camera")
+    R = torch.as_tensor(normals_rotation(camera, normals_frame), dtype=torch.float32, device=img.device)
+    n = torch.einsum("ij,jhw->ihw", R, img * 2.0 - 1.0)
+    return (n * 0.5 + 0.5).clamp_(0.0, 1.0).masked_fill_(~render.mask, 0.0)
+
+
+def normals_rotation(camera: Camera, frame: str) -> np.ndarray:
+    """(3, 3) rotation taking world-frame normals into ``frame`` (camera or heading) for ``camera``."""
+    if frame == "camera":
+        return camera.world_to_cam[:3, :3]
+    right = camera.cam_to_world[:3, 0]  # horizontal for a camera without roll, even looking straight down
+    c, s = right[:2] / max(float(np.hypot(right[0], right[1])), 1e-12)
+    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def label_image(render: Render, labels: torch.Tensor, empty_value: int = 0) -> torch.Tensor:

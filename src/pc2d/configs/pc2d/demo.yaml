@@ -15,4 +15,12 @@ cache_scenes: 8  # every demo source scene stays in memory: random batches would
 # vegetation, and fine-tuning learns those labels. Pseudo-labels 20.4 -> 18.8 mIoU, fine-tuned 17.7 -> 20.4.
 # On today's world, fine-tuned on validation 10, seeds 0-2: empty pixels as background -2.7 +- 0.4, worse on
 # every seed (benchmarks/results/demo_settings_levers.json).
-render: {empty_label: ignore}
+# Beyond the paper (whose renderer's normals frame is unknown; the authors' visualiser uses world components): normals
+# in the heading frame (pc2d.render.modalities), the world frame turned about the vertical to each camera's heading.
+# A scene's world frame is its recording's: the demo's source streets run along world y, its target's along x, so
+# in the world frame every wall and vehicle side changes colour between the two datasets. Chosen on validation 10,
+# world seeds 0-2, each seed's 2D members trained in each frame: pseudo-labels of 10 (benchmarks/fusion_settings.py,
+# benchmarks/results/fusion_settings_normals_{world,heading}.json) 27.5 / 45.5 / 39.7 mIoU in the world frame,
+# 37.6 / 47.6 / 42.5 in the heading frame; fine-tuned on 10 +0.7 +- 0.8, on every seed, within one run's noise
+# (benchmarks/results/demo_avx512_epyc.json against demo_avx512_epyc_085581a.json).
+render: {empty_label: ignore, normals_frame: heading}
