@@ -22,5 +22,5 @@ cache_scenes: 8  # every demo source scene stays in memory: random batches would
 # world seeds 0-2, each seed's 2D members trained in each frame: pseudo-labels of 10 (benchmarks/fusion_settings.py,
 # benchmarks/results/fusion_settings_normals_{world,heading}.json) 27.5 / 45.5 / 39.7 mIoU in the world frame,
 # 37.6 / 47.6 / 42.5 in the heading frame; fine-tuned on 10 +0.7 +- 0.8, on every seed, within one run's noise
-# (benchmarks/results/demo_avx512_epyc.json against demo_avx512_epyc_085581a.json).
+# (benchmarks/results/demo_avx512_epyc_b3e6481.json against demo_avx512_epyc_085581a.json).
 render: {empty_label: ignore, normals_frame: heading}
