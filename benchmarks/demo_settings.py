@@ -10,8 +10,8 @@ a fusion or ensemble setting, then the fine-tuning) and predicts and scores sequ
 never read. Fifteen variants are levers rather than paper settings (normals in the camera frame, the fifth of
 the pseudo-labels, 1.5x 2D iterations, 120 views, the last two at once, the 2D learning rate at a quarter and half
 the demo's, object views in the 2D training, the fine-tuning's learning rate at half and twice the demo's, the
-fine-tuning 1.5x longer, and the source-only 3D model as a prior of the vote at four weights); one is the noise of
-a run
+fine-tuning at 300 iterations, and the source-only 3D model as a prior of the vote at four weights); one is the
+noise of a run
 (the fine-tuning with another seed). The demo as shipped is the run's own validation score
 (scored here when the run stopped after ``finetuned``). Writes
 ``benchmarks/results/demo_settings.json``: per seed and variant the validation mIoU, IoU per class, CPU seconds,
@@ -49,8 +49,8 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
                                    {"models2d": {"overrides": ["data.pc2d_overrides=[render.normals_frame=world]"]}},
                                    "train_2d"),
     # not a paper setting: normals in the camera frame (the ground's colour then follows the camera's pitch)
-    "normals in the camera frame": ("", {"models2d": {"overrides": ["data.pc2d_overrides=[render.normals_frame=camera]"]}},
-                                    "train_2d"),
+    "normals in the camera frame": ("", {"models2d": {"overrides": [
+        "data.pc2d_overrides=[render.normals_frame=camera]"]}}, "train_2d"),
     "no member class weights": ("one weight per member", {"ensemble_class_weights": False}, "pseudo_label"),
     "no class balance in fine-tuning": ("plain cross-entropy",
                                         {"models3d": {"overrides": ["class_balance=false"]}}, "finetuned"),
@@ -78,8 +78,9 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # rate at half and twice the demo's 0.01 (its source pre-training linked, unchanged)
     "fine-tuning: learning rate 0.005": ("", {"models3d": {"overrides": ["lr=0.005"]}}, "finetuned"),
     "fine-tuning: learning rate 0.02": ("", {"models3d": {"overrides": ["lr=0.02"]}}, "finetuned"),
-    # not a paper setting: the method's fine-tuning 1.5x longer (the baselines keep the demo's 300 iterations)
-    "fine-tuning: 450 iterations": ("", {"models3d": {"overrides": ["finetune_iterations=450"]}}, "finetuned"),
+    # not a paper setting: the method's fine-tuning at the demo's 300 iterations before its 450 (the baselines keep
+    # the run's own)
+    "fine-tuning: 300 iterations": ("", {"models3d": {"overrides": ["finetune_iterations=300"]}}, "finetuned"),
     # not paper settings (the paper labels with the 2D vote alone): the source-only 3D model's distribution mixed
     # into the vote at four weights (fusion.prior, xMUDA's averaged 2D/3D pseudo-labels)
     "pseudo-labels: 3D prior 0.0625": ("", {"fusion": {"overrides": ["prior_weight=0.0625"]}}, "pseudo_label"),

@@ -26,12 +26,13 @@ class_balance: true
 mix: {share: 0.5}
 iterations: 200  # pre-training (source-only, oracle)
 # Fine-tuning (the method, self-training, the oracle): 450 iterations. First 300, with the fusion's 240 views at 2x,
-# chosen on validation 10 over world seeds 0-2: 100 iterations (fewer target scans than the 160 pseudo-labelled) left the
-# better pseudo-labels unlearnt; +2.9 +- 0.2 fine-tuned mIoU with both (benchmarks/demo_settings.py, the
+# chosen on validation 10 over world seeds 0-2: 100 iterations (fewer target scans than the 160 pseudo-labelled)
+# left the better pseudo-labels unlearnt; +2.9 +- 0.2 fine-tuned mIoU with both (benchmarks/demo_settings.py, the
 # demo_settings_finetune.json variants), +0.7 +- 3.9 with the views alone, +4.2 +- 3.9 with the iterations alone.
 # Then 450, chosen on validation 10 over world seeds 0-2 with the heading-frame normals' pseudo-labels: +1.7 +- 1.0
-# (+0.6 / +2.0 / +2.4) for the method's fine-tuning alone (benchmarks/results/demo_settings_heading_levers.json);
-# the baselines get the same schedule.
+# (+0.6 / +2.0 / +2.4) for the method's fine-tuning alone (benchmarks/results/demo_settings_heading_levers.json,
+# made when the demo had 300: benchmarks/demo_settings.py now names that variant by the value it sets back,
+# fine_tuning_300_iterations); the baselines get the same schedule.
 finetune_iterations: 450
 batch_size: 2
 num_workers: 1  # one DataLoader worker reads and voxelises scans while the main process trains
