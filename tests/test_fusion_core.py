@@ -86,6 +86,26 @@ def test_surfel_mesh_depth_of_a_plane() -> None:
     np.testing.assert_allclose(depth.numpy(), 4.0, atol=1e-5)
 
 
+def test_mesh_depth_within_reach_casts_only_where_a_point_may_be_hidden_and_keeps_the_same_points() -> None:
+    xs, ys = np.meshgrid(np.arange(-3, 3, 0.05), np.arange(0, 3, 0.05))  # a plane covering the lower rows only
+    pts = np.stack([xs.ravel(), ys.ravel(), 4.0 + xs.ravel()], 1).astype(np.float32)
+    normals = np.tile([[0.7071, 0.0, -0.7071]], (len(pts), 1)).astype(np.float32)
+    mesh = MeshDepth(*surfel_mesh(*voxel_means(pts, normals, 0.1), 0.1))
+    full = mesh.depth(K.double(), W2C.double(), 8, 4).reshape(-1)
+    d27, d28 = float(full[27]), float(full[28])
+    # pixel 27: in front of the surface, just behind it (within delta) and hidden; 28: in front only; 3: no surface
+    pix = torch.tensor([27, 27, 27, 28, 3])
+    z = torch.tensor([d27 - 1.0, d27 + 0.3, d27 + 2.0, d28 - 1.0, 9.0])
+    idx = torch.arange(5)
+    part = mesh.depth(K.double(), W2C.double(), 8, 4, pix, z - 0.5).reshape(-1)
+    assert part[27] == full[27]
+    assert torch.isinf(part[28]) and torch.isinf(part[3]) and torch.isinf(part[[0, 1, 2, 29, 31]]).all()
+    kept = occlusion_test(idx, pix, z, part.view(4, 8), 0.5)
+    assert kept[0].tolist() == occlusion_test(idx, pix, z, full.view(4, 8), 0.5)[0].tolist() == [0, 1, 3, 4]
+    # a reach at or behind the camera: every surface is beyond it, nothing is cast
+    assert torch.isinf(mesh.depth(K.double(), W2C.double(), 8, 4, pix, torch.full((5,), -0.5))).all()
+
+
 def test_in_view_on_ranges_reads_only_those_slices_and_keeps_scene_positions() -> None:
     pts = torch.tensor([[0.0, 0.0, 5.0], [0.0, 0.0, 0.5], [0.15, -0.1, 2.0], [0.0, 0.0, 5.4], [0.0, 0.0, 5.6]])
     idx, pix, z = in_view(pts, P, 8, 4, near=1.0, far=30.0)

@@ -102,12 +102,17 @@ class MeshDepth:
         self._grids: dict[tuple, Tensor] = {}
 
     def depth(self, K: Tensor, world_to_cam: Tensor, width: int, height: int,
-              pixels: Tensor | None = None) -> Tensor:
+              pixels: Tensor | None = None, reach: Tensor | None = None) -> Tensor:
         """(H, W) float32 camera depth (z) of the first surface hit per pixel centre; inf where none.
 
         With ``pixels`` (flat indices row * width + col, repeats allowed), rays are cast only through those
         pixels (the same rays, so the same depths) and the others stay inf: a view's points often cover
-        half of its image, and the cast is the cost.
+        half of its image, and the cast is the cost. With ``reach`` too ((P,) depths paired with ``pixels``),
+        a pixel whose first surface lies beyond the largest reach of its entries stays inf as well: Embree's
+        any-hit query (cheaper than a closest hit) finds the pixels with a surface nearer than their reach,
+        and only those are cast. The occlusion test asks only whether ``z - delta`` is nearer than the
+        surface, so with ``reach = z - delta`` it keeps the same points (to float rounding at the reach); on a
+        10M-point scene about a sixth of the pixels are cast, and the map costs a quarter less.
         """
         key = (tuple(K.reshape(-1).tolist()), width, height)
         if key not in self._grids:
@@ -118,15 +123,32 @@ class MeshDepth:
         depth = torch.full((width * height,), float("inf"))
         if pixels is None:
             cast = torch.arange(width * height)
-        else:
+        elif reach is None:
             need = torch.zeros(width * height, dtype=torch.bool).index_fill_(0, pixels.cpu(), True)
             cast = torch.nonzero(need).squeeze(1)
+        else:
+            far = torch.full((width * height,), -float("inf")).scatter_reduce_(0, pixels.cpu(), reach.float().cpu(),
+                                                                              "amax")
+            cast = torch.nonzero(far > 0).squeeze(1)  # a reach <= 0 is nearer than any surface: nothing to cast
         # only the cast rays are built: R^T d for each pixel's camera direction, still z_cam = 1 per unit t
         rays = torch.empty(len(cast), 6)
         rays[:, :3] = origin
         torch.mm(self._grids[key].index_select(0, cast), R.float(), out=rays[:, 3:])
+        if reach is not None:
+            hit = self._hits_before(rays, far.index_select(0, cast))
+            cast, rays = cast[hit], rays[hit]
         depth.index_copy_(0, cast, self._cast(rays))
         return depth.view(height, width).to(K.device)
+
+    def _hits_before(self, rays: Tensor, far: Tensor) -> Tensor:
+        """(R,) bool: whether each ray meets a surface at a ``t`` in ``[0, far]`` (``far`` > 0, per ray).
+
+        Open3D's occlusion query takes one ``tfar`` for all rays, so each direction is scaled by its ``far``
+        and the query asks for ``t`` in ``[0, 1]``."""
+        scaled = rays.clone()
+        scaled[:, 3:] *= far[:, None]
+        hit = self.scene.test_occlusions(self._o3d.core.Tensor(scaled.numpy()), tnear=0.0, tfar=1.0)
+        return torch.from_numpy(hit.numpy()).bool()
 
     def _cast(self, rays: Tensor) -> Tensor:
         """(R,) distance along each (origin, direction) ray to the first hit (inf: none)."""
