@@ -26,6 +26,23 @@ def test_world_classes_map_to_raw_ids_of_every_format() -> None:
     assert raw_ids("synlidar", np.array([car, ID["trunk"], sign, ID["pole"]])).tolist() == [1, 21, 23, 24]
 
 
+def test_riders_take_their_two_wheelers_class_in_nuscenes_and_their_own_in_semantickitti() -> None:
+    """nuScenes boxes a rider with its bicycle or motorcycle (so common10 bicycle / motorcycle); SemanticKITTI
+    labels riders bicyclist / motorcyclist (common10: ignored)."""
+    from pc2d.taxonomy import get_mapping, get_system
+
+    kinds = np.array([ID[k] for k in ("bicyclist", "ridden_bicycle", "motorcyclist", "ridden_motorcycle", "pedestrian",
+                                      "bicycle")])
+    ns, sk = raw_ids("nuscenes", kinds), raw_ids("semantickitti", kinds)
+    assert ns.tolist() == [14, 14, 21, 21, 2, 14]
+    assert sk.tolist() == [31, 31, 32, 32, 30, 11]
+    classes = get_system("common10").classes
+    assert [classes[i] for i in get_mapping("nuscenes", "common10")(ns)] == [
+        "bicycle", "bicycle", "motorcycle", "motorcycle", "pedestrian", "bicycle"]
+    assert [classes[i] for i in get_mapping("semantickitti", "common10")(sk)] == [classes[0]] * 4 + [
+        "pedestrian", "bicycle"]
+
+
 def test_nuscenes_devkit_iterates_scenes_samples_sweeps_and_lidarseg(ns_tiny) -> None:
     from nuscenes.nuscenes import NuScenes
     from nuscenes.utils.data_classes import LidarPointCloud

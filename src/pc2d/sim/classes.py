@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-# name, SemanticKITTI static, SemanticKITTI moving, nuScenes lidarseg, SynLiDAR, reflectivity, RGB colour
+# name, SemanticKITTI static, SemanticKITTI moving, nuScenes lidarseg, SynLiDAR, reflectivity, RGB colour.
+# A rider takes its two-wheeler's nuScenes class (vehicle.bicycle 14, vehicle.motorcycle 21): nuScenes boxes a
+# ridden bicycle or motorcycle with its rider and labels the points in the box by it (docs/paper-fidelity.md, "Data and scenes");
+# SemanticKITTI and SynLiDAR have bicyclist and motorcyclist classes of their own.
 _TABLE: tuple[tuple[str, int, int, int, int, float, tuple[int, int, int]], ...] = (
     ("unlabelled", 0, 0, 0, 0, 0.0, (0, 0, 0)),
     ("road", 40, 40, 24, 8, 0.12, (78, 78, 82)),
@@ -37,9 +40,9 @@ _TABLE: tuple[tuple[str, int, int, int, int, float, tuple[int, int, int]], ...] 
     ("motorcycle", 15, 15, 21, 6, 0.35, (30, 30, 30)),
     ("bicycle", 11, 11, 14, 5, 0.30, (160, 40, 40)),
     ("pedestrian", 30, 254, 2, 13, 0.25, (180, 70, 90)),
-    ("bicyclist", 31, 253, 2, 16, 0.25, (200, 80, 120)),
+    ("bicyclist", 31, 253, 14, 16, 0.25, (200, 80, 120)),
     ("ridden_bicycle", 31, 253, 14, 16, 0.30, (160, 40, 40)),
-    ("motorcyclist", 32, 255, 2, 17, 0.25, (60, 60, 90)),
+    ("motorcyclist", 32, 255, 21, 17, 0.25, (60, 60, 90)),
     ("ridden_motorcycle", 32, 255, 21, 17, 0.35, (30, 30, 30)),
 )
 
