@@ -112,7 +112,8 @@ class MeshDepth:
         any-hit query (cheaper than a closest hit) finds the pixels with a surface nearer than their reach,
         and only those are cast. The occlusion test asks only whether ``z - delta`` is nearer than the
         surface, so with ``reach = z - delta`` it keeps the same points (to float rounding at the reach); on a
-        10M-point scene about a sixth of the pixels are cast, and the map costs a quarter less.
+        10M-point scene about a sixth of the pixels are cast, and the map costs a quarter to 45 % less
+        (`benchmarks/results/pseudo_label_avx512_epyc.json`).
         """
         key = (tuple(K.reshape(-1).tolist()), width, height)
         if key not in self._grids:
