@@ -51,6 +51,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "240 views at 1x": views(4),
     "120 views at 2x": views(2, 2.0),
     "240 views at 2x": views(4, 2.0),
+    "240 views at 1.5x": views(4, 1.5),
 }
 
 
