@@ -87,6 +87,9 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     "pseudo-labels: 3D prior 0.125": ("", {"fusion": {"overrides": ["prior_weight=0.125"]}}, "pseudo_label"),
     "pseudo-labels: 3D prior 0.25": ("", {"fusion": {"overrides": ["prior_weight=0.25"]}}, "pseudo_label"),
     "pseudo-labels: 3D prior 0.5": ("", {"fusion": {"overrides": ["prior_weight=0.5"]}}, "pseudo_label"),
+    # not a paper setting (the authors feed their renders at 2x, within their 2D training's 1-4x resize): the demo's
+    # 240 views at 1.5x, inside its 2D training's random resize (0.75-1.5x)
+    "pseudo-labels: inference at 1.5x": ("", {"fusion": {"overrides": ["infer_scale=1.5"]}}, "pseudo_label"),
     # not a setting: the same fine-tuning with another seed (batch order, augmentation, source mixing), the noise
     # of one run that every variant's per-seed difference carries
     "fine-tuning seed 100": ("", {"models3d": {"overrides": ["seed=100"]}}, "finetuned"),
