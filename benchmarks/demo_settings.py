@@ -90,6 +90,9 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # not a paper setting (the authors feed their renders at 2x, within their 2D training's 1-4x resize): the demo's
     # 240 views at 1.5x, inside its 2D training's random resize (0.75-1.5x)
     "pseudo-labels: inference at 1.5x": ("", {"fusion": {"overrides": ["infer_scale=1.5"]}}, "pseudo_label"),
+    # not a paper setting (the authors' resize is 1-4x their render): the 2D training's random resize up to 2.5x, so
+    # that the fusion's 2x lies inside it
+    "2D: random resize up to 2.5x": ("", {"models2d": {"overrides": ["augment.scale_max=2.5"]}}, "train_2d"),
     # not a setting: the same fine-tuning with another seed (batch order, augmentation, source mixing), the noise
     # of one run that every variant's per-seed difference carries
     "fine-tuning seed 100": ("", {"models3d": {"overrides": ["seed=100"]}}, "finetuned"),

@@ -2,7 +2,7 @@
 # 2D models at 2x as the authors' mmseg test pipeline does (the paper: 1000 views per scene). Chosen on validation
 # 10 over world seeds 0-2, with the 300 fine-tuning iterations of models3d/demo (benchmarks/fusion_settings.py:
 # pseudo-labels of 10 +4.8 +- 6.5 over 60 views at 1x; benchmarks/demo_settings.py: fine-tuned +2.9 +- 0.2).
-# Measured since, not chosen (the pseudo-labels alone): 2x lies beyond the 2D training's random resize (0.75-1.5,
+# Measured since, not chosen: 2x lies beyond the 2D training's random resize (0.75-1.5,
 # models2d/demo); 240 views at 1.5x against 2x, pseudo-labels of 10 +1.2 +- 1.9 (-0.3 / +3.4 / +0.5), not on every
 # seed (benchmarks/results/fusion_settings_scale.json, the demo of benchmarks/results/demo_avx512_epyc.json);
 # fine-tuned on 10 -0.5 +- 1.5 (-2.3 / +0.3 / +0.3; benchmarks/results/demo_settings_scale.json).
