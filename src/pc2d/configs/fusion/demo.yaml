@@ -5,7 +5,9 @@
 # Measured since, not chosen: 2x lies beyond the 2D training's random resize (0.75-1.5,
 # models2d/demo); 240 views at 1.5x against 2x, pseudo-labels of 10 +1.2 +- 1.9 (-0.3 / +3.4 / +0.5), not on every
 # seed (benchmarks/results/fusion_settings_scale.json, the demo of benchmarks/results/demo_avx512_epyc.json);
-# fine-tuned on 10 -0.5 +- 1.5 (-2.3 / +0.3 / +0.3; benchmarks/results/demo_settings_scale.json).
+# fine-tuned on 10 -0.5 +- 1.5 (-2.3 / +0.3 / +0.3; benchmarks/results/demo_settings_scale.json). A 2D training
+# resize up to 2.5x instead (models2d/demo augment.scale_max): -1.9 +- 1.4, worse on every seed
+# (benchmarks/results/demo_settings_resize.json).
 counts: {car: 96, conic: 96, top: 24, bottom: 24}
 infer_scale: 2.0
 batch_size: 6
