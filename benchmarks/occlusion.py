@@ -127,7 +127,7 @@ def score_scene(scene: object, sim: object, views: int, tolerance: float, tmp: P
             truth = truly_visible(caster, cam.position, closest[idx.numpy()])
             rendered = render(points, cam, 2, cfg.near, cfg.far)  # the pipeline renders every view anyway
             t0 = time.perf_counter()
-            depth = depth_of(cam, rendered, pix, z - cfg.delta)
+            depth = depth_of(cam, rendered, pix, z)
             kept = idx if depth is None else occlusion_test(idx, pix, z, depth, cfg.delta)[0]
             tally["seconds"] += time.perf_counter() - t0
             said = np.isin(idx.numpy(), kept.numpy())

@@ -127,7 +127,7 @@ def test_mesh_depth_cast_through_some_pixels_equals_the_full_map_there() -> None
     mesh = MeshDepth(*surfel_mesh(*voxel_means(pts, normals, 0.1), 0.1))
     full = mesh.depth(K.double(), W2C.double(), 8, 4)
     pixels = torch.tensor([3, 27, 27, 30, 0])
-    part = mesh.depth(K.double(), W2C.double(), 8, 4, pixels)
+    part = mesh.depth(K.double(), W2C.double(), 8, 4, pixels, torch.full((5,), 1e3))  # every surface within reach
     cast = torch.zeros(32, dtype=torch.bool)
     cast[pixels] = True
     assert torch.isfinite(full.reshape(-1)[27]) and torch.isinf(full.reshape(-1)[3])

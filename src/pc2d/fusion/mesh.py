@@ -105,15 +105,13 @@ class MeshDepth:
               pixels: Tensor | None = None, reach: Tensor | None = None) -> Tensor:
         """(H, W) float32 camera depth (z) of the first surface hit per pixel centre; inf where none.
 
-        With ``pixels`` (flat indices row * width + col, repeats allowed), rays are cast only through those
-        pixels (the same rays, so the same depths) and the others stay inf: a view's points often cover
-        half of its image, and the cast is the cost. With ``reach`` too ((P,) depths paired with ``pixels``),
-        a pixel whose first surface lies beyond the largest reach of its entries stays inf as well: Embree's
-        any-hit query (cheaper than a closest hit) finds the pixels with a surface nearer than their reach,
-        and only those are cast. The occlusion test asks only whether ``z - delta`` is nearer than the
-        surface, so with ``reach = z - delta`` it keeps the same points (to float rounding at the reach); on a
-        10M-point scene about a sixth of the pixels are cast, and the map costs a quarter to 45 % less
-        (`benchmarks/results/pseudo_label_avx512_epyc.json`).
+        With ``pixels`` (flat indices row * width + col, repeats allowed) and ``reach`` ((P,) depths paired with
+        them), rays are cast only where a point may be hidden: through the pixels whose first surface is nearer
+        than the largest reach of their entries (the same rays, so the same depths); the others stay inf.
+        Embree's any-hit query (cheaper than a closest hit) finds those pixels first. The occlusion test asks
+        only whether ``z - delta`` is nearer than the surface, so with ``reach = z - delta`` it keeps the same
+        points (to float rounding at the reach); on a 10M-point scene about a sixth of the pixels are cast, and
+        the map costs a quarter to 45 % less (`benchmarks/results/pseudo_label_avx512_epyc.json`).
         """
         key = (tuple(K.reshape(-1).tolist()), width, height)
         if key not in self._grids:
@@ -122,11 +120,9 @@ class MeshDepth:
         R, t = w2c[:3, :3], w2c[:3, 3]
         origin = (-R.T @ t).float()
         depth = torch.full((width * height,), float("inf"))
+        far = None
         if pixels is None:
             cast = torch.arange(width * height)
-        elif reach is None:
-            need = torch.zeros(width * height, dtype=torch.bool).index_fill_(0, pixels.cpu(), True)
-            cast = torch.nonzero(need).squeeze(1)
         else:
             far = torch.full((width * height,), -float("inf")).scatter_reduce_(0, pixels.cpu(), reach.float().cpu(),
                                                                               "amax")
@@ -135,7 +131,7 @@ class MeshDepth:
         rays = torch.empty(len(cast), 6)
         rays[:, :3] = origin
         torch.mm(self._grids[key].index_select(0, cast), R.float(), out=rays[:, 3:])
-        if reach is not None:
+        if far is not None:
             hit = self._hits_before(rays, far.index_select(0, cast))
             cast, rays = cast[hit], rays[hit]
         depth.index_copy_(0, cast, self._cast(rays))

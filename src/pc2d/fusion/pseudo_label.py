@@ -92,21 +92,22 @@ def with_trained_views(cfg: FusionConfig, ensemble: Any) -> FusionConfig:
 
 
 def depth_source(cfg: FusionConfig, scene: Any, cache_dir: Path | None) -> DepthSource:
-    """``(camera, render, pixels, reach) -> depth map (H, W) or None`` for the configured occlusion test;
-    ``pixels`` are those of the view's candidate points, the only ones the test reads, and ``reach`` their
-    depths minus ``cfg.delta``: the mesh casts rays only where a surface is nearer than a reach (``MeshDepth``)."""
+    """``(camera, render, pixels, depths) -> depth map (H, W) or None`` for the configured occlusion test;
+    ``pixels`` and ``depths`` are those of the view's candidate points, the only ones the test reads: the mesh
+    casts rays only where a surface is nearer than a point's depth minus ``cfg.delta`` (``MeshDepth``)."""
     if cfg.occlusion == "none":
-        return lambda camera, render, pixels, reach: None
+        return lambda camera, render, pixels, depths: None
     if cfg.occlusion == "zbuffer":
-        return lambda camera, render, pixels, reach: fill_depth_holes(render.depth, cfg.zbuffer_fill)
+        return lambda camera, render, pixels, depths: fill_depth_holes(render.depth, cfg.zbuffer_fill)
     from pc2d.fusion.mesh import MeshDepth, load_or_build_mesh
 
     normals = scene.normals if scene.has("normals") else None
     mesh = MeshDepth(*load_or_build_mesh(cache_dir, scene.points, normals, cfg.mesh_voxel, cfg.mesh_splat))
 
-    def mesh_depth(camera: Any, render: Any, pixels: Tensor, reach: Tensor) -> Tensor:
+    def mesh_depth(camera: Any, render: Any, pixels: Tensor, depths: Tensor) -> Tensor:
         K = torch.as_tensor(camera.K, dtype=torch.float64)
-        return mesh.depth(K, torch.as_tensor(camera.world_to_cam), camera.width, camera.height, pixels, reach).to(
+        return mesh.depth(K, torch.as_tensor(camera.world_to_cam), camera.width, camera.height, pixels,
+                          depths - cfg.delta).to(
             render.depth.device)
 
     return mesh_depth
@@ -163,7 +164,7 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
                 pidx, pix, z = in_view(points, P, cam.width, cam.height, cfg.near, cfg.far,
                                        view_ranges(cells, cam, cfg.near, cfg.far, 1.0))
             with timer.phase("occlusion"):
-                depth = depth_of(cam, r, pix, z - cfg.delta)
+                depth = depth_of(cam, r, pix, z)
             with timer.phase("backproject"):
                 if depth is not None:
                     pidx, pix = occlusion_test(pidx, pix, z, depth, cfg.delta)

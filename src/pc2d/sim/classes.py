@@ -11,8 +11,8 @@ import numpy as np
 
 # name, SemanticKITTI static, SemanticKITTI moving, nuScenes lidarseg, SynLiDAR, reflectivity, RGB colour.
 # A rider takes its two-wheeler's nuScenes class (vehicle.bicycle 14, vehicle.motorcycle 21): nuScenes boxes a
-# ridden bicycle or motorcycle with its rider and labels the points in the box by it (docs/paper-fidelity.md, "Data and scenes");
-# SemanticKITTI and SynLiDAR have bicyclist and motorcyclist classes of their own.
+# ridden bicycle or motorcycle with its rider and labels the points in the box by it (docs/paper-fidelity.md,
+# "Data and scenes"); SemanticKITTI and SynLiDAR have bicyclist and motorcyclist classes of their own.
 _TABLE: tuple[tuple[str, int, int, int, int, float, tuple[int, int, int]], ...] = (
     ("unlabelled", 0, 0, 0, 0, 0.0, (0, 0, 0)),
     ("road", 40, 40, 24, 8, 0.12, (78, 78, 82)),
