@@ -5,14 +5,13 @@ demo target's validation sequence 10 (the only target labels that may choose a s
 
 Reads a finished ``python benchmarks/demo.py`` run (``--demo``, default ``demo_seeds/``): its simulated worlds,
 prepared scenes, 2D ensemble and source-only model are shared (linked into each variant's folder under
-``--work``); each variant re-runs what its setting changes (the 2D models for a 2D setting, the pseudo-labels for
-a fusion or ensemble setting, then the fine-tuning) and predicts and scores sequence 10 only; the test sequence is
-never read. Fifteen variants are levers rather than paper settings (normals in the camera frame, the fifth of
-the pseudo-labels, 1.5x 2D iterations, 120 views, the last two at once, the 2D learning rate at a quarter and half
-the demo's, object views in the 2D training, the fine-tuning's learning rate at half and twice the demo's, the
-fine-tuning at 300 iterations, and the source-only 3D model as a prior of the vote at four weights); one is the
-noise of a run
-(the fine-tuning with another seed). The demo as shipped is the run's own validation score
+``--work``); each variant re-runs what its setting changes and what reads it (the 2D models for a 2D setting, the
+source model for a 3D input setting, the pseudo-labels for a fusion or ensemble setting or a new prior, then the
+fine-tuning) and predicts and scores sequence 10 only; the test sequence is
+never read. Variants whose ``paper`` field is empty are levers rather than paper settings (normals in the camera
+frame, the fifth of the pseudo-labels, 2D iterations, views, learning rates, object views, resizes, the density of
+the 2D training renders, the source-only 3D model as a prior of the vote); one is the noise of a run (the
+fine-tuning with another seed). The demo as shipped is the run's own validation score
 (scored here when the run stopped after ``finetuned``). Writes
 ``benchmarks/results/demo_settings.json``: per seed and variant the validation mIoU, IoU per class, CPU seconds,
 the 2D members' held-out source-view mIoU and the CPU seconds of the 2D training and pseudo-labelling (its own or
@@ -93,6 +92,20 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # not a paper setting (the authors' resize is 1-4x their render): the 2D training's random resize up to 2.5x, so
     # that the fusion's 2x lies inside it
     "2D: random resize up to 2.5x": ("", {"models2d": {"overrides": ["augment.scale_max=2.5"]}}, "train_2d"),
+    # not a paper setting (the demo's 2D training renders one source point per 5 cm voxel, pc2d/demo, while the
+    # pseudo-labelling renders every target point): the 2D training renders every source point too
+    "2D: every point rendered": ("", {"models2d": {"overrides": ["data.pc2d_overrides=[voxel_size=0.0]"]}},
+                                 "train_2d"),
+    # the paper's 3D inputs (mmdet3d's x, y, z and intensity; the demo: intensity and a constant), in every 3D
+    # model: the source pre-training, so the pseudo-labels' prior and the fine-tuning too
+    "3D: x, y, z and intensity": ("mmdet3d's inputs: x, y, z, intensity",
+                                  {"models3d": {"overrides": ["data.features=xyz_intensity"]}}, "source_only"),
+    # not a paper setting: the other way, one source point per 10 cm voxel (fewer points to render)
+    "2D: one point per 10 cm voxel": ("", {"models2d": {"overrides": ["data.pc2d_overrides=[voxel_size=0.1]"]}},
+                                      "train_2d"),
+    # not a paper setting: the 2D members' training at 0.7x the demo's iterations (175 instead of 250): 1.5x
+    # raised their held-out source-view mIoU but not the fine-tuned one (demo_settings_2d_iterations.json)
+    "2D: 0.7x iterations": ("", {"models2d": {"overrides": ["iterations=175"]}}, "train_2d"),
     # not a setting: the same fine-tuning with another seed (batch order, augmentation, source mixing), the noise
     # of one run that every variant's per-seed difference carries
     "fine-tuning seed 100": ("", {"models3d": {"overrides": ["seed=100"]}}, "finetuned"),
@@ -135,6 +148,19 @@ def unweighted_ensemble(run: Path, folder: Path) -> None:
     write_json(stage / "stage.json", record)
 
 
+def reruns(first: str) -> set[str]:
+    """``first`` and the CHAIN stages that read it, directly or through another: what a variant runs again (a
+    3D source setting re-runs the pseudo-labels, whose prior is that model, but not the 2D members)."""
+    from pc2d.pipeline.experiment import STAGES
+
+    needs = {s.name: s.needs for s in STAGES}
+    out = {first}
+    for name in CHAIN[CHAIN.index(first) + 1:]:  # CHAIN is in dependency order
+        if out.intersection(needs[name]):
+            out.add(name)
+    return out
+
+
 def run_variant(run: Path, folder: Path, preset: str, seed: int, patch: dict[str, Any], rerun: str,
                 device: str) -> dict:
     """Run the variant's stages from ``rerun`` on (the earlier ones linked from the demo run) into ``folder``;
@@ -142,7 +168,7 @@ def run_variant(run: Path, folder: Path, preset: str, seed: int, patch: dict[str
     from pc2d.pipeline.runner import cpu_seconds
 
     weights = patch.get("ensemble_class_weights", True)
-    shared = CHAIN[:CHAIN.index(rerun)]
+    shared = tuple(n for n in CHAIN if n not in reruns(rerun))
     link_stages(run, folder, tuple(n for n in shared if weights or n != "train_2d"))
     if not weights:
         unweighted_ensemble(run, folder)

@@ -5,6 +5,9 @@
 data:
   split: all
   voxel_size: 0.15
+  # The point's equalised intensity and a constant (the paper: mmdet3d's x, y, z and intensity). On validation 10,
+  # seeds 0-2, fine-tuned: the paper's inputs in every 3D model -6.1 +- 5.3 (-9.5 / -8.7 / +0.1; trucks 54 -> 2 on
+  # seed 0; benchmarks/results/demo_settings_3d_inputs.json).
   features: intensity
   max_points: 60000
   # Fine-tuning on every pseudo-label, as the paper does (pseudo_top_p 0). Each class's most confident fifth

@@ -7,6 +7,10 @@ views:
   counts: {car: 8, conic: 8, top: 2, bottom: 2}
 length: 1200  # random views (scene, family, anchor pose drawn per sample): 300 iterations x batch 4
 val_counts: {car: 2, conic: 2, top: 1, bottom: 1}
+# One point per 5 cm voxel in the 2D training renders (the paper renders every point; the pseudo-labelling renders
+# every target point). Measured on validation 10, world seeds 0-2, fine-tuned: every point rendered -2.4 +- 2.1
+# (-4.7 / -2.0 / -0.5), worse on every seed (benchmarks/results/demo_settings_every_point.json); one point per
+# 10 cm voxel -0.7 +- 3.8 (-0.6 / -4.4 / +3.1), 2D training CPU -20 % (demo_settings_voxel_10cm.json).
 voxel_size: 0.05
 cache_scenes: 8  # every demo source scene stays in memory: random batches would reload them otherwise
 # Beyond the authors (they train empty pixels as background): empty pixels are ignored, so class 0 means only
