@@ -29,6 +29,9 @@ class_balance: true  # short from-scratch runs on mostly-road views learn little
 # On today's world, fine-tuned on validation 10, seeds 0-2: one weight per member instead -0.7 +- 0.9, worse on
 # two seeds (benchmarks/results/demo_settings_levers.json).
 member_class_weights: val_iou
+# 175 iterations instead: fine-tuned on validation 10 -1.3 +- 0.4, worse on every seed, for a third less 2D training
+# CPU (benchmarks/results/demo_settings_2d_fewer_iterations.json); 375 on an earlier world: the members +3-6 mIoU
+# on held-out source views, fine-tuned -2.1 (demo_settings_2d_iterations.json).
 iterations: 250
 checkpoint_every: 100
 val_every: 0
