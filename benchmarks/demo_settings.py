@@ -106,6 +106,10 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # not a paper setting: the 2D members' training at 0.7x the demo's iterations (175 instead of 250): 1.5x
     # raised their held-out source-view mIoU but not the fine-tuned one (demo_settings_2d_iterations.json)
     "2D: 0.7x iterations": ("", {"models2d": {"overrides": ["iterations=175"]}}, "train_2d"),
+    # not a paper setting (the paper fine-tunes on every pseudo-label alike): each pseudo-label's loss weighted by
+    # its fused confidence (data.pseudo_weight), a soft form of the most confident fifth above
+    "fine-tuning: pseudo-labels weighted by confidence": ("", {"models3d": {"overrides": [
+        "data.pseudo_weight=confidence"]}}, "finetuned"),
     # not a setting: the same fine-tuning with another seed (batch order, augmentation, source mixing), the noise
     # of one run that every variant's per-seed difference carries
     "fine-tuning seed 100": ("", {"models3d": {"overrides": ["seed=100"]}}, "finetuned"),

@@ -1,6 +1,6 @@
 """Pseudo-labelling settings of the demo: which 2D members vote, how many views, at which inference scale, which
-occlusion test. Pseudo-labels of the demo target's validation sequence 10 (the only target labels that may choose
-a setting), scored against its labels, world seeds 0-2.
+occlusion test and margin, smoothing. Pseudo-labels of the demo target's validation sequence 10 (the only target
+labels that may choose a setting), scored against its labels, world seeds 0-2.
 
     python benchmarks/fusion_settings.py [--quick] [--seeds 0,1,2] [--demo DIR] [--work DIR] [--variants A,B]
 
@@ -52,6 +52,11 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "120 views at 2x": views(2, 2.0),
     "240 views at 2x": views(4, 2.0),
     "240 views at 1.5x": views(4, 1.5),
+    # the demo's views with another occlusion margin (the paper's delta: 0.5 m), another test, or kNN smoothing
+    "240 views at 2x, occlusion margin 0.25 m": views(4, 2.0, delta=0.25),
+    "240 views at 2x, occlusion margin 1 m": views(4, 2.0, delta=1.0),
+    "240 views at 2x, z-buffer occlusion": views(4, 2.0, occlusion="zbuffer"),
+    "240 views at 2x, kNN smoothing 16": views(4, 2.0, smooth_k=16),
 }
 
 

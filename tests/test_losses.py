@@ -25,3 +25,19 @@ def test_3d_class_balanced_loss_is_the_weighted_mean_over_labelled_voxels() -> N
     assert torch.allclose(loss_fn(logits, labels, class_balance=True), want)
     assert torch.allclose(loss_fn(logits, labels), nll[:10].mean())
     assert float(loss_fn(logits, torch.zeros(12, dtype=torch.long), class_balance=True)) == 0.0
+
+
+def test_3d_voxel_weights_give_the_weighted_mean_and_ones_change_nothing() -> None:
+    """data.pseudo_weight: voxel i's loss counts w_i times (times its class weight); weight 0 drops a voxel."""
+    torch.manual_seed(1)
+    logits = torch.randn(6, 3)
+    labels = torch.tensor([1, 1, 2, 2, 2, 0])
+    w = torch.tensor([0.5, 1.0, 0.0, 0.25, 1.0, 1.0])
+    nll = -F.log_softmax(logits, 1)[torch.arange(6), labels]
+    want = (w[:5] * nll[:5]).sum() / w[:5].sum()
+    assert torch.allclose(loss_fn(logits, labels, voxel_weights=w), want)
+    for balance in (False, True):
+        assert torch.allclose(loss_fn(logits, labels, balance, torch.ones(6)), loss_fn(logits, labels, balance))
+    cw = torch.tensor([0.0, 1 / 2 ** 0.5, 1 / 3 ** 0.5]) * 5 / (2 / 2 ** 0.5 + 3 / 3 ** 0.5)  # 2 and 3 voxels
+    want = (w[:5] * cw[labels[:5]] * nll[:5]).sum() / (w[:5] * cw[labels[:5]]).sum()
+    assert torch.allclose(loss_fn(logits, labels, True, w), want)

@@ -48,3 +48,24 @@ def test_top_p_names_a_missing_confidence_file(tmp_path) -> None:
     (tmp_path / "pseudo/sequences/00/pseudo_confidence/000000.npy").unlink()
     with pytest.raises(DataError, match="pseudo_confidence/000000.npy"):
         source(tmp_path / "data", tmp_path / "pseudo", 0.5)
+
+
+def test_pseudo_weight_confidence_weights_each_voxel_by_its_points_mean_confidence(tmp_path) -> None:
+    """data.pseudo_weight=confidence: the batch carries per-voxel weights, the mean confidence of its points;
+    without it, no weights (the plain loss)."""
+    from pc2d.models3d.data import TrainBatches
+
+    conf = [np.array([0.2, 0.6, 0.9], np.float32)]
+    write_tree(tmp_path / "data", tmp_path / "pseudo", conf, [np.array([1, 1, 7])])
+    xyz = np.array([[1.0, 1.0, 0.0], [1.01, 1.01, 0.0], [3.0, 3.0, 0.0]], np.float32)  # first two share a voxel
+    sk.write_points(tmp_path / "data/sequences/00/velodyne/000000.bin", np.c_[xyz, np.ones(3, np.float32)])
+    overrides = [f"data.root={tmp_path / 'data'}", f"data.labels={tmp_path / 'pseudo'}", "batch_size=1",
+                 "augment.flip=false", "augment.rotate_deg=0", "augment.scale=[1,1]", "augment.translate_std=0",
+                 "data.voxel_size=0.1"]
+    cfg = load_config(Train3DConfig, ["tiny"], [*overrides, "data.pseudo_weight=confidence"], group="models3d")
+    batch = TrainBatches(ScanSource(cfg.data, require_labels=True), cfg)[0]
+    order = np.argsort(batch["labels"])
+    assert batch["labels"][order].tolist() == [1, 7]
+    assert batch["weights"][order].tolist() == pytest.approx([0.4, 0.9])
+    plain = load_config(Train3DConfig, ["tiny"], overrides, group="models3d")
+    assert "weights" not in TrainBatches(ScanSource(plain.data, require_labels=True), plain)[0]

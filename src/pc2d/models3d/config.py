@@ -43,6 +43,10 @@ class DataConfig:
     # A pseudo-label tree with confidences: keep each class's `pseudo_top_p` most confident points over all the
     # training scans (the self-training baseline's rule, CBST-style); the rest is ignored. 0 keeps every label.
     pseudo_top_p: float = 0.0
+    # Beyond the paper: "confidence" weights each pseudo-label's loss by its fused confidence (the vote share
+    # `pc2d pseudo-label` writes beside the labels; a voxel takes its points' mean), a soft form of the selection
+    # above; "none" weighs every label alike (the paper). Ground-truth labels always weigh 1.
+    pseudo_weight: str = "none"
     taxonomy: str = "common10"  # target class system; raw labels are mapped with pc2d.taxonomy
     split: str = "train"  # named split of pc2d.datasets.splits, or "all"
     sequences: list[str] = field(default_factory=list)  # explicit sequences / nuScenes scene names (override split)
@@ -145,6 +149,8 @@ def validate(cfg: Train3DConfig) -> Train3DConfig:
         (cfg.data.intensity in ("equalise", "max"), f"data.intensity {cfg.data.intensity!r}; known: equalise, max"),
         (cfg.data.voxel_size > 0, f"data.voxel_size must be > 0, got {cfg.data.voxel_size}"),
         (0.0 <= cfg.data.pseudo_top_p <= 1.0, f"data.pseudo_top_p must be in [0, 1], got {cfg.data.pseudo_top_p}"),
+        (cfg.data.pseudo_weight in ("none", "confidence"),
+         f"data.pseudo_weight {cfg.data.pseudo_weight!r}; known: none, confidence"),
         (cfg.optimizer in ("adamw", "sgd"), f"optimizer {cfg.optimizer!r}; known: adamw, sgd"),
         (cfg.amp in AMP, f"amp {cfg.amp!r}; known: {', '.join(AMP)}"),
         (cfg.batch_size > 0, f"batch_size must be > 0, got {cfg.batch_size}"),

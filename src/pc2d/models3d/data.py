@@ -80,7 +80,8 @@ class ScanSource:
         assert self.pseudo is not None
         path = self.format.side_array_path(self.pseudo, ref, folder)
         if not path.exists():
-            raise DataError(path, "missing: data.pseudo_top_p needs the confidences of `pc2d pseudo-label`")
+            raise DataError(path, "missing: data.pseudo_top_p and data.pseudo_weight need the confidences of "
+                                  "`pc2d pseudo-label`")
         return np.load(path)
 
     def _drop_empty(self) -> None:
@@ -122,10 +123,22 @@ class ScanSource:
         labels = self.mapping(self.format.read_label_file(path, num_points), path=path)
         if self.thresholds is None:
             return labels
+        return select(self.confidence(i, num_points), labels, self.thresholds)
+
+    def confidence(self, i: int, num_points: int) -> np.ndarray:
+        """(N,) float32 fused confidences of scan ``i``'s pseudo-labels (``pseudo_confidence``)."""
         confidence = self._pseudo_array(self.refs[i], "pseudo_confidence")
-        if confidence.size != labels.size:
-            raise DataError(path, f"has {labels.size} labels but {confidence.size} pseudo-label confidences")
-        return select(confidence, labels, self.thresholds)
+        if confidence.size != num_points:
+            raise DataError(self.label_file(self.refs[i]) or self.cfg.root,
+                            f"has {num_points} points but {confidence.size} pseudo-label confidences")
+        return confidence.astype(np.float32)
+
+    def weights(self, i: int, num_points: int) -> np.ndarray:
+        """(N,) float32 loss weights of scan ``i``'s labels: its confidences with ``pseudo_weight=confidence``
+        and pseudo-labels, else ones."""
+        if self.pseudo is None or self.cfg.pseudo_weight == "none":
+            return np.ones(num_points, np.float32)
+        return self.confidence(i, num_points)
 
     def write_labels(self, i: int, ids: np.ndarray, root: str | Path, split: str = "test") -> Path:
         """Write internal ids of scan ``i`` as native raw ids under ``root`` (prediction / pseudo-label tree)."""
@@ -170,11 +183,13 @@ class TrainBatches:
         pts = src.points(i)
         labels = src.labels(i, len(pts))
         d = self.cfg.data
+        weights = src.weights(i, len(pts)) if d.pseudo_weight != "none" else None
         if d.max_points and len(pts) > d.max_points:
             keep = np.sort(rng.choice(len(pts), d.max_points, replace=False))
             pts, labels = pts[keep], labels[keep]
+            weights = None if weights is None else weights[keep]
         xyz = augment(pts[:, :3], self.cfg.augment, rng)
-        return make_sample(xyz, src.intensity(pts), labels, d.voxel_size, d.features, src.num_classes)
+        return make_sample(xyz, src.intensity(pts), labels, d.voxel_size, d.features, src.num_classes, weights)
 
     def __getitem__(self, it: int) -> dict[str, object]:
         rng = np.random.default_rng([self.cfg.seed, it, self.rank, 1])

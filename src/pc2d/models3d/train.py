@@ -71,13 +71,19 @@ def init_model(cfg: Train3DConfig, num_classes: int) -> MinkUNet:
     return model
 
 
-def loss_fn(logits: torch.Tensor, labels: torch.Tensor, class_balance: bool = False) -> torch.Tensor:
+def loss_fn(logits: torch.Tensor, labels: torch.Tensor, class_balance: bool = False,
+            voxel_weights: torch.Tensor | None = None) -> torch.Tensor:
     """Cross-entropy with class 0 ignored (0 when a batch has no labelled voxel, instead of NaN), optionally
-    with the batch's class-balanced weights (``pc2d.losses.balanced_weights``)."""
+    with the batch's class-balanced weights (``pc2d.losses.balanced_weights``) and per-voxel ``voxel_weights``
+    (``data.pseudo_weight``): the weighted mean, as torch takes the class-weighted one."""
     if not bool((labels > 0).any()):
         return logits.sum() * 0.0
     weight = balanced_weights(labels, logits.shape[1], ignore_index=0) if class_balance else None
-    return F.cross_entropy(logits.float(), labels, weight=weight, ignore_index=0)
+    if voxel_weights is None:
+        return F.cross_entropy(logits.float(), labels, weight=weight, ignore_index=0)
+    per_voxel = F.cross_entropy(logits.float(), labels, weight=weight, ignore_index=0, reduction="none")
+    w = voxel_weights * (labels > 0) * (weight[labels] if weight is not None else 1.0)
+    return (per_voxel * voxel_weights).sum() / w.sum().clamp_min(1e-12)
 
 
 def _identity(x: Any) -> Any:
@@ -179,7 +185,8 @@ def _train_on(cfg: Train3DConfig, resume: bool, progress: bool, device: torch.de
         labels = torch.from_numpy(batch["labels"]).to(device)
         with autocast(dtype, device):
             logits = net(feats, coords, batch["batch_size"])
-        loss = loss_fn(logits, labels, cfg.class_balance)
+        weights = torch.from_numpy(batch["weights"]).to(device) if "weights" in batch else None
+        loss = loss_fn(logits, labels, cfg.class_balance, weights)
         opt.zero_grad(set_to_none=True)
         scaler.scale(loss).backward()
         scaler.step(opt)

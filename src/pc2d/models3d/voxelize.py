@@ -62,14 +62,17 @@ def point_features(xyz: np.ndarray, intensity: np.ndarray, kind: str) -> np.ndar
 
 
 def make_sample(xyz: np.ndarray, intensity: np.ndarray, labels: np.ndarray | None, voxel_size: float,
-                features: str, num_classes: int) -> dict[str, np.ndarray]:
-    """One scan (already normalised and augmented) as a voxel sample dict."""
+                features: str, num_classes: int, weights: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """One scan (already normalised and augmented) as a voxel sample dict; per-point loss ``weights`` become
+    each voxel's mean (``weights`` (M,) float32)."""
     coords, inverse = voxelize(xyz, voxel_size)
     m = len(coords)
     sample = {"coords": coords, "feats": voxel_mean(point_features(xyz, intensity, features), inverse, m),
               "inverse": inverse}
     if labels is not None:
         sample["labels"] = voxel_majority(np.asarray(labels, dtype=np.int64), inverse, m, num_classes)
+    if weights is not None:
+        sample["weights"] = voxel_mean(np.asarray(weights, dtype=np.float32)[:, None], inverse, m)[:, 0]
     return sample
 
 
@@ -84,6 +87,7 @@ def collate(samples: list[dict[str, np.ndarray]]) -> dict[str, object]:
         "inverse": [s["inverse"] for s in samples],
         "batch_size": len(samples),
     }
-    if all("labels" in s for s in samples):
-        out["labels"] = np.concatenate([s["labels"] for s in samples])
+    for key in ("labels", "weights"):
+        if all(key in s for s in samples):
+            out[key] = np.concatenate([s[key] for s in samples])
     return out

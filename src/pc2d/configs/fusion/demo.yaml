@@ -11,6 +11,9 @@
 counts: {car: 96, conic: 96, top: 24, bottom: 24}
 infer_scale: 2.0
 batch_size: 6
+# The surfel mesh with the paper's 0.5 m margin (fusion defaults). Measured on validation 10, seeds 0-2, pseudo-labels
+# of the 240 views at 2x: the z-buffer -0.9 +- 0.4, worse on every seed; margin 0.25 m +0.1 +- 0.3, 1 m -0.8 +- 0.3
+# (benchmarks/results/fusion_settings_occlusion.json).
 occlusion: mesh
 # Beyond the paper (MMods votes with every modality): the depth member is left out of the vote. Chosen on the
 # validation sequence 10 of world seeds 0-2 (pseudo-labels of 10 scored against its labels): the depth member

@@ -14,6 +14,8 @@ data:
   # (CBST's rule, 0.2), chosen on the world before its vehicles were parked, fine-tunes worse on this one:
   # validation 10, seeds 0-2, every label 34.3 / 45.2 / 33.3 against 33.1 / 42.8 / 32.4 with the fifth
   # (benchmarks/demo_settings.py, benchmarks/results/demo_settings.json).
+  # Each label's loss weighted by its fused confidence instead (data.pseudo_weight=confidence): -0.8 +- 1.8
+  # (-0.0 / -2.9 / +0.4; benchmarks/results/demo_settings_pseudo_weight.json).
 model:
   arch: minkunet-w16-small
   stem_kernel: 3
