@@ -71,6 +71,8 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # iterations at a quarter (the demo before) and half its 2.4e-3, the same 2D training time
     "2D: learning rate 6e-4": ("", {"models2d": {"overrides": ["optim.lr=6e-4"]}}, "train_2d"),
     "2D: learning rate 1.2e-3": ("", {"models2d": {"overrides": ["optim.lr=1.2e-3"]}}, "train_2d"),
+    # and at twice the demo's (6e-4 -> 1.2e-3 -> 2.4e-3 raised the held-out source views and the fine-tuning)
+    "2D: learning rate 4.8e-3": ("", {"models2d": {"overrides": ["optim.lr=4.8e-3"]}}, "train_2d"),
     # not a paper setting: a quarter of the random 2D training views look at a thing (pc2d_datasets.ObjectViews)
     "2D: object views": ("", {"models2d": {"overrides": ["data.pc2d_overrides=[objects.share=0.25]"]}}, "train_2d"),
     # not paper settings (mmdet3d's MinkUNet34 config: AdamW lr 0.008 at 16 scans): the fine-tuning's peak learning
