@@ -10,6 +10,7 @@ optim:
   # Chosen on world seeds 0-2: against 6e-4 (the demo before), held-out source views +3-7 mIoU on every seed and
   # fine-tuned on validation 10 +2.1 +- 4.7, not on every seed (1.2e-3: +3-6 and +1.1 +- 5.3;
   # benchmarks/results/demo_settings_2d_lr.json)
+  # Twice it, 4.8e-3: -2.8 +- 1.9, worse on every seed, the members too (demo_settings_2d_lr_4_8e_3.json).
   lr: 2.4e-3
   backbone_lr_mult: 1.0
   grad_clip: 1.0
