@@ -134,9 +134,9 @@ class ScanSource:
         return confidence.astype(np.float32)
 
     def weights(self, i: int, num_points: int) -> np.ndarray:
-        """(N,) float32 loss weights of scan ``i``'s labels: its confidences with ``pseudo_weight=confidence``
-        and pseudo-labels, else ones."""
-        if self.pseudo is None or self.cfg.pseudo_weight == "none":
+        """(N,) float32 loss weights of scan ``i``'s labels (``data.pseudo_weight=confidence``): a pseudo-label's
+        confidence, 1 for ground truth."""
+        if self.pseudo is None:
             return np.ones(num_points, np.float32)
         return self.confidence(i, num_points)
 
