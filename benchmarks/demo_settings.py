@@ -112,6 +112,10 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # its fused confidence (data.pseudo_weight), a soft form of the most confident fifth above
     "fine-tuning: pseudo-labels weighted by confidence": ("", {"models3d": {"overrides": [
         "data.pseudo_weight=confidence"]}}, "finetuned"),
+    # not a paper setting (the paper fine-tunes on the vote's labels): each pseudo-labelled point's fused class
+    # distribution as its target (data.pseudo_target), which the pseudo-labelling then writes too
+    "fine-tuning: on the fused distributions": ("", {"models3d": {"overrides": [
+        "data.pseudo_target=distribution"]}}, "pseudo_label"),
     # not a setting: the same fine-tuning with another seed (batch order, augmentation, source mixing), the noise
     # of one run that every variant's per-seed difference carries
     "fine-tuning seed 100": ("", {"models3d": {"overrides": ["seed=100"]}}, "finetuned"),

@@ -89,6 +89,23 @@ def test_native_files_read_back_through_the_readers_and_evaluate(scenes, referen
     assert 0.3 < seen_fraction < 1.0
 
 
+def test_write_distributions_adds_each_scans_fused_distributions(scenes, reference, tmp_path) -> None:
+    """fusion.write_distributions: per scan, one float16 row per point that sums to 1 where the scene's vote saw
+    it and whose argmax is the pseudo-label; zero for cropped and unseen points. Off (the reference): none."""
+    assert not list(reference.glob("sequences/*/pseudo_distribution"))
+    pseudo_label_scenes([s.root for s in scenes], oracle(), cfg(write_distributions=True), tmp_path, progress=False)
+    for sc in scenes:
+        seen = outputs.load_result(tmp_path, sc.name).seen > 0
+        for i, frame in enumerate(sc.scans):
+            dist = np.load(tmp_path / "sequences" / "00" / "pseudo_distribution" / f"{frame}.npy")
+            internal = np.load(tmp_path / "sequences" / "00" / "pseudo_internal" / f"{frame}.npy")
+            assert dist.dtype == np.float16 and dist.shape == (int(sc.scan_sizes[i]), 11)
+            was_seen = sc.scan_values(seen, i, fill=False)
+            assert np.allclose(dist[was_seen].astype(np.float32).sum(1), 1.0, atol=1e-2)
+            assert np.array_equal(dist[was_seen].argmax(1), internal[was_seen])
+            assert (dist[~was_seen] == 0).all() and was_seen.sum() > 0 and (~was_seen).sum() >= 3
+
+
 def test_resume_after_an_interrupted_scene_gives_identical_files(scenes, reference, tmp_path, monkeypatch) -> None:
     real = outputs.write_native
 

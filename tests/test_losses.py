@@ -41,3 +41,26 @@ def test_3d_voxel_weights_give_the_weighted_mean_and_ones_change_nothing() -> No
     cw = torch.tensor([0.0, 1 / 2 ** 0.5, 1 / 3 ** 0.5]) * 5 / (2 / 2 ** 0.5 + 3 / 3 ** 0.5)  # 2 and 3 voxels
     want = (w[:5] * cw[labels[:5]] * nll[:5]).sum() / (w[:5] * cw[labels[:5]]).sum()
     assert torch.allclose(loss_fn(logits, labels, True, w), want)
+
+
+def test_3d_soft_targets_one_hot_equal_the_hard_loss_and_soft_ones_weigh_every_class() -> None:
+    """data.pseudo_target=distribution: one-hot targets give the hard loss (plain, class-balanced, voxel-weighted);
+    a voxel's soft target t gives -sum_c t_c log p_c, normalised by the class weights it carries, which balance the
+    targets' class mass."""
+    torch.manual_seed(2)
+    logits = torch.randn(5, 3)
+    labels = torch.tensor([1, 1, 2, 2, 0])
+    one_hot = F.one_hot(labels, 3).float()
+    one_hot[:, 0] = 0.0
+    w = torch.tensor([0.5, 1.0, 0.25, 1.0, 1.0])
+    for balance in (False, True):
+        for vw in (None, w):
+            assert torch.allclose(loss_fn(logits, labels, balance, vw, one_hot), loss_fn(logits, labels, balance, vw))
+    soft = torch.tensor([[0.0, 0.75, 0.25], [0.0, 1.0, 0.0], [0.0, 0.5, 0.5], [0.0, 0.0, 1.0], [0.0, 0.3, 0.7]])
+    logp = F.log_softmax(logits, 1)
+    want = -(soft[:4] * logp[:4]).sum() / 4  # the ignored voxel (label 0) counts nothing, whatever its target
+    assert torch.allclose(loss_fn(logits, labels, targets=soft), want)
+    # balanced by the targets' class mass (2.25 and 1.75), not by the labels' counts (2 and 2)
+    cw = torch.tensor([0.0, 2.25 ** -0.5, 1.75 ** -0.5]) * 4 / (2.25 ** 0.5 + 1.75 ** 0.5)
+    want = -(soft[:4] * cw * logp[:4]).sum() / (soft[:4] * cw).sum()
+    assert torch.allclose(loss_fn(logits, labels, True, targets=soft), want)

@@ -69,3 +69,36 @@ def test_pseudo_weight_confidence_weights_each_voxel_by_its_points_mean_confiden
     assert batch["weights"][order].tolist() == pytest.approx([0.4, 0.9])
     plain = load_config(Train3DConfig, ["tiny"], overrides, group="models3d")
     assert "weights" not in TrainBatches(ScanSource(plain.data, require_labels=True), plain)[0]
+
+
+def test_pseudo_target_distribution_gives_each_voxel_its_points_mean_distribution(tmp_path) -> None:
+    """data.pseudo_target=distribution: the batch carries per-voxel targets, the mean of its labelled points'
+    fused distributions with class 0 dropped and renormalised; an ignored point (label 0) adds nothing."""
+    from pc2d.models3d.data import TrainBatches
+
+    write_tree(tmp_path / "data", tmp_path / "pseudo", [np.ones(4, np.float32)], [np.array([1, 1, 7, 0])])
+    xyz = np.array([[1.0, 1.0, 0.0], [1.01, 1.01, 0.0], [3.0, 3.0, 0.0], [1.02, 1.0, 0.0]], np.float32)
+    sk.write_points(tmp_path / "data/sequences/00/velodyne/000000.bin", np.c_[xyz, np.ones(4, np.float32)])
+    dist = np.zeros((4, 11), np.float16)
+    dist[0, [0, 1, 2]] = [0.5, 0.25, 0.25]  # car, half of it background: renormalised to 0.5 / 0.5
+    dist[1, [1, 7]] = [0.5, 0.5]
+    dist[2, [7, 8]] = [0.75, 0.25]
+    dist[3, [0, 3]] = [0.6, 0.4]  # label 0 (the vote's background won): ignored, though it shares voxel 1
+    (tmp_path / "pseudo/sequences/00/pseudo_distribution").mkdir(parents=True)
+    np.save(tmp_path / "pseudo/sequences/00/pseudo_distribution/000000.npy", dist)
+    overrides = [f"data.root={tmp_path / 'data'}", f"data.labels={tmp_path / 'pseudo'}", "batch_size=1",
+                 "augment.flip=false", "augment.rotate_deg=0", "augment.scale=[1,1]", "augment.translate_std=0",
+                 "data.voxel_size=0.1"]
+    cfg = load_config(Train3DConfig, ["tiny"], [*overrides, "data.pseudo_target=distribution"], group="models3d")
+    batch = TrainBatches(ScanSource(cfg.data, require_labels=True), cfg)[0]
+    order = np.argsort(batch["labels"])
+    assert batch["labels"][order].tolist() == [1, 7]
+    want = np.zeros((2, 11))
+    want[0, [1, 2, 7]] = [0.5, 0.25, 0.25]  # the mean of (car 0.5, class 2 0.5) and (car 0.5, road 0.5)
+    want[1, [7, 8]] = [0.75, 0.25]
+    assert batch["targets"][order] == pytest.approx(want)
+    plain = load_config(Train3DConfig, ["tiny"], overrides, group="models3d")
+    assert "targets" not in TrainBatches(ScanSource(plain.data, require_labels=True), plain)[0]
+    (tmp_path / "pseudo/sequences/00/pseudo_distribution/000000.npy").unlink()
+    with pytest.raises(DataError, match="pseudo_distribution/000000.npy.*fusion.write_distributions"):
+        TrainBatches(ScanSource(cfg.data, require_labels=True), cfg)[0]

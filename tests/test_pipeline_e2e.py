@@ -420,3 +420,38 @@ def test_an_interrupted_3d_stage_resumes_where_it_stopped(tiny_run: Path, tmp_pa
     forced = Context(cfg=ctx.cfg, out=run, force=frozenset({"finetuned"}))
     assert not resume_3d(forced, "finetuned", cfg)
     assert not (run / "finetuned" / "last.pt").exists() and not (run / "finetuned" / "model.pt").exists()
+
+
+def test_fine_tuning_on_distributions_gets_them_from_the_pseudo_labelling(tiny_run: Path, tmp_path: Path) -> None:
+    """models3d data.pseudo_target=distribution: the experiment's pseudo-labelling writes each scan's fused
+    distributions (argmax: the pseudo-label), the fine-tuning trains on them; the self-training baseline, whose
+    labels have none, keeps its labels."""
+    import shutil
+
+    from pc2d.models3d.data import ScanSource, TrainBatches
+    from pc2d.pipeline.experiment import STAGES
+    from pc2d.pipeline.layout import train3d_config
+    from pc2d.pipeline.runner import Context, run_stages
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    cfg = tiny_config("models3d.overrides=[epochs=1,finetune_iterations=4,data.pseudo_target=distribution]")
+    chain = [s for s in STAGES if s.name in ("simulate", "prepare", "source_only", "train_2d", "pseudo_label",
+                                             "finetuned", "self_training")]
+    # self-training would stop at its own labels' missing distributions if the setting reached it
+    ctx = run_stages(chain, Context(cfg=cfg, out=run), force=["pseudo_label", "finetuned", "self_training"])
+    labels = sorted((run / "pseudo_label").glob("sequences/00/predictions/*.label"))
+    dists = sorted((run / "pseudo_label").glob("sequences/00/pseudo_distribution/*.npy"))
+    assert len(dists) == len(labels) == 12
+    internal = np.load(str(dists[0]).replace("pseudo_distribution", "pseudo_internal"))
+    dist = np.load(dists[0])
+    labelled = internal > 0
+    at_label = dist[labelled, internal[labelled]].astype(np.float32)
+    assert labelled.any() and np.all(at_label >= dist[labelled].max(1) - 1e-3)  # the argmax, to float16's rounding
+    ft = train3d_config(ctx, "target", run / "finetuned", labels=ctx.results["pseudo_label"]["root"],
+                        init=ctx.results["source_only"]["checkpoint"])
+    assert torch.load(run / "finetuned" / "model.pt", weights_only=True)["config"]["data"]["pseudo_target"] == \
+        "distribution"
+    batch = TrainBatches(ScanSource(ft.data, require_labels=True), ft)[0]
+    assert batch["targets"].shape == (len(batch["labels"]), 11)
+    assert np.allclose(batch["targets"][batch["labels"] > 0].sum(1), 1.0, atol=1e-5)

@@ -10,5 +10,12 @@ def balanced_weights(labels: torch.Tensor, num_classes: int, ignore_index: int) 
     weighted count equals the plain one: rendered views and scans are mostly road, background and vegetation,
     and a short run otherwise learns little else."""
     counts = torch.bincount(labels[labels != ignore_index].flatten(), minlength=num_classes)[:num_classes].float()
+    return count_weights(counts)
+
+
+def count_weights(counts: torch.Tensor) -> torch.Tensor:
+    """``balanced_weights`` of per-class ``counts`` (C,): also a soft targets' class mass, where a count of the
+    hard labels would give a class that soft targets spread thinly over many points the weight of its few
+    labels, and so most of the loss."""
     weight = torch.where(counts > 0, counts.clamp_min(1.0).rsqrt(), torch.zeros_like(counts))
     return weight * counts.sum() / (weight * counts).sum().clamp_min(1e-12)

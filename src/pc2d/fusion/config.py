@@ -72,6 +72,10 @@ class FusionConfig:
     # The ensemble members that vote, by modality (empty: all, the paper's MMods). Beyond the paper: the demo
     # leaves out a member that drags the vote down on the validation sequence.
     modalities: list[str] = field(default_factory=list)
+    # Beyond the paper: also write each scan's fused class distributions (``pseudo_distribution``, float16, one
+    # row per point), which fine-tuning on distributions instead of labels reads (models3d data.pseudo_target);
+    # `pc2d run` turns it on when the fine-tuning asks for them. Off: the labels and confidences alone.
+    write_distributions: bool = False
     nuscenes_all_sweeps: bool = False  # nuScenes: write lidarseg files for every sweep, not only key frames
     nuscenes_split: str = "train"  # nuScenes: the <split> folder of lidarseg/<split>/<token>_lidarseg.bin
 

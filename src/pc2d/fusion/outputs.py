@@ -15,8 +15,11 @@ Layout under ``--out``::
     sequences/<seq>/predictions/NNNNNN.label        SemanticKITTI / SynLiDAR: uint32 raw ids
     sequences/<seq>/pseudo_internal/NNNNNN.npy      int16 internal ids of every original scan point
     sequences/<seq>/pseudo_confidence/NNNNNN.npy    float32 confidences
+    sequences/<seq>/pseudo_distribution/NNNNNN.npy  (N, C) float16 fused class distributions (only with
+                                                    ``write_distributions``; rows of unseen points zero)
     lidarseg/<split>/<token>_lidarseg.bin           nuScenes: uint8 raw lidarseg ids (key frames by default)
     pseudo_internal/<token>.npy, pseudo_confidence/<token>.npy   nuScenes internal ids and confidences
+    pseudo_distribution/<token>.npy                                nuScenes distributions (``write_distributions``)
 
 Raw ids go through ``LabelMap.inverse`` of the taxonomy; points cropped away during scene preparation and
 points no view saw get the raw "unlabelled" id 0 (internal 0, confidence 0; unless ``fill_unseen_k`` fills them). Extension scans of a scene
@@ -34,6 +37,7 @@ from pc2d.fusion.voting import FusionResult
 from pc2d.io import write_json, write_npy
 
 ARRAYS = ("scores", "votes", "label", "seen", "confidence")
+SIDE_ARRAYS = ("pseudo_internal", "pseudo_confidence", "pseudo_distribution")  # per scan, beside its labels
 
 
 def scene_dir(out: Path, scene_name: str) -> Path:
@@ -79,7 +83,8 @@ def written_scans(scene: Any, cfg: Any) -> list[int]:
 
 
 def write_native(out: Path, scene: Any, result: FusionResult, taxonomy: str, cfg: Any) -> list[Path]:
-    """Per original scan: raw-id pseudo-labels in the dataset's format plus internal ids and confidences."""
+    """Per original scan: raw-id pseudo-labels in the dataset's format plus internal ids and confidences (and the
+    fused distributions with ``cfg.write_distributions``)."""
     from pc2d.formats import Scan, get_format
     from pc2d.taxonomy import get_mapping
 
@@ -94,4 +99,7 @@ def write_native(out: Path, scene: Any, result: FusionResult, taxonomy: str, cfg
         paths.append(fmt.write_prediction(out, scan, inverse[internal], split=cfg.nuscenes_split))
         write_npy(fmt.side_array_path(out, scan, "pseudo_internal"), internal.astype(np.int16))
         write_npy(fmt.side_array_path(out, scan, "pseudo_confidence"), confidence.astype(np.float32))
+        if cfg.write_distributions:
+            distribution = scene.scan_values(result.distribution, i, fill=0.0)
+            write_npy(fmt.side_array_path(out, scan, "pseudo_distribution"), distribution.astype(np.float16))
     return paths

@@ -90,9 +90,8 @@ def claim_output(out: Path, fp: dict[str, Any], force: bool) -> None:
     from pc2d.rerun import check_fingerprint
 
     if dist_env().main:
-        previous = [out / n for n in ("scenes", "lidarseg", "pseudo_internal", "pseudo_confidence", RECORD)]
-        previous += [p for n in ("predictions", "pseudo_internal", "pseudo_confidence")
-                     for p in out.glob(f"sequences/*/{n}")]
+        previous = [out / n for n in ("scenes", "lidarseg", *outputs.SIDE_ARRAYS, RECORD)]
+        previous += [p for n in ("predictions", *outputs.SIDE_ARRAYS) for p in out.glob(f"sequences/*/{n}")]
         check_fingerprint(out / RECORD, fp, force, previous, "pseudo-labels")
         write_json(out / RECORD, {"fingerprint": fp, "version": __version__})
     barrier()

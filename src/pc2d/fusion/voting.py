@@ -31,6 +31,9 @@ class FusionResult:
     label: np.ndarray  # (N,) int64
     seen: np.ndarray  # (N,) int32 number of views that saw the point
     confidence: np.ndarray  # (N,) float32
+    # (N, C) float32 fused class distributions the label is the argmax of (prior and smoothing included; rows of
+    # unseen points zero); not stored per scene, so None when read back from disk
+    distribution: np.ndarray | None = None
 
 
 class Accumulator:
@@ -154,4 +157,5 @@ def finalize(acc: Accumulator, points: np.ndarray, label_from: str = "scores", f
         label=label.cpu().numpy().astype(np.int64),
         seen=acc.seen.cpu().numpy(),
         confidence=conf.float().cpu().numpy(),
+        distribution=probs.float().cpu().numpy(),
     )

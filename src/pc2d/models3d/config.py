@@ -24,6 +24,7 @@ ARCHS: dict[str, tuple[int, tuple[int, ...], tuple[int, ...]]] = {
 # name -> input channels; xyz_intensity = mmdet3d's default inputs (docs/paper-fidelity.md, "3D model")
 FEATURES = {"intensity": 2, "intensity_xyz": 5, "constant": 1, "xyz_intensity": 4}
 LAYOUTS = ("spunet", "mmdet3d")  # pc2d.models3d.minkunet
+PSEUDO_TARGETS = ("label", "distribution")  # DataConfig.pseudo_target
 
 
 @dataclass
@@ -47,6 +48,12 @@ class DataConfig:
     # `pc2d pseudo-label` writes beside the labels; a voxel takes its points' mean), a soft form of the selection
     # above; "none" weighs every label alike (the paper). Ground-truth labels always weigh 1.
     pseudo_weight: str = "none"
+    # Beyond the paper: "distribution" trains a pseudo-labelled point on its fused class distribution (soft
+    # cross-entropy over the classes other than 0, a voxel taking its labelled points' mean; the
+    # ``pseudo_distribution`` arrays of `pc2d pseudo-label` with fusion.write_distributions) instead of its
+    # label, the distribution's argmax (the paper). A point whose label is 0 is ignored either way; ground truth
+    # is always its label.
+    pseudo_target: str = "label"
     taxonomy: str = "common10"  # target class system; raw labels are mapped with pc2d.taxonomy
     split: str = "train"  # named split of pc2d.datasets.splits, or "all"
     sequences: list[str] = field(default_factory=list)  # explicit sequences / nuScenes scene names (override split)
@@ -151,6 +158,8 @@ def validate(cfg: Train3DConfig) -> Train3DConfig:
         (0.0 <= cfg.data.pseudo_top_p <= 1.0, f"data.pseudo_top_p must be in [0, 1], got {cfg.data.pseudo_top_p}"),
         (cfg.data.pseudo_weight in ("none", "confidence"),
          f"data.pseudo_weight {cfg.data.pseudo_weight!r}; known: none, confidence"),
+        (cfg.data.pseudo_target in PSEUDO_TARGETS,
+         f"data.pseudo_target {cfg.data.pseudo_target!r}; known: {', '.join(PSEUDO_TARGETS)}"),
         (cfg.optimizer in ("adamw", "sgd"), f"optimizer {cfg.optimizer!r}; known: adamw, sgd"),
         (cfg.amp in AMP, f"amp {cfg.amp!r}; known: {', '.join(AMP)}"),
         (cfg.batch_size > 0, f"batch_size must be > 0, got {cfg.batch_size}"),

@@ -75,13 +75,15 @@ class ScanSource:
         return class_thresholds(np.concatenate(conf), np.concatenate(ids), self.num_classes, rule)
 
     def _pseudo_array(self, ref: Scan, folder: str) -> np.ndarray:
-        """A per-point array ``pc2d pseudo-label`` wrote beside a scan's labels (``pseudo_internal`` ids or
-        ``pseudo_confidence``)."""
+        """A per-point array ``pc2d pseudo-label`` wrote beside a scan's labels (``pseudo_internal`` ids,
+        ``pseudo_confidence`` or ``pseudo_distribution``)."""
         assert self.pseudo is not None
         path = self.format.side_array_path(self.pseudo, ref, folder)
         if not path.exists():
-            raise DataError(path, "missing: data.pseudo_top_p and data.pseudo_weight need the confidences of "
-                                  "`pc2d pseudo-label`")
+            need = ("data.pseudo_target=distribution needs the distributions `pc2d pseudo-label` writes with "
+                    "fusion.write_distributions=true") if folder == "pseudo_distribution" else (
+                    "data.pseudo_top_p and data.pseudo_weight need the confidences of `pc2d pseudo-label`")
+            raise DataError(path, f"missing: {need}")
         return np.load(path)
 
     def _drop_empty(self) -> None:
@@ -140,6 +142,25 @@ class ScanSource:
             return np.ones(num_points, np.float32)
         return self.confidence(i, num_points)
 
+    def targets(self, i: int, labels: np.ndarray) -> np.ndarray:
+        """(N, C) float32 soft targets of scan ``i`` with internal ``labels`` (``data.pseudo_target``): a
+        pseudo-label's fused distribution over the classes other than 0, summing to 1; the one-hot label for
+        ground truth; zero where the label is 0 (ignored)."""
+        n, c = len(labels), self.num_classes
+        if self.pseudo is None:
+            out = np.zeros((n, c), np.float32)
+            out[np.arange(n), labels] = 1.0
+        else:
+            out = self._pseudo_array(self.refs[i], "pseudo_distribution").astype(np.float32)
+            if out.shape != (n, c):
+                raise DataError(self.format.side_array_path(self.pseudo, self.refs[i], "pseudo_distribution"),
+                                f"holds distributions of shape {out.shape}, the scan has {n} points and the "
+                                f"taxonomy {c} classes")
+        out[:, 0] = 0.0
+        out[labels == 0] = 0.0
+        total = out.sum(1, keepdims=True)
+        return np.divide(out, total, out=np.zeros_like(out), where=total > 0)
+
     def write_labels(self, i: int, ids: np.ndarray, root: str | Path, split: str = "test") -> Path:
         """Write internal ids of scan ``i`` as native raw ids under ``root`` (prediction / pseudo-label tree)."""
         raw = self.mapping.inverse[np.asarray(ids, dtype=np.int64)]
@@ -165,6 +186,8 @@ class TrainBatches:
         n_mix = cfg.mix.scans_per_batch(batch) if mix is not None else 0
         self.parts = [(source, batch - n_mix)] + ([(mix, n_mix)] if n_mix else [])
         self.source = source
+        # soft targets for every part when the run's own scans are pseudo-labelled with distributions
+        self.soft = source.pseudo is not None and cfg.data.pseudo_target == "distribution"
 
     def indices(self, it: int) -> list[tuple[int, int]]:
         """(part, scan index) of iteration ``it`` on this rank: per part (the run's scans, then the mixed-in
@@ -184,12 +207,15 @@ class TrainBatches:
         labels = src.labels(i, len(pts))
         d = self.cfg.data
         weights = src.weights(i, len(pts)) if d.pseudo_weight != "none" else None
+        targets = src.targets(i, labels) if self.soft else None
         if d.max_points and len(pts) > d.max_points:
             keep = np.sort(rng.choice(len(pts), d.max_points, replace=False))
             pts, labels = pts[keep], labels[keep]
             weights = None if weights is None else weights[keep]
+            targets = None if targets is None else targets[keep]
         xyz = augment(pts[:, :3], self.cfg.augment, rng)
-        return make_sample(xyz, src.intensity(pts), labels, d.voxel_size, d.features, src.num_classes, weights)
+        return make_sample(xyz, src.intensity(pts), labels, d.voxel_size, d.features, src.num_classes, weights,
+                           targets)
 
     def __getitem__(self, it: int) -> dict[str, object]:
         rng = np.random.default_rng([self.cfg.seed, it, self.rank, 1])

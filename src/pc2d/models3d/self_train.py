@@ -80,5 +80,6 @@ def self_train(cfg: Train3DConfig, resume: bool = False, progress: bool = True) 
         raise ConfigError("self-training needs the source model (--init) and an output folder (--out)")
     with torch_threads(cfg.threads):
         pseudo = make_self_labels(cfg)
-    selected = replace(cfg.data, labels=str(pseudo), pseudo_top_p=0.0)  # already selected by self_train's rule
+    # already selected by self_train's rule; its labels have no fused distributions
+    selected = replace(cfg.data, labels=str(pseudo), pseudo_top_p=0.0, pseudo_target="label")
     return train_3d(replace(cfg, data=selected), resume=resume, progress=progress)

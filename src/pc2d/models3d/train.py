@@ -23,7 +23,7 @@ from torch import nn
 from pc2d.config import to_dict
 from pc2d.errors import ConfigError, DataError
 from pc2d.io import write_json
-from pc2d.losses import balanced_weights
+from pc2d.losses import balanced_weights, count_weights
 from pc2d.models3d.checkpoint import check_resume, checkpoint_config, read_checkpoint, save_checkpoint
 from pc2d.models3d.config import Train3DConfig, run_batch_size, run_lr, validate
 from pc2d.models3d.data import ScanSource, TrainBatches, mix_source
@@ -72,18 +72,34 @@ def init_model(cfg: Train3DConfig, num_classes: int) -> MinkUNet:
 
 
 def loss_fn(logits: torch.Tensor, labels: torch.Tensor, class_balance: bool = False,
-            voxel_weights: torch.Tensor | None = None) -> torch.Tensor:
+            voxel_weights: torch.Tensor | None = None, targets: torch.Tensor | None = None) -> torch.Tensor:
     """Cross-entropy with class 0 ignored (0 when a batch has no labelled voxel, instead of NaN), optionally
-    with the batch's class-balanced weights (``pc2d.losses.balanced_weights``) and per-voxel ``voxel_weights``
-    (``data.pseudo_weight``): the weighted mean, as torch takes the class-weighted one."""
+    with the batch's class-balanced weights (``pc2d.losses.balanced_weights``), per-voxel ``voxel_weights``
+    (``data.pseudo_weight``): the weighted mean, as torch takes the class-weighted one, and soft ``targets``
+    (``data.pseudo_target``; (M, C), zero in class 0), balanced by their class mass."""
     if not bool((labels > 0).any()):
         return logits.sum() * 0.0
+    if targets is not None:
+        t = targets * (labels > 0)[:, None]
+        return soft_cross_entropy(logits, t, count_weights(t.sum(0)) if class_balance else None, voxel_weights)
     weight = balanced_weights(labels, logits.shape[1], ignore_index=0) if class_balance else None
     if voxel_weights is None:
         return F.cross_entropy(logits.float(), labels, weight=weight, ignore_index=0)
     per_voxel = F.cross_entropy(logits.float(), labels, weight=weight, ignore_index=0, reduction="none")
     w = voxel_weights * (labels > 0) * (weight[labels] if weight is not None else 1.0)
     return (per_voxel * voxel_weights).sum() / w.sum().clamp_min(1e-12)
+
+
+def soft_cross_entropy(logits: torch.Tensor, targets: torch.Tensor, weight: torch.Tensor | None,
+                       voxel_weights: torch.Tensor | None) -> torch.Tensor:
+    """Cross-entropy against target distributions (zero rows ignored), normalised as torch normalises the
+    class-weighted hard one: with one-hot targets it is ``F.cross_entropy`` with the same weights."""
+    t = targets if weight is None else targets * weight
+    per_voxel = -(t * F.log_softmax(logits.float(), 1)).sum(1)
+    norm = t.sum(1)
+    if voxel_weights is not None:
+        per_voxel, norm = per_voxel * voxel_weights, norm * voxel_weights
+    return per_voxel.sum() / norm.sum().clamp_min(1e-12)
 
 
 def _identity(x: Any) -> Any:
@@ -186,7 +202,8 @@ def _train_on(cfg: Train3DConfig, resume: bool, progress: bool, device: torch.de
         with autocast(dtype, device):
             logits = net(feats, coords, batch["batch_size"])
         weights = torch.from_numpy(batch["weights"]).to(device) if "weights" in batch else None
-        loss = loss_fn(logits, labels, cfg.class_balance, weights)
+        targets = torch.from_numpy(batch["targets"]).to(device) if "targets" in batch else None
+        loss = loss_fn(logits, labels, cfg.class_balance, weights, targets)
         opt.zero_grad(set_to_none=True)
         scaler.scale(loss).backward()
         scaler.step(opt)

@@ -62,9 +62,11 @@ def point_features(xyz: np.ndarray, intensity: np.ndarray, kind: str) -> np.ndar
 
 
 def make_sample(xyz: np.ndarray, intensity: np.ndarray, labels: np.ndarray | None, voxel_size: float,
-                features: str, num_classes: int, weights: np.ndarray | None = None) -> dict[str, np.ndarray]:
+                features: str, num_classes: int, weights: np.ndarray | None = None,
+                targets: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """One scan (already normalised and augmented) as a voxel sample dict; per-point loss ``weights`` become
-    each voxel's mean (``weights`` (M,) float32)."""
+    each voxel's mean (``weights`` (M,) float32), per-point soft ``targets`` (N, C; zero rows = ignored) the mean
+    over each voxel's labelled points, summing to 1 (``targets`` (M, C) float32; zero where all are ignored)."""
     coords, inverse = voxelize(xyz, voxel_size)
     m = len(coords)
     sample = {"coords": coords, "feats": voxel_mean(point_features(xyz, intensity, features), inverse, m),
@@ -73,6 +75,10 @@ def make_sample(xyz: np.ndarray, intensity: np.ndarray, labels: np.ndarray | Non
         sample["labels"] = voxel_majority(np.asarray(labels, dtype=np.int64), inverse, m, num_classes)
     if weights is not None:
         sample["weights"] = voxel_mean(np.asarray(weights, dtype=np.float32)[:, None], inverse, m)[:, 0]
+    if targets is not None:
+        mean = voxel_mean(np.asarray(targets, dtype=np.float32), inverse, m)
+        total = mean.sum(1, keepdims=True)
+        sample["targets"] = np.divide(mean, total, out=np.zeros_like(mean), where=total > 0)
     return sample
 
 
@@ -87,7 +93,7 @@ def collate(samples: list[dict[str, np.ndarray]]) -> dict[str, object]:
         "inverse": [s["inverse"] for s in samples],
         "batch_size": len(samples),
     }
-    for key in ("labels", "weights"):
+    for key in ("labels", "weights", "targets"):
         if all(key in s for s in samples):
             out[key] = np.concatenate([s[key] for s in samples])
     return out
