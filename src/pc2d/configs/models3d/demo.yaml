@@ -15,7 +15,9 @@ data:
   # validation 10, seeds 0-2, every label 34.3 / 45.2 / 33.3 against 33.1 / 42.8 / 32.4 with the fifth
   # (benchmarks/demo_settings.py, benchmarks/results/demo_settings.json).
   # Each label's loss weighted by its fused confidence instead (data.pseudo_weight=confidence): -0.8 +- 1.8
-  # (-0.0 / -2.9 / +0.4; benchmarks/results/demo_settings_pseudo_weight.json).
+  # (-0.0 / -2.9 / +0.4; benchmarks/results/demo_settings_pseudo_weight.json). Each point's fused class
+  # distribution as its target (data.pseudo_target=distribution): -4.9 +- 6.1 (-1.2 / -11.9 / -1.6), worse on
+  # every seed (benchmarks/results/demo_settings_soft_targets.json).
 model:
   arch: minkunet-w16-small
   stem_kernel: 3
