@@ -99,6 +99,9 @@ def test_pseudo_target_distribution_gives_each_voxel_its_points_mean_distributio
     assert batch["targets"][order] == pytest.approx(want)
     plain = load_config(Train3DConfig, ["tiny"], overrides, group="models3d")
     assert "targets" not in TrainBatches(ScanSource(plain.data, require_labels=True), plain)[0]
+    np.save(tmp_path / "pseudo/sequences/00/pseudo_distribution/000000.npy", dist[:3])
+    with pytest.raises(DataError, match=r"000000.npy.*shape \(3, 11\), the scan has 4 points"):
+        TrainBatches(ScanSource(cfg.data, require_labels=True), cfg)[0]
     (tmp_path / "pseudo/sequences/00/pseudo_distribution/000000.npy").unlink()
     with pytest.raises(DataError, match="pseudo_distribution/000000.npy.*fusion.write_distributions"):
         TrainBatches(ScanSource(cfg.data, require_labels=True), cfg)[0]

@@ -14,8 +14,8 @@ def balanced_weights(labels: torch.Tensor, num_classes: int, ignore_index: int) 
 
 
 def count_weights(counts: torch.Tensor) -> torch.Tensor:
-    """``balanced_weights`` of per-class ``counts`` (C,): also a soft targets' class mass, where a count of the
-    hard labels would give a class that soft targets spread thinly over many points the weight of its few
-    labels, and so most of the loss."""
+    """``balanced_weights`` of per-class ``counts`` (C,), which may be soft targets' class mass: counting their
+    hard labels instead would give a class whose mass they spread over many points the large weight of its few
+    labels, and with it most of the loss."""
     weight = torch.where(counts > 0, counts.clamp_min(1.0).rsqrt(), torch.zeros_like(counts))
     return weight * counts.sum() / (weight * counts).sum().clamp_min(1e-12)
