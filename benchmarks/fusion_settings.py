@@ -1,5 +1,5 @@
 """Pseudo-labelling settings of the demo: which 2D members vote, how many views, at which inference scale, which
-occlusion test and margin, smoothing. Pseudo-labels of the demo target's validation sequence 10 (the only target
+occlusion test and margin, smoothing, which 3D model is the prior. Pseudo-labels of the demo target's validation sequence 10 (the only target
 labels that may choose a setting), scored against its labels, world seeds 0-2.
 
     python benchmarks/fusion_settings.py [--quick] [--seeds 0,1,2] [--demo DIR] [--work DIR] [--variants A,B]
@@ -57,7 +57,13 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "240 views at 2x, occlusion margin 1 m": views(4, 2.0, delta=1.0),
     "240 views at 2x, z-buffer occlusion": views(4, 2.0, occlusion="zbuffer"),
     "240 views at 2x, kNN smoothing 16": views(4, 2.0, smooth_k=16),
+    # a second round: the run's fine-tuned model as the vote's 3D prior instead of its source-only model
+    # (PRIOR_FROM: the stage whose model.pt is the prior), at the demo's weight and at 0.5
+    "240 views at 2x, the fine-tuned model as the prior": views(4, 2.0, prior_from="finetuned"),
+    "240 views at 2x, the fine-tuned model as the prior at 0.5": views(4, 2.0, prior_from="finetuned",
+                                                                     prior_weight=0.5),
 }
+PRIOR_FROM = "prior_from"  # a variant key, not a fusion setting: the run's stage that gives the prior
 
 
 def score_variant(out: Path, cfg: Any, scenes: Path, ensemble: Any, root: Path, device: str) -> dict[str, Any]:
@@ -115,8 +121,10 @@ def main() -> None:
                 print(f"seed {seed}: {name}: skipped, the run's ensemble has no {', '.join(missing)} member")
                 continue
             # the demo's 3D prior (fusion.prior_weight) is the run's source-only model, as `pc2d demo` gives it
-            own = {"seed": seed, "prior_checkpoint": str(run / "source_only" / "model.pt")}
-            cfg = load_config(FusionConfig, ["demo", {**own, **VARIANTS[name]}], group="fusion")
+            overrides = dict(VARIANTS[name])
+            prior = run / overrides.pop(PRIOR_FROM, "source_only") / "model.pt"
+            own = {"seed": seed, "prior_checkpoint": str(prior)}
+            cfg = load_config(FusionConfig, ["demo", {**own, **overrides}], group="fusion")
             rec = score_variant(work / slug(name), cfg, scenes, ensemble, root, args.device)
             cases.append({"case": f"seed {seed}: {name}", "seed": seed, "variant": name, **rec})
             per_variant.setdefault(name, []).append(rec["miou"])
