@@ -116,6 +116,11 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     # distribution as its target (data.pseudo_target), which the pseudo-labelling then writes too
     "fine-tuning: on the fused distributions": ("", {"models3d": {"overrides": [
         "data.pseudo_target=distribution"]}}, "pseudo_label"),
+    # not a paper setting: a second round, the demo run's fine-tuned model as the vote's prior at 0.5 (where its
+    # pseudo-labels of validation 10 scored best, fusion_settings_second_round.json), then the fine-tuning again
+    # from the source model ("prior_from": the demo run's stage whose model.pt is the prior)
+    "second round: the fine-tuned model as the prior at 0.5": ("", {
+        "fusion": {"overrides": ["prior_weight=0.5"]}, "prior_from": "finetuned"}, "pseudo_label"),
     # not a setting: the same fine-tuning with another seed (batch order, augmentation, source mixing), the noise
     # of one run that every variant's per-seed difference carries
     "fine-tuning seed 100": ("", {"models3d": {"overrides": ["seed=100"]}}, "finetuned"),
@@ -182,7 +187,11 @@ def run_variant(run: Path, folder: Path, preset: str, seed: int, patch: dict[str
     link_stages(run, folder, tuple(n for n in shared if weights or n != "train_2d"))
     if not weights:
         unweighted_ensemble(run, folder)
-    cfg = variant_config(preset, seed, {k: v for k, v in patch.items() if k != "ensemble_class_weights"})
+    stages = {k: v for k, v in patch.items() if k not in ("ensemble_class_weights", "prior_from")}
+    if "prior_from" in patch:
+        prior = f"prior_checkpoint={(run / patch['prior_from'] / 'model.pt').resolve()}"
+        stages["fusion"] = {"overrides": [*stages.get("fusion", {}).get("overrides", []), prior]}
+    cfg = variant_config(preset, seed, stages)
     c0 = cpu_seconds()
     score = run_and_score(cfg, folder, device)
     return {"miou": score["miou"], "iou": score["iou"], "cpu_s": cpu_seconds() - c0, **stage_records(folder)}
