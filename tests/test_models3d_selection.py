@@ -31,6 +31,13 @@ def source(root: Path, pseudo: Path, top_p: float) -> ScanSource:
     return ScanSource(cfg.data, require_labels=True)
 
 
+def one_scan_batches(tmp_path: Path) -> list[str]:
+    """Overrides for batches of the one scan under ``tmp_path`` as it is (no augmentation), in 10 cm voxels."""
+    return [f"data.root={tmp_path / 'data'}", f"data.labels={tmp_path / 'pseudo'}", "batch_size=1",
+            "augment.flip=false", "augment.rotate_deg=0", "augment.scale=[1,1]", "augment.translate_std=0",
+            "data.voxel_size=0.1"]
+
+
 def test_top_p_keeps_the_most_confident_half_of_every_class_over_all_scans(tmp_path) -> None:
     # class 1 (car): confidences 0.2..0.9 over two scans; class 7 (road): 0.5, 0.6; class 0 stays ignored
     conf = [np.array([0.2, 0.9, 0.5, 0.99, 0.3], np.float32), np.array([0.4, 0.6, 0.8, 0.7], np.float32)]
@@ -59,9 +66,7 @@ def test_pseudo_weight_confidence_weights_each_voxel_by_its_points_mean_confiden
     write_tree(tmp_path / "data", tmp_path / "pseudo", conf, [np.array([1, 1, 7])])
     xyz = np.array([[1.0, 1.0, 0.0], [1.01, 1.01, 0.0], [3.0, 3.0, 0.0]], np.float32)  # first two share a voxel
     sk.write_points(tmp_path / "data/sequences/00/velodyne/000000.bin", np.c_[xyz, np.ones(3, np.float32)])
-    overrides = [f"data.root={tmp_path / 'data'}", f"data.labels={tmp_path / 'pseudo'}", "batch_size=1",
-                 "augment.flip=false", "augment.rotate_deg=0", "augment.scale=[1,1]", "augment.translate_std=0",
-                 "data.voxel_size=0.1"]
+    overrides = one_scan_batches(tmp_path)
     cfg = load_config(Train3DConfig, ["tiny"], [*overrides, "data.pseudo_weight=confidence"], group="models3d")
     batch = TrainBatches(ScanSource(cfg.data, require_labels=True), cfg)[0]
     order = np.argsort(batch["labels"])
@@ -86,9 +91,7 @@ def test_pseudo_target_distribution_gives_each_voxel_its_points_mean_distributio
     dist[3, [0, 3]] = [0.6, 0.4]  # label 0 (the vote's background won): ignored, though it shares voxel 1
     (tmp_path / "pseudo/sequences/00/pseudo_distribution").mkdir(parents=True)
     np.save(tmp_path / "pseudo/sequences/00/pseudo_distribution/000000.npy", dist)
-    overrides = [f"data.root={tmp_path / 'data'}", f"data.labels={tmp_path / 'pseudo'}", "batch_size=1",
-                 "augment.flip=false", "augment.rotate_deg=0", "augment.scale=[1,1]", "augment.translate_std=0",
-                 "data.voxel_size=0.1"]
+    overrides = one_scan_batches(tmp_path)
     cfg = load_config(Train3DConfig, ["tiny"], [*overrides, "data.pseudo_target=distribution"], group="models3d")
     batch = TrainBatches(ScanSource(cfg.data, require_labels=True), cfg)[0]
     order = np.argsort(batch["labels"])
