@@ -175,7 +175,8 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
         if cells is not None:
             acc.scatter_rows(cells.order)
         result = finalize(acc, np.asarray(scene.points), cfg.label_from, cfg.fill_unseen_k, cfg.smooth_k,
-                          cfg.smooth_radius, cfg.smooth_self, cfg.confidence, prior, cfg.prior_weight)
+                          cfg.smooth_radius, cfg.smooth_self, cfg.confidence, prior, cfg.prior_weight,
+                          cfg.write_distributions)
     if timings is not None:
         timings.update(timer.seconds)
     return result

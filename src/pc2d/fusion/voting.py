@@ -32,7 +32,7 @@ class FusionResult:
     seen: np.ndarray  # (N,) int32 number of views that saw the point
     confidence: np.ndarray  # (N,) float32
     # (N, C) float32 fused class distributions the label is the argmax of (prior and smoothing included; rows of
-    # unseen points zero); not stored per scene, so None when read back from disk
+    # unseen points zero); only with finalize's keep_distribution, and never stored per scene
     distribution: np.ndarray | None = None
 
 
@@ -129,9 +129,11 @@ def fill_unseen(points: np.ndarray, probs: Tensor, seen: Tensor, k: int) -> Tens
 
 def finalize(acc: Accumulator, points: np.ndarray, label_from: str = "scores", fill_unseen_k: int = 0,
              smooth_k: int = 0, smooth_radius: float = 0.3, smooth_self: float = 1.0,
-             confidence: str = "share", prior: Tensor | None = None, prior_weight: float = 0.0) -> FusionResult:
+             confidence: str = "share", prior: Tensor | None = None, prior_weight: float = 0.0,
+             keep_distribution: bool = False) -> FusionResult:
     """Labels and confidences from the accumulators (see the module docstring for the rules); ``prior``, a 3D
-    model's (N, C) distributions, is mixed into the seen points' with ``prior_weight`` (``fusion.prior``)."""
+    model's (N, C) distributions, is mixed into the seen points' with ``prior_weight`` (``fusion.prior``);
+    ``keep_distribution``: the result holds the fused distributions too (``fusion.write_distributions``)."""
     votes = acc.votes.view(-1, acc.num_classes)
     probs = normalised(acc.scores)
     if prior is not None and prior_weight > 0:
@@ -157,5 +159,5 @@ def finalize(acc: Accumulator, points: np.ndarray, label_from: str = "scores", f
         label=label.cpu().numpy().astype(np.int64),
         seen=acc.seen.cpu().numpy(),
         confidence=conf.float().cpu().numpy(),
-        distribution=probs.float().cpu().numpy(),
+        distribution=probs.float().cpu().numpy() if keep_distribution else None,
     )

@@ -18,7 +18,7 @@ from pc2d.formats import Scan
 from pc2d.models3d.augment import augment
 from pc2d.models3d.config import DataConfig, SelfTrainConfig, Train3DConfig, run_batch_size
 from pc2d.models3d.selection import class_thresholds, select
-from pc2d.models3d.voxelize import collate, make_sample, normalise_intensity
+from pc2d.models3d.voxelize import collate, make_sample, normalise_intensity, rows_summing_to_one
 from pc2d.taxonomy import get_mapping, get_system
 
 
@@ -158,8 +158,7 @@ class ScanSource:
                                 f"taxonomy {c} classes")
         out[:, 0] = 0.0
         out[labels == 0] = 0.0
-        total = out.sum(1, keepdims=True)
-        return np.divide(out, total, out=np.zeros_like(out), where=total > 0)
+        return rows_summing_to_one(out)
 
     def write_labels(self, i: int, ids: np.ndarray, root: str | Path, split: str = "test") -> Path:
         """Write internal ids of scan ``i`` as native raw ids under ``root`` (prediction / pseudo-label tree)."""

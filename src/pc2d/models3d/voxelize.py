@@ -39,6 +39,12 @@ def voxel_majority(labels: np.ndarray, inverse: np.ndarray, num_voxels: int, num
     return np.where(counts.any(1), counts.argmax(1) + 1, 0).astype(np.int64)
 
 
+def rows_summing_to_one(values: np.ndarray) -> np.ndarray:
+    """(N, C) ``values`` with each row divided by its sum; all-zero rows (ignored points or voxels) stay zero."""
+    total = values.sum(1, keepdims=True)
+    return np.divide(values, total, out=np.zeros_like(values), where=total > 0)
+
+
 def normalise_intensity(values: np.ndarray, method: str) -> np.ndarray:
     """Per-scan intensity in [0, 1] whatever the sensor's scale (see ``DataConfig.intensity``)."""
     v = np.asarray(values, dtype=np.float64)
@@ -76,9 +82,7 @@ def make_sample(xyz: np.ndarray, intensity: np.ndarray, labels: np.ndarray | Non
     if weights is not None:
         sample["weights"] = voxel_mean(np.asarray(weights, dtype=np.float32)[:, None], inverse, m)[:, 0]
     if targets is not None:
-        mean = voxel_mean(np.asarray(targets, dtype=np.float32), inverse, m)
-        total = mean.sum(1, keepdims=True)
-        sample["targets"] = np.divide(mean, total, out=np.zeros_like(mean), where=total > 0)
+        sample["targets"] = rows_summing_to_one(voxel_mean(np.asarray(targets, dtype=np.float32), inverse, m))
     return sample
 
 

@@ -90,7 +90,7 @@ def pseudo_label_stage(ctx: Context) -> dict[str, Any]:
     cfg = fusion_config(ctx)
     if cfg.prior_weight > 0 and not cfg.prior_checkpoint:
         cfg = replace(cfg, prior_checkpoint=ctx.results["source_only"]["checkpoint"])
-    if train3d_config(ctx, "target", ctx.stage_dir("finetuned")).data.pseudo_target == "distribution":
+    if train3d_config(ctx, "target", ctx.out / "finetuned").data.pseudo_target == "distribution":
         cfg = replace(cfg, write_distributions=True)  # what the fine-tuning trains on
     done = pseudo_label_scenes(find_scenes(scenes_dir(ctx, "target")), ensemble, cfg, out,
                                device=ctx.device, force=ctx.forced("pseudo_label"))
