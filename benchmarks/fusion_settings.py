@@ -64,6 +64,10 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "240 views at 2x, occlusion margin 1 m": views(4, 2.0, delta=1.0),
     "240 views at 2x, z-buffer occlusion": views(4, 2.0, occlusion="zbuffer"),
     "240 views at 2x, kNN smoothing 16": views(4, 2.0, smooth_k=16),
+    # the demo's views through the 2D members in bf16 autocast (fusion.amp; fp32 on a CPU unless asked for)
+    "240 views at 2x, bf16 inference": views(4, 2.0, amp="bf16"),
+    # and each view's scores averaged with its mirror image's (fusion.infer_flip, mmseg's flip test-time augmentation)
+    "240 views at 2x, bf16 inference, flip": views(4, 2.0, amp="bf16", infer_flip=True),
     # the demo's views from fewer families: does one family mislead the vote?
     "240 views at 2x, no top views": families(car=108, conic=108, bottom=24),
     "240 views at 2x, no bottom views": families(car=108, conic=108, top=24),

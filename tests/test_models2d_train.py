@@ -173,6 +173,17 @@ def test_a_folder_trained_with_other_settings_is_refused_unless_forced(tmp_path)
     assert meta["train_config"]["optim"]["lr"] == 0.002
 
 
+def test_bf16_native_autocasts_only_on_a_cpu_that_computes_bf16(monkeypatch: pytest.MonkeyPatch) -> None:
+    import pc2d.runtime as runtime
+
+    cpu = torch.device("cpu")
+    for native, dtype in ((True, torch.bfloat16), (False, None)):
+        monkeypatch.setattr(runtime, "cpu_has_bf16", lambda native=native: native)
+        assert autocast_dtype("bf16-native", cpu) is dtype
+        assert autocast_dtype("bf16-native", cpu, cpu=False) is None  # the 3D model stays fp32 on a CPU
+        assert autocast_dtype("auto", cpu) is None
+
+
 def test_bf16_on_cpu_learns_with_fp32_weights(tmp_path) -> None:
     assert autocast_dtype("bf16", torch.device("cpu")) is torch.bfloat16
     assert autocast_dtype("auto", torch.device("cpu")) is None  # CPU runs stay fp32 unless asked

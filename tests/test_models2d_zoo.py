@@ -79,6 +79,20 @@ def test_segformer_probabilities_at_input_resolution() -> None:
     assert loss.ndim == 0 and torch.isfinite(loss)
 
 
+def test_flip_averages_the_scores_with_those_of_the_mirrored_images_mirrored_back() -> None:
+    model = tiny_segformer()
+    images = torch.rand(2, 3, 32, 64)
+    for scale in (1.0, 1.5):
+        plain = predict_probs(model, images, scale=scale)
+        mirrored = predict_probs(model, images.flip(-1), scale=scale).flip(-1)
+        assert not torch.allclose(plain, mirrored, atol=1e-4)  # the model is no mirror-symmetric function
+        assert torch.allclose(predict_probs(model, images, scale=scale, flip=True), (plain + mirrored) / 2,
+                              atol=1e-6)
+    symmetric = torch.cat([images[..., :32], images[..., :32].flip(-1)], dim=-1)  # a mirror-symmetric image
+    both = predict_probs(model, symmetric, flip=True)
+    assert torch.allclose(both, both.flip(-1), atol=1e-6)
+
+
 def test_segformer_loss_ignores_the_ignore_label() -> None:
     model = tiny_segformer()
     images = torch.rand(1, 3, 32, 64)

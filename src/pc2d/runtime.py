@@ -11,8 +11,8 @@ take these from here, so that a setting means the same in every stage:
   rank's GPU; asking for CUDA where there is none is a ConfigError.
 - **threads**: ``torch_threads(n)`` runs a block on ``n`` torch CPU threads and restores the caller's setting
   (the OpenMP wait policy is set when pc2d is imported, ``pc2d/__init__.py``: it must precede torch).
-- **mixed precision**: one option, ``amp`` (``auto``, ``bf16``, ``fp16``, ``none``), in the 2D training, the
-  pseudo-labelling and the 3D training configs; ``autocast_dtype`` says what it means on a device.
+- **mixed precision**: one option, ``amp`` (``auto``, ``bf16``, ``bf16-native``, ``fp16``, ``none``), in the 2D
+  training, the pseudo-labelling and the 3D training configs; ``autocast_dtype`` says what it means on a device.
 - **seeded shuffling**: ``epoch_order``: position k of a run's stream of samples is item
   ``permutation(k // n)[k % n]``, so batches depend only on (seed, iteration, rank) and a resumed run sees the
   batches of the uninterrupted one.
@@ -34,7 +34,7 @@ if TYPE_CHECKING:  # torch is imported where it is used: the configs read AMP wi
     import torch
     from torch import nn
 
-AMP = ("auto", "bf16", "fp16", "none")  # the values of every stage's ``amp`` option
+AMP = ("auto", "bf16", "bf16-native", "fp16", "none")  # the values of every stage's ``amp`` option
 
 
 @dataclass(frozen=True)
@@ -148,7 +148,9 @@ def autocast_dtype(amp: str, device: torch.device, cpu: bool = True) -> torch.dt
     (``amp=bf16``: 1.4x faster SegFormer-b0 training steps on CPUs with AVX512-BF16, benchmarks/amp2d.py; a warning
     where the CPU has no native bf16, which makes it many times slower), else
     fp32, so that CPU runs stay reproducible; ``cpu=False`` (the 3D model: spconv's CPU kernels are fp32) keeps
-    fp32 on the CPU whatever ``amp`` says.
+    fp32 on the CPU whatever ``amp`` says. ``bf16-native`` is bf16 where the device computes it natively (a CPU
+    with AVX512-BF16 or AMX, a CUDA GPU that supports it) and fp32 elsewhere: a preset that a laptop without
+    native bf16 also runs, where bf16 would be many times slower, not faster.
     """
     import torch
 
@@ -157,11 +159,13 @@ def autocast_dtype(amp: str, device: torch.device, cpu: bool = True) -> torch.dt
         if amp == "bf16" and cpu:
             warn_if_bf16_emulated()
             return torch.bfloat16
-        return None
+        return torch.bfloat16 if amp == "bf16-native" and cpu and cpu_has_bf16() else None
     if amp == "none":
         return None
     if amp == "auto":
         return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
+    if amp == "bf16-native":
+        return torch.bfloat16 if torch.cuda.is_bf16_supported() else None
     return {"bf16": torch.bfloat16, "fp16": torch.float16}[amp]
 
 

@@ -33,12 +33,16 @@ class FusionConfig:
     # 2D inference on the renders resized by this factor, the scores resized back to the render (the authors'
     # mmseg test pipeline feeds 1024x512 renders at 2048x1024: 2.0)
     infer_scale: float = 1.0
+    # and averaged with their mirror images' scores, mirrored back (mmseg's flip test-time augmentation, which the
+    # authors' config defines but does not use: off)
+    infer_flip: bool = False
     # Mask2Former's per-view scores: normalised over classes per pixel (every view and pixel weighs 1), or
     # mmseg = sum_q softmax(class) x sigmoid(mask) as mmseg's head returns them, the authors' accumulated values
     # (a pixel that no query claims weighs less). Per-pixel models (SegFormer, lite) give softmax either way.
     mask_scores: str = "normalised"
     # 2D inference precision (pc2d.runtime): auto = bf16/fp16 on CUDA, fp32 on the CPU; bf16 also
-    # autocasts on the CPU (1.5x faster SegFormer-b0 inference, benchmarks/amp2d.py); none = fp32 everywhere
+    # autocasts on the CPU (1.5x faster SegFormer-b0 inference, benchmarks/amp2d.py); bf16-native = bf16 where
+    # the device computes it natively, fp32 elsewhere; none = fp32 everywhere
     amp: str = "auto"
     # per-view culling by cubic cells of this size (m) before rendering / back-projection; 0 = off (same
     # results). 2 m: 10M-point canyon views 5% faster than 4 m; the per-view test is one plane check per cell

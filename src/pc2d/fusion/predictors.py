@@ -20,9 +20,10 @@ Predictor = Callable[[list, list], Tensor]
 
 
 def member_predictor(member: Any, scene: Any, render_cfg: Any, device: torch.device, scale: float = 1.0,
-                     normalise: bool = True) -> Predictor:
+                     normalise: bool = True, flip: bool = False) -> Predictor:
     """A callable ``(renders, cameras) -> (B, C, H, W)`` scores for one ensemble member on one scene (``scale``,
-    ``normalise``: ``FusionConfig.infer_scale`` and ``mask_scores``, see ``pc2d.models2d.predict_probs``)."""
+    ``normalise``, ``flip``: ``FusionConfig.infer_scale``, ``mask_scores`` and ``infer_flip``, see
+    ``pc2d.models2d.predict_probs``)."""
     own = getattr(member, "predictor_for", None)
     if own is not None:
         return own(scene, device)
@@ -34,7 +35,7 @@ def member_predictor(member: Any, scene: Any, render_cfg: Any, device: torch.dev
     def predict(renders: list, cameras: list) -> Tensor:
         images = torch.stack([modality_image(r, member.modality, features, c, render_cfg.depth_max,
                                              render_cfg.normals_frame) for r, c in zip(renders, cameras)])
-        return predict_probs(member.model, images, normalise, scale)
+        return predict_probs(member.model, images, normalise, scale, flip)
 
     return predict
 

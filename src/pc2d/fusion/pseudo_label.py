@@ -142,7 +142,8 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
     views = inference_views(scene, cfg)
     points = to_tensor(np.array(scene.points, dtype=np.float32), device)  # a writable copy of the memory map
     timer = Timer(device)
-    members = [(member_predictor(m, scene, rcfg, device, cfg.infer_scale, cfg.mask_scores == "normalised"),
+    members = [(member_predictor(m, scene, rcfg, device, cfg.infer_scale, cfg.mask_scores == "normalised",
+                                 cfg.infer_flip),
                 member_weight(m, device)) for m in ensemble.members]
     dtype = autocast_dtype(cfg.amp, device)
     with timer.phase("setup"):

@@ -270,21 +270,30 @@ def mask_targets(labels: torch.Tensor, ignore_index: int) -> tuple[list[torch.Te
     return masks, classes
 
 
-def predict_probs(model: nn.Module, images: torch.Tensor, normalise: bool = True, scale: float = 1.0
-                  ) -> torch.Tensor:
+def predict_probs(model: nn.Module, images: torch.Tensor, normalise: bool = True, scale: float = 1.0,
+                  flip: bool = False) -> torch.Tensor:
     """Per-pixel class scores (B, C, H, W) at the input resolution, without gradients, in eval mode.
 
     ``scale`` != 1 runs the model on the images resized by that factor and resizes the scores back (bilinear),
-    as mmseg's test pipeline does (the authors: 1024x512 renders fed at 2048x1024); ``normalise`` see
-    ``Segmenter2D.forward``."""
+    as mmseg's test pipeline does (the authors: 1024x512 renders fed at 2048x1024); ``flip`` averages the scores
+    with those of the mirrored images mirrored back (mmseg's flip test-time augmentation, which the training's
+    random flip makes a second opinion of the same model); ``normalise`` see ``Segmenter2D.forward``."""
     was_training = model.training
     model.eval()
     try:
         with torch.no_grad():
-            if scale == 1.0:
-                return model(images, normalise=normalise)
-            big = F.interpolate(images, scale_factor=scale, mode="bilinear", align_corners=False)
-            return F.interpolate(model(big, normalise=normalise), size=images.shape[-2:], mode="bilinear",
-                                 align_corners=False)
+            probs = _scaled_probs(model, images, normalise, scale)
+            if flip:
+                probs = (probs + _scaled_probs(model, images.flip(-1), normalise, scale).flip(-1)) / 2
+            return probs
     finally:
         model.train(was_training)
+
+
+def _scaled_probs(model: nn.Module, images: torch.Tensor, normalise: bool, scale: float) -> torch.Tensor:
+    """The model's scores of ``images`` fed at ``scale``, at the images' resolution."""
+    if scale == 1.0:
+        return model(images, normalise=normalise)
+    big = F.interpolate(images, scale_factor=scale, mode="bilinear", align_corners=False)
+    return F.interpolate(model(big, normalise=normalise), size=images.shape[-2:], mode="bilinear",
+                         align_corners=False)

@@ -11,6 +11,12 @@
 counts: {car: 96, conic: 96, top: 24, bottom: 24}
 infer_scale: 2.0
 batch_size: 6
+# For time: the 2D members' inference in bf16 autocast where the CPU computes bf16 natively (AVX512-BF16, AMX),
+# fp32 elsewhere (emulated bf16 is many times slower; pc2d.runtime.autocast_dtype). Pseudo-labels of validation 10
+# on a CPU with AVX512-BF16, seeds 0-2, against fp32: +0.0 +- 0.3 (+0.3 / +0.1 / -0.3), within the spread, in
+# 43-46 s of sequence 10's pseudo-labelling and scoring against 50-62 s
+# (benchmarks/results/fusion_settings_bf16.json).
+amp: bf16-native
 # The surfel mesh with the paper's 0.5 m margin (fusion defaults). Measured on validation 10, seeds 0-2, pseudo-labels
 # of the 240 views at 2x: the z-buffer -0.9 +- 0.4, worse on every seed; margin 0.25 m +0.1 +- 0.3, 1 m -0.8 +- 0.3
 # (benchmarks/results/fusion_settings_occlusion.json).
