@@ -132,25 +132,6 @@ def test_the_runs_wall_time_counts_stages_without_start_and_end_one_after_anothe
     assert again.timings == {"old": 3.0} and again.intervals == {}
 
 
-def test_a_free_core_takes_the_second_baseline_before_the_methods_fine_tuning() -> None:
-    """On two cores one baseline trains beside the 2D work; when the pseudo-labels end, the free core takes the
-    other baseline, and the core that frees next the method's fine-tuning, before any scoring: not both
-    baselines one after the other on one core while the other idles at the end."""
-    from pc2d.pipeline.experiment import STAGES
-
-    by_name = {s.name: s for s in STAGES}
-
-    def admitted(done: set[str], running: list[str]) -> list[str]:
-        ready = [s for s in STAGES if s.name not in done | set(running)
-                 and all(n in done for n in needs_of(s, STAGES))]
-        return [s.name for s, _ in _admit(ready, [(by_name[n], False) for n in running], 2)]
-
-    before = {"simulate", "prepare", "source_only"}
-    assert admitted(before, ["train_2d"]) == ["self_training"]
-    assert admitted(before | {"train_2d", "pseudo_label"}, ["self_training"]) == ["oracle"]
-    assert admitted(before | {"train_2d", "pseudo_label", "self_training"}, ["oracle"]) == ["finetuned"]
-
-
 def test_each_model_is_scored_once_trained_and_no_training_waits_for_a_score() -> None:
     """The experiment's graph: a model's scoring stage waits for that model alone (so it runs beside the other
     trainings), the gathering ``evaluate`` waits for every score, and no training or labelling stage waits for a

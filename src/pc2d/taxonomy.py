@@ -210,6 +210,12 @@ class RawSystem:
         return out
 
 
+# The countable objects (Cityscapes' "things", nuScenes' detection classes) of every class system, by name_key:
+# the classes whose instances the simulated world's floors count and whose objects the fusion may vote as one.
+THING_CLASSES = {"car", "bicycle", "motorcycle", "truck", "other-vehicle", "pedestrian", "person", "bicyclist",
+                 "motorcyclist", "bus", "construction-vehicle", "trailer"}
+
+
 @dataclass(frozen=True)
 class ClassSystem:
     """A target label space: ids 0..K-1, 0 = ignore/background."""
@@ -222,6 +228,12 @@ class ClassSystem:
     def num_classes(self) -> int:
         """Number of classes including the ignore class 0."""
         return len(self.classes)
+
+    @property
+    def thing_ids(self) -> list[int]:
+        """The ids of the thing classes (``THING_CLASSES``), ascending."""
+        things = {name_key(n) for n in THING_CLASSES}
+        return [i for i, n in enumerate(self.classes) if name_key(n) in things]
 
 
 @dataclass(frozen=True)

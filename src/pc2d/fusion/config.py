@@ -67,6 +67,9 @@ class FusionConfig:
     smooth_k: int = 0  # > 0 (beyond the paper): kNN smoothing of the normalised scores in 3D over k neighbours
     smooth_radius: float = 0.3  # smoothing: neighbours farther than this (m) are ignored
     smooth_self: float = 1.0  # smoothing: weight of the point itself relative to each neighbour
+    # Beyond the paper (pc2d.fusion.objects): > 0 = the points labelled with a thing class are grouped into objects
+    # (connected cells of this size, m) and each object's points take its most scored thing class; 0 = off
+    object_voxel: float = 0.0
     # Beyond the paper (pc2d.fusion.prior): weight w in [0, 1) of a 3D model's class distribution in every seen
     # point's fused one, as xMUDA averages its 2D and 3D softmax; 0 = the 2D vote alone (the paper). The model is
     # prior_checkpoint (`pc2d run` gives it the experiment's source-only model).
@@ -115,7 +118,7 @@ class FusionConfig:
 
         for key, positive in (("cull_cell", False), ("delta", False), ("mesh_voxel", True), ("mesh_splat", True),
                               ("fill_unseen_k", False), ("smooth_k", False), ("smooth_radius", True),
-                              ("smooth_self", False)):
+                              ("smooth_self", False), ("object_voxel", False)):
             value = getattr(self, key)
             if value < 0 or (positive and value == 0):
                 raise ConfigError(f"fusion.{key}={value} must be {'> 0' if positive else '>= 0'}")

@@ -120,6 +120,13 @@ def num_classes_of(ensemble: Any, cfg: FusionConfig) -> int:
     return get_system(cfg.taxonomy or ensemble.taxonomy).num_classes
 
 
+def thing_ids_of(ensemble: Any, cfg: FusionConfig) -> list[int]:
+    """The thing classes of the target taxonomy (``fusion.objects``)."""
+    from pc2d.taxonomy import get_system
+
+    return get_system(cfg.taxonomy or ensemble.taxonomy).thing_ids
+
+
 def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str | torch.device = "cpu",
                        cache_dir: Path | None = None, progress: bool = False,
                        timings: dict[str, float] | None = None, prior: Tensor | None = None) -> FusionResult:
@@ -177,7 +184,7 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
             acc.scatter_rows(cells.order)
         result = finalize(acc, np.asarray(scene.points), cfg.label_from, cfg.fill_unseen_k, cfg.smooth_k,
                           cfg.smooth_radius, cfg.smooth_self, cfg.confidence, prior, cfg.prior_weight,
-                          cfg.write_distributions)
+                          cfg.write_distributions, cfg.object_voxel, thing_ids_of(ensemble, cfg))
     if timings is not None:
         timings.update(timer.seconds)
     return result

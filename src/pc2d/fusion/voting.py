@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from pc2d.fusion.objects import object_vote
 from pc2d.fusion.prior import mix_prior
 from pc2d.runtime import torch_threads
 
@@ -130,9 +131,11 @@ def fill_unseen(points: np.ndarray, probs: Tensor, seen: Tensor, k: int) -> Tens
 def finalize(acc: Accumulator, points: np.ndarray, label_from: str = "scores", fill_unseen_k: int = 0,
              smooth_k: int = 0, smooth_radius: float = 0.3, smooth_self: float = 1.0,
              confidence: str = "share", prior: Tensor | None = None, prior_weight: float = 0.0,
-             keep_distribution: bool = False) -> FusionResult:
+             keep_distribution: bool = False, object_voxel: float = 0.0,
+             thing_ids: list[int] | None = None) -> FusionResult:
     """Labels and confidences from the accumulators (see the module docstring for the rules); ``prior``, a 3D
     model's (N, C) distributions, is mixed into the seen points' with ``prior_weight`` (``fusion.prior``);
+    ``object_voxel`` > 0: one thing class of ``thing_ids`` per object (``fusion.objects``), last;
     ``keep_distribution``: the result holds the fused distributions too (``fusion.write_distributions``)."""
     votes = acc.votes.view(-1, acc.num_classes)
     probs = normalised(acc.scores)
@@ -142,6 +145,8 @@ def finalize(acc: Accumulator, points: np.ndarray, label_from: str = "scores", f
         probs = smooth_scores(points, probs, acc.seen, smooth_k, smooth_radius, smooth_self)
     if fill_unseen_k > 0:
         probs = fill_unseen(points, probs, acc.seen, fill_unseen_k)
+    if object_voxel > 0 and thing_ids:
+        probs = object_vote(points, probs, thing_ids, object_voxel)
     if label_from == "votes":
         # vote counts decide; the score distribution (< 1 per class) only breaks ties
         label = (votes.double() + probs.double() * (1 - 1e-6)).argmax(1)

@@ -1,6 +1,6 @@
 """The stages of an experiment (``pc2d run`` / ``pc2d demo``): the method of the paper and its baselines.
 
-simulate -> prepare -> source_only -> train_2d -> pseudo_label -> self_training -> oracle -> finetuned ->
+simulate -> prepare -> source_only -> train_2d -> pseudo_label -> finetuned -> self_training -> oracle ->
 score_<model> -> evaluate -> report (the source model comes before the pseudo-labels, which may take it as a
 prior; each model is scored by its own stage once it is trained, and ``evaluate`` gathers the scores). Each stage
 names the stages it reads (``needs``); with ``jobs=2`` the independent ones run side by side (e.g. the source
@@ -231,14 +231,10 @@ STAGES = [
     Stage("train_2d", train_2d_stage, "2D ensemble on PC2D views of the source", needs=("prepare",)),
     Stage("pseudo_label", pseudo_label_stage, "multi-view pseudo-labels of the target",
           needs=("prepare", "source_only", "train_2d")),
-    # the baselines before the method's fine-tuning: both are ready once the source model is, the fine-tuning only
-    # after the pseudo-labels, so the core that frees first takes the second baseline and the method's fine-tuning
-    # takes the next (in this order, the demo's last training does not follow both baselines on one core while the
-    # other core idles; pc2d.pipeline.parallel)
+    Stage("finetuned", finetuned_stage, "3D fine-tuning on pseudo-labels", needs=("source_only", "pseudo_label"),
+          cores=1),
     Stage("self_training", self_training_stage, "self-training baseline", needs=("source_only",), cores=1),
     Stage("oracle", oracle_stage, "target-supervised oracle (the method's schedule)", needs=("source_only",),
-          cores=1),
-    Stage("finetuned", finetuned_stage, "3D fine-tuning on pseudo-labels", needs=("source_only", "pseudo_label"),
           cores=1),
     Stage("oracle_scratch", oracle_scratch_stage, "target-supervised oracle from scratch", needs=("simulate",),
           cores=1),

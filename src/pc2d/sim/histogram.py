@@ -17,11 +17,10 @@ from typing import Any
 import numpy as np
 
 from pc2d.io import write_json
+from pc2d.taxonomy import THING_CLASSES
 
 MIN_INSTANCE_POINTS = 20
 SYSTEMS = ("common10", "sk19", "ns16")  # the target systems whose histograms are written, where the format maps
-THING_CLASSES = {"car", "bicycle", "motorcycle", "truck", "other-vehicle", "pedestrian", "person", "bicyclist",
-                 "motorcyclist", "bus", "construction-vehicle", "trailer"}
 FILE = "pc2d_class_histogram.json"
 PAPER_SPLITS = ("train", "val", "test")  # the splits of pc2d.datasets.splits the histogram aggregates
 
