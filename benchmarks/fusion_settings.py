@@ -64,13 +64,14 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "240 views at 2x, occlusion margin 1 m": views(4, 2.0, delta=1.0),
     "240 views at 2x, z-buffer occlusion": views(4, 2.0, occlusion="zbuffer"),
     "240 views at 2x, kNN smoothing 16": views(4, 2.0, smooth_k=16),
+    # the demo's views, one thing class per object: connected cells of 0.25 m or 0.5 m (fusion.object_voxel,
+    # pc2d.fusion.objects); the preset's precision (bf16 where the CPU computes it natively)
+    "240 views at 2x, objects of 0.25 m cells": views(4, 2.0, object_voxel=0.25),
+    "240 views at 2x, objects of 0.5 m cells": views(4, 2.0, object_voxel=0.5),
     # the demo's views through the 2D members in bf16 autocast (fusion.amp; fp32 on a CPU unless asked for)
     "240 views at 2x, bf16 inference": views(4, 2.0, amp="bf16"),
     # and each view's scores averaged with its mirror image's (fusion.infer_flip, mmseg's flip test-time augmentation)
     "240 views at 2x, bf16 inference, flip": views(4, 2.0, amp="bf16", infer_flip=True),
-    # and one thing class per object: connected cells of 0.25 m or 0.5 m (fusion.object_voxel, fusion.objects)
-    "240 views at 2x, bf16 inference, objects of 0.25 m cells": views(4, 2.0, amp="bf16", object_voxel=0.25),
-    "240 views at 2x, bf16 inference, objects of 0.5 m cells": views(4, 2.0, amp="bf16", object_voxel=0.5),
     # the demo's views from fewer families: does one family mislead the vote?
     "240 views at 2x, no top views": families(car=108, conic=108, bottom=24),
     "240 views at 2x, no bottom views": families(car=108, conic=108, top=24),
