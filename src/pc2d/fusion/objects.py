@@ -14,6 +14,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from pc2d.scenes.geometry import voxel_keys
+
 # the 13 cell offsets of a 26-neighbourhood that come after (0, 0, 0) in lexicographic order: each pair of
 # neighbouring cells is linked once
 _HALF_NEIGHBOURHOOD = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
@@ -27,15 +29,13 @@ def voxel_components(points: np.ndarray, voxel: float) -> np.ndarray:
 
     if len(points) == 0:
         return np.zeros(0, dtype=np.int64)
-    cells = np.floor(np.asarray(points, dtype=np.float64) / voxel).astype(np.int64)
-    cells -= cells.min(0) - 1  # >= 1, so every neighbour's coordinates stay >= 0
-    span = cells.max(0) + 2
-    keys = (cells[:, 0] * span[1] + cells[:, 1]) * span[2] + cells[:, 2]
-    occupied, of_point = np.unique(keys, return_inverse=True)
-    coords = np.stack(np.unravel_index(occupied, tuple(span)), 1)
+    cells = voxel_keys(points, voxel)[0] + 1  # >= 1, so every neighbour's coordinates stay >= 0
+    span = tuple(cells.max(0) + 2)
+    occupied, of_point = np.unique(np.ravel_multi_index(tuple(cells.T), span), return_inverse=True)
+    coords = np.stack(np.unravel_index(occupied, span), 1)
     rows, cols = [], []
     for offset in _HALF_NEIGHBOURHOOD:
-        near = np.ravel_multi_index(tuple((coords + offset).T), tuple(span))
+        near = np.ravel_multi_index(tuple((coords + offset).T), span)
         at = np.searchsorted(occupied, near).clip(max=len(occupied) - 1)
         hit = occupied[at] == near
         rows.append(np.nonzero(hit)[0])

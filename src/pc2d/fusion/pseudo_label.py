@@ -113,18 +113,11 @@ def depth_source(cfg: FusionConfig, scene: Any, cache_dir: Path | None) -> Depth
     return mesh_depth
 
 
-def num_classes_of(ensemble: Any, cfg: FusionConfig) -> int:
-    """Classes of the target taxonomy (background included)."""
+def target_system(ensemble: Any, cfg: FusionConfig) -> Any:
+    """The target taxonomy's ``ClassSystem``: the fusion's own, else the ensemble's."""
     from pc2d.taxonomy import get_system
 
-    return get_system(cfg.taxonomy or ensemble.taxonomy).num_classes
-
-
-def thing_ids_of(ensemble: Any, cfg: FusionConfig) -> list[int]:
-    """The thing classes of the target taxonomy (``fusion.objects``)."""
-    from pc2d.taxonomy import get_system
-
-    return get_system(cfg.taxonomy or ensemble.taxonomy).thing_ids
+    return get_system(cfg.taxonomy or ensemble.taxonomy)
 
 
 def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str | torch.device = "cpu",
@@ -158,7 +151,8 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
         if cells is not None:
             points = cells.points
         depth_of = depth_source(cfg, scene, cache_dir)
-        acc = Accumulator(len(points), num_classes_of(ensemble, cfg), device)
+        system = target_system(ensemble, cfg)
+        acc = Accumulator(len(points), system.num_classes, device)
     bar = _progress(len(views), scene.name, progress)
     for start in range(0, len(views), cfg.batch_size):
         cams = [c for _, c in views[start:start + cfg.batch_size]]
@@ -184,7 +178,7 @@ def pseudo_label_scene(scene: Any, ensemble: Any, cfg: FusionConfig, device: str
             acc.scatter_rows(cells.order)
         result = finalize(acc, np.asarray(scene.points), cfg.label_from, cfg.fill_unseen_k, cfg.smooth_k,
                           cfg.smooth_radius, cfg.smooth_self, cfg.confidence, prior, cfg.prior_weight,
-                          cfg.write_distributions, cfg.object_voxel, thing_ids_of(ensemble, cfg))
+                          cfg.write_distributions, cfg.object_voxel, system.thing_ids)
     if timings is not None:
         timings.update(timer.seconds)
     return result
